@@ -1,0 +1,451 @@
+"""Proof obligations P1..P7 (P8 lives in `ir.py`, next to the IR it checks).
+
+Each obligation is discharged exactly, for symbolic positive gains: an
+identity is proved by `atoms.identity` (zero polynomial after reduction), an
+inequality by an explicit algebraic certificate. Nothing here samples
+numerically, except to turn a failed identity into a concrete counterexample
+for the report.
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass, field
+
+import mpmath
+import sympy as sp
+
+from . import atoms
+from . import fast_forms
+from . import model as m
+
+
+@dataclass
+class Result:
+    """Outcome of one proof obligation (one row of the certificate)."""
+
+    id: str
+    title: str
+    equations: list[str]
+    method: str
+    status: str  # "proved" | "failed"
+    checks: list[dict] = field(default_factory=list)
+    findings: list[dict] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "proved"
+
+
+def _check(name: str, lhs, rhs) -> dict:
+    ok, residual = atoms.identity(lhs, rhs)
+    entry = {"what": name, "status": "proved" if ok else "failed"}
+    if not ok:
+        entry["residual_terms"] = len(sp.Add.make_args(residual))
+        entry["counterexample"] = counterexample(lhs - rhs)
+    return entry
+
+
+def counterexample(expr, seed: int = 7, tries: int = 20) -> dict | None:
+    """A point of D (with random positive gains) where `expr` is clearly non-zero,
+    evaluated at 40 digits; None if none was found in `tries` draws."""
+    rng = random.Random(seed)
+    expr = sp.sympify(expr).replace(atoms.sinc, lambda a: sp.sin(a) / a)
+    syms = sorted(expr.free_symbols, key=sp.default_sort_key)
+    f = sp.lambdify(syms, expr, "mpmath")
+    with mpmath.workdps(40):
+        for _ in range(tries):
+            point = {}
+            for s in syms:
+                if s in m.GAINS:
+                    point[s] = mpmath.mpf(rng.uniform(0.2, 3.0))
+                elif s == m.zeta:
+                    point[s] = mpmath.mpf(rng.uniform(-1.4, 1.4))
+                elif s == m.rho:
+                    point[s] = mpmath.mpf(rng.uniform(0.1, 3.0))
+                else:
+                    point[s] = mpmath.mpf(rng.uniform(-2.0, 2.0))
+            try:
+                val = f(*[point[s] for s in syms])
+            except (ZeroDivisionError, ValueError, TypeError):
+                continue
+            if abs(val) > mpmath.mpf(10) ** -20:
+                return {
+                    "point": {str(k): float(v) for k, v in point.items()},
+                    "value": mpmath.nstr(val, 12),
+                }
+    return None
+
+
+def _finish(res: Result) -> Result:
+    res.status = "proved" if all(c["status"] == "proved" for c in res.checks) else "failed"
+    return res
+
+
+# --- P1: the spherical dynamics, derived --------------------------------------
+
+
+def _cartesian_atoms():
+    dx, dy, dz = sp.symbols("dx dy dz", real=True)
+    R, H = sp.symbols("R H", positive=True)
+    sp_, cp_, st_, ct_, sts, cts = sp.symbols("s_psi c_psi s_th c_th s_ths c_ths", real=True)
+    return dx, dy, dz, R, H, sp_, cp_, st_, ct_, sts, cts
+
+
+def p1_dynamics(field_fn=m.spherical_field_printed) -> Result:
+    """P1: differentiate tab:spherical_coords along eq:cart_3d_sys and compare
+    with eq:spheric_3d_sys, for the target at the origin and a general one."""
+    res = Result(
+        "P1",
+        "Spherical dynamics derived from the Cartesian model",
+        ["eq:cart_3d_sys", "eq:omega_actual", "tab:spherical_coords", "eq:spheric_3d_sys"],
+        "d/dt of the coordinate map along the Cartesian flow, both sides written in "
+        "Cartesian atoms (dx, dy, dz, R = |p - p*|, H = horizontal range, sin/cos of psi, "
+        "theta, theta*) and reduced modulo R^2 = dx^2+dy^2+dz^2, H^2 = dx^2+dy^2, "
+        "sin^2+cos^2 = 1; zero remainder",
+        "failed",
+    )
+    dx, dy, dz, R, H, s_psi, c_psi, s_th, c_th, s_ths, c_ths = _cartesian_atoms()
+    cart_field = m.cartesian_field()
+    smap = m.spherical_map()
+    derived = [
+        sp.Add(*[sp.diff(comp, cv) * fv for cv, fv in zip(m.CART, cart_field)]) for comp in smap
+    ]
+    R2, H2 = dx**2 + dy**2 + dz**2, dx**2 + dy**2
+    trig = {
+        m.psi: (s_psi, c_psi),
+        m.theta_c: (s_th, c_th),
+        m.thetas: (s_ths, c_ths),
+    }
+
+    def to_atoms(e):
+        e = sp.sympify(e)
+        if e.is_Number:
+            return e
+        if e.is_Symbol:
+            return {m.x: dx + m.xs, m.y: dy + m.ys, m.z: dz + m.zs}.get(e, e)
+        if e.is_Add or e.is_Mul:
+            return e.func(*[to_atoms(a) for a in e.args])
+        if e.is_Pow:
+            b, ex = to_atoms(e.args[0]), e.args[1]
+            if ex.is_Integer:
+                return b**ex
+            if ex.is_Rational and ex.q == 2:
+                for rad, root in ((R2, R), (H2, H), (H2 / R2, H / R)):
+                    if sp.cancel(b - rad) == 0:
+                        return root**ex.p
+            raise atoms.AtomizeError(f"unknown radicand {b}")
+        if isinstance(e, (sp.sin, sp.cos)):
+            arg = e.args[0]
+            if arg in trig:
+                s, c = trig[arg]
+                return s if e.func == sp.sin else c
+        raise atoms.AtomizeError(f"cannot write {e} in Cartesian atoms")
+
+    relations = [
+        (R, R**2 - R2),
+        (H, H**2 - H2),
+        (s_psi, s_psi**2 + c_psi**2 - 1),
+        (s_th, s_th**2 + c_th**2 - 1),
+        (s_ths, s_ths**2 + c_ths**2 - 1),
+    ]
+
+    def is_zero(expr) -> bool:
+        p = atoms.numerator(expr)
+        for lead, rel in relations:
+            if p == 0:
+                return True
+            if lead not in p.free_symbols:
+                continue
+            others = sorted((p.free_symbols | rel.free_symbols) - {lead}, key=sp.default_sort_key)
+            p = sp.Poly(p, lead, *others).prem(sp.Poly(rel, lead, *others)).as_expr()
+        return sp.expand(p) == 0
+
+    # Spherical quantities in Cartesian atoms: phi = atan2(y*-y, x*-x) so that
+    # cos(phi) = -dx/H, sin(phi) = -dy/H; gamma = phi - psi; zeta = asin(dz/R);
+    # the spherical pitch is theta - theta*.
+    c_phi, s_phi = -dx / H, -dy / H
+    sph = {
+        "rho": R,
+        "sz": dz / R,
+        "cz": H / R,
+        "sg": s_phi * c_psi - c_phi * s_psi,
+        "cg": c_phi * c_psi + s_phi * s_psi,
+        "st": s_th * c_ths - c_th * s_ths,
+        "ct": c_th * c_ths + s_th * s_ths,
+    }
+
+    def printed_in_atoms(expr, pitch_abs: bool):
+        e = expr
+        if pitch_abs:
+            st_, ct_ = s_th, c_th
+        else:
+            st_, ct_ = sph["st"], sph["ct"]
+        rep = {
+            sp.sin(m.zeta): sph["sz"],
+            sp.cos(m.zeta): sph["cz"],
+            sp.sin(m.gamma): sph["sg"],
+            sp.cos(m.gamma): sph["cg"],
+            sp.sin(m.theta): st_,
+            sp.cos(m.theta): ct_,
+        }
+        return e.xreplace(rep).xreplace({m.rho: R})
+
+    names = ["rho", "delta", "gamma", "zeta", "theta"]
+    derived_atoms = [to_atoms(d) for d in derived]
+    printed_fld = field_fn()
+    origin = {m.xs: 0, m.ys: 0, m.zs: 0, m.psis: 0, s_ths: 0, c_ths: 1}
+    for label, subs in (("target at the origin", origin), ("general target, theta* = 0", {s_ths: 0, c_ths: 1})):
+        for n, d, p in zip(names, derived_atoms, printed_fld):
+            ok = is_zero((d - printed_in_atoms(p, False)).subs(subs))
+            res.checks.append({"what": f"{n}' ({label})", "status": "proved" if ok else "failed"})
+    # General target with theta* != 0: the caption's theta - theta* does not
+    # give eq:spheric_3d_sys. Record the finding: the printed form fails, the
+    # corrected form (absolute pitch theta = (theta - theta*) + theta* inside
+    # the trigonometric terms) holds.
+    printed_fails = []
+    corrected_holds = []
+    for n, d, p in zip(names, derived_atoms, printed_fld):
+        printed_fails.append(not is_zero(d - printed_in_atoms(p, False)))
+        corrected_holds.append(is_zero(d - printed_in_atoms(p, True)))
+    fails_at = [n for n, f in zip(names, printed_fails) if f]
+    res.checks.append(
+        {
+            "what": "general target, theta* free: printed form fails for "
+            + ", ".join(fails_at)
+            + "; corrected form (absolute pitch in sin/cos) holds for all five",
+            "status": "proved" if (fails_at and all(corrected_holds)) else "failed",
+        }
+    )
+    # A concrete counterexample for the printed general-target form.
+    pt = {"dx": 1.0, "dy": 0.5, "dz": 0.7, "psi": 0.3, "theta": 0.4, "theta*": 0.6, "v": 1.0}
+    vals = {dx: 1.0, dy: 0.5, dz: 0.7, s_psi: sp.sin(0.3), c_psi: sp.cos(0.3),
+            s_th: sp.sin(0.4), c_th: sp.cos(0.4), s_ths: sp.sin(0.6), c_ths: sp.cos(0.6), m.v: 1.0}
+    vals[R] = sp.sqrt(1.0 + 0.25 + 0.49)
+    vals[H] = sp.sqrt(1.0 + 0.25)
+    rho_printed = printed_in_atoms(printed_fld[0], False).subs(vals)
+    rho_derived = derived_atoms[0].subs(vals)
+    res.findings.append(
+        {
+            "id": "F1",
+            "equation": "tab:spherical_coords (caption), eq:spheric_3d_sys",
+            "statement": "For a target with non-zero pitch theta*, the caption's spherical "
+            "pitch theta - theta* does not satisfy eq:spheric_3d_sys: the derived dynamics "
+            "contain sin and cos of the absolute pitch (theta - theta*) + theta*.",
+            "counterexample": {
+                "point": pt,
+                "rho_dot_derived": float(rho_derived),
+                "rho_dot_printed": float(rho_printed),
+            },
+            "corrected": "eq:spheric_3d_sys holds for any target position and heading "
+            "(x*, y*, z*, psi*) with theta* = 0; for theta* != 0 replace theta by "
+            "theta + theta* inside every sin/cos (proved above). nh3d therefore accepts only "
+            "targets with theta* = 0 (a parked vehicle is level), and rejects others.",
+        }
+    )
+    return _finish(res)
+
+
+# --- P2: sigma expansions ------------------------------------------------------
+
+
+def p2_sigma_expansions(P: m.Printed | None = None, sigma1_fn=m.sigma1, sigma2_fn=m.sigma2) -> Result:
+    P = P or m.printed()
+    res = Result(
+        "P2",
+        "Sigma expansions of sin/cos gamma and sin/cos theta",
+        ["eq:sigma1_def", "eq:sigma2_def", "eq:sin_gamma_exp", "eq:cos_gamma_exp",
+         "eq:sin_psi_exp", "eq:cos_psi_exp"],
+        "atom substitution (sin/cos of atan algebraic, gamma = e1 - atan(.), theta = e2 - atan(eta)), "
+        "zero remainder modulo the algebraic relations",
+        "failed",
+    )
+    pairs = m.sigma_expansions_printed(P, sigma1_fn, sigma2_fn)
+    for label, (lhs, rhs) in pairs.items():
+        res.checks.append(_check(label, lhs, rhs))
+    return _finish(res)
+
+
+# --- P3: backstepped dynamics ---------------------------------------------------
+
+
+def p3_backstepped(P: m.Printed | None = None) -> Result:
+    P = P or m.printed()
+    res = Result(
+        "P3",
+        "Backstepped (rho, delta, zeta) dynamics and (e1, e2) error dynamics",
+        ["eq:backstepped_sys1", "eq:backstepped_sys2", "eq:v_ctrl"],
+        "eq:spheric_3d_sys with v = k1 rho N B substituted (q, r~ free); d/dt e1, e2 by the "
+        "chain rule; compared with the printed right-hand sides by atom substitution, zero remainder",
+        "failed",
+    )
+    f = [fi.subs(m.v, P.v) for fi in m.spherical_field_printed()]
+    rho_d, delta_d, zeta_d, e1_d, e2_d = m.backstepped_printed(P)
+    res.checks.append(_check("eq:backstepped_sys1 rho'", f[0], rho_d))
+    res.checks.append(_check("eq:backstepped_sys1 delta'", f[1], delta_d))
+    res.checks.append(_check("eq:backstepped_sys1 zeta'", f[3], zeta_d))
+    res.checks.append(_check("eq:backstepped_sys2 e1'", m.time_derivative(P.e1, f), e1_d))
+    res.checks.append(_check("eq:backstepped_sys2 e2'", m.time_derivative(P.e2, f), e2_d))
+    return _finish(res)
+
+
+# --- P4: the main identity -------------------------------------------------------
+
+
+def closed_loop_field(P: m.Printed):
+    return [
+        fi.subs({m.v: P.v, m.q: P.q, m.r_tilde: P.r_tilde})
+        for fi in m.spherical_field_printed()
+    ]
+
+
+def p4_main_identity(P: m.Printed | None = None) -> Result:
+    P = P or m.printed()
+    res = Result(
+        "P4",
+        "dV/dt along the closed loop equals eq:Vdo identically (Theorem 1)",
+        ["eq:V_def", "eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl", "eq:Vdo"],
+        "grad V . f(Theta, u(Theta)) + W(Theta) written in atoms and reduced to the zero polynomial",
+        "failed",
+    )
+    Vdot = m.time_derivative(P.V, closed_loop_field(P))
+    res.checks.append(_check("dV/dt = -W (eq:Vdo)", Vdot, -P.W))
+    return _finish(res)
+
+
+# --- P5: the decay bound ----------------------------------------------------------
+
+
+def p5_bound(lower: sp.Expr = sp.Integer(1)) -> Result:
+    """1/cos(zeta) + k3 sin^2(zeta) >= lower on |zeta| < pi/2 (lower = 1 in the
+    paper), and dV/dt <= -2cV. `lower` is a parameter only for the negative test."""
+    res = Result(
+        "P5",
+        "1/cos(zeta) + k3 sin^2(zeta) >= 1 on |zeta| < pi/2, hence dV/dt <= -2cV",
+        ["eq:Vdo", "eq:Vdot_bound"],
+        "positivity certificate: with cos(zeta) = 1/(1+t), t >= 0, the difference is a ratio of "
+        "polynomials in (t, k3) with non-negative coefficients; then W - 2cV is an exact sum of "
+        "squares times coefficients that are >= 0 because c is the minimum",
+        "failed",
+    )
+    t = sp.Symbol("t", nonnegative=True)
+    k3 = m.k3
+    czv = 1 / (1 + t)  # cos(zeta) in (0, 1]  <=>  t >= 0
+    szv2 = 1 - czv**2
+    diff = sp.together(1 / czv + k3 * szv2 - lower)
+    num, den = sp.fraction(diff)
+    nonneg = all(c >= 0 for c in sp.Poly(sp.expand(num), t, k3).coeffs()) and all(
+        c >= 0 for c in sp.Poly(sp.expand(den), t, k3).coeffs()
+    )
+    res.checks.append(
+        {
+            "what": f"1/cos(zeta) + k3 sin^2(zeta) - {lower} = ({sp.factor(num)})/({sp.factor(den)}) >= 0",
+            "status": "proved" if nonneg else "failed",
+        }
+    )
+    # W - 2cV = k1 rho^2 (g - 1) + (k1 - c) rho^2 + (k1 k2 - c) delta^2
+    #           + (k1 k3 - c) tan^2 + (k4 - c) e1^2 + (k5 - c) e2^2,
+    # with g = 1/cos + k3 sin^2 >= 1 and c = min{k1, k1k2, k1k3, k4, k5}.
+    P = m.printed()
+    c = sp.Symbol("c", positive=True)
+    g = 1 / sp.cos(m.zeta) + k3 * sp.sin(m.zeta) ** 2
+    decomposition = (
+        m.k1 * m.rho**2 * (g - 1)
+        + (m.k1 - c) * m.rho**2
+        + (m.k1 * m.k2 - c) * m.delta**2
+        + (m.k1 * m.k3 - c) * sp.tan(m.zeta) ** 2
+        + (m.k4 - c) * P.e1**2
+        + (m.k5 - c) * P.e2**2
+    )
+    ok = sp.expand(P.W - 2 * c * P.V - decomposition) == 0
+    res.checks.append(
+        {
+            "what": "W - 2cV = k1 rho^2 (g - 1) + sum (coefficient - c) square (exact), "
+            "every coefficient - c >= 0 for c = min{k1, k1 k2, k1 k3, k4, k5}",
+            "status": "proved" if ok else "failed",
+        }
+    )
+    return _finish(res)
+
+
+# --- P6: rewritten forms evaluated by the shipped code -------------------------
+
+
+def p6_rewrites(forms: fast_forms.FastLaw | None = None, P: m.Printed | None = None) -> Result:
+    P = P or m.printed()
+    forms = forms or fast_forms.fast_law()
+    res = Result(
+        "P6",
+        "Every rewritten form the shipped code evaluates equals the printed form",
+        ["eq:sigma1_def", "eq:sigma2_def", "eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl",
+         "eq:omega_actual", "tab:spherical_coords"],
+        "sinc forms of sigma1/sigma2 by sum-to-product (generic a, b); the trig-eliminated law "
+        "(half-angle sin/cos of e1/2, e2/2; sin/cos of atan algebraic) equal to the printed law by "
+        "atom substitution; zeta = atan2(dz, h) equal to asin(dz/rho) for h > 0; limits at a = 0",
+        "failed",
+    )
+    a, b = sp.symbols("a b", real=True)
+    u = sp.Symbol("u", real=True)  # a = 2u
+    for name, stable, paper in (
+        ("sigma1 = sinc(a/2) cos(a/2 - b)", fast_forms.sigma1_stable(a, b), m.sigma1(a, b)),
+        ("sigma2 = -sinc(a/2) sin(b - a/2)", fast_forms.sigma2_stable(a, b), m.sigma2(a, b)),
+    ):
+        d = (stable - paper).subs(a, 2 * u).replace(atoms.sinc, lambda x: sp.sin(x) / x)
+        d = sp.expand_trig(sp.expand(d))
+        ok = sp.simplify(sp.trigsimp(sp.together(d))) == 0
+        res.checks.append({"what": name, "status": "proved" if ok else "failed"})
+    lim1 = sp.limit(m.sigma1(a, b), a, 0)
+    lim2 = sp.limit(m.sigma2(a, b), a, 0)
+    st1 = fast_forms.sigma1_stable(a, b).subs(a, 0).replace(atoms.sinc, lambda x: sp.Integer(1))
+    st2 = fast_forms.sigma2_stable(a, b).subs(a, 0).replace(atoms.sinc, lambda x: sp.Integer(1))
+    res.checks.append(
+        {
+            "what": "continuous extension at a = 0: sigma1(0,b) = cos b, sigma2(0,b) = -sin b, "
+            "and the sinc forms (sinc(0) = 1) take these values",
+            "status": "proved"
+            if (sp.simplify(lim1 - sp.cos(b)) == 0 and sp.simplify(lim2 + sp.sin(b)) == 0
+                and sp.simplify(st1 - sp.cos(b)) == 0 and sp.simplify(st2 + sp.sin(b)) == 0)
+            else "failed",
+        }
+    )
+    for name, fast, paper in (
+        ("v (eq:v_ctrl)", forms.v, P.v),
+        ("q (eq:pitch_ctrl)", forms.q, P.q),
+        ("r~ (eq:yaw_ctrl)", forms.r_tilde, P.r_tilde),
+        ("r = r~ cos(theta) (eq:omega_actual)", forms.r, P.r_tilde * sp.cos(m.theta)),
+    ):
+        res.checks.append(_check(f"trig-eliminated {name}", fast, paper))
+    # zeta = asin(dz/rho) computed as atan2(dz, h), h = sqrt(dx^2 + dy^2) > 0.
+    dz = sp.Symbol("dz", real=True)
+    h = sp.Symbol("h", positive=True)
+    rho_c = sp.sqrt(h**2 + dz**2)
+    lhs = sp.atan2(dz, h)  # sympy evaluates this to atan(dz/h) since h > 0
+    ok = isinstance(lhs, sp.atan) and sp.simplify(sp.sin(lhs) - dz / rho_c) == 0
+    res.checks.append(
+        {
+            "what": "zeta: atan2(dz, h) = asin(dz/rho) for h > 0 (both in (-pi/2, pi/2), equal sines)",
+            "status": "proved" if ok else "failed",
+        }
+    )
+    return _finish(res)
+
+
+# --- P7: v / rho cancels ---------------------------------------------------------
+
+
+def p7_no_inverse_rho(field_exprs=None) -> Result:
+    res = Result(
+        "P7",
+        "The closed-loop vector field is free of 1/rho (v/rho cancels)",
+        ["eq:spheric_3d_sys", "eq:v_ctrl"],
+        "every component of the closed-loop field, brought to one fraction, has a denominator "
+        "free of rho, so the field is smooth at rho = 0",
+        "failed",
+    )
+    P = m.printed()
+    fld = field_exprs if field_exprs is not None else closed_loop_field(P)
+    for n, fi in zip(["rho", "delta", "gamma", "zeta", "theta"], fld):
+        den = sp.denom(sp.together(fi))
+        ok = not den.has(m.rho)
+        res.checks.append({"what": f"{n}' denominator free of rho", "status": "proved" if ok else "failed"})
+    return _finish(res)
