@@ -1,0 +1,16 @@
+#![doc = include_str!("../README.md")]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+mod coords;
+mod error;
+mod law;
+pub mod sigma;
+mod tracker;
+mod types;
+
+pub use coords::{cartesian_to_spherical, spherical_to_cartesian};
+pub use error::{LawError, AXIS_TOL, COS_ZETA_MIN};
+pub use law::{closed_loop_field, decay, errors, law, lyapunov, open_loop_field};
+pub use tracker::Tracker;
+pub use types::{Cartesian, Errors, Gains, Inputs, Spherical, Target};
