@@ -183,6 +183,7 @@ def printed(
     *,
     q_sign_flip: int | None = None,
     c_tan_exponent: int = 2,
+    sigma1_fn=sigma1,
     sigma2_fn=sigma2,
 ) -> Printed:
     """The paper's formulas as printed.
@@ -214,8 +215,8 @@ def printed(
         sz=S(zeta), cz=C(zeta), tz=sp.tan(zeta), sin2z=S(2 * zeta),
         sg=S(gamma), cg=C(gamma), st=S(theta), ct=C(theta),
         N=N, B=B, Cc=Cc, e1=e1, e2=e2,
-        s1g=sigma1(e1, gamma), s2g=sigma2_fn(e1, gamma),
-        s1t=sigma1(e2, theta), s2t=sigma2_fn(e2, theta),
+        s1g=sigma1_fn(e1, gamma), s2g=sigma2_fn(e1, gamma),
+        s1t=sigma1_fn(e2, theta), s2t=sigma2_fn(e2, theta),
     )
     v_law, q_law, r_law = law_from_blocks(blocks, q_sign_flip=q_sign_flip)
     return Printed(N, eta, B, Cc, e1, e2, V, W, v_law, q_law, r_law)
