@@ -1,0 +1,151 @@
+//! A small f64 interpreter for the IR, with the same evaluation order and the
+//! same primitives as the printed Rust (n-ary `add`/`mul` are left folds,
+//! `powi` is repeated multiplication, `sinc` is the generated crate's own
+//! code, included from `templates/primitives_core.rs`). Used by tests, and
+//! handy for checking an IR by hand (`cargo xtask eval`).
+
+use std::collections::BTreeMap;
+
+use crate::ir::{Expr, Func1, Function};
+use crate::primitives;
+use crate::Error;
+
+/// Evaluate an expression in an environment of already-bound names.
+pub fn eval_expr(e: &Expr, env: &BTreeMap<&str, f64>) -> Result<f64, Error> {
+    Ok(match e {
+        Expr::Var(v) => *env
+            .get(v.as_str())
+            .ok_or_else(|| Error::msg(format!("unbound variable `{v}`")))?,
+        Expr::Num { p, q } => *p as f64 / *q as f64,
+        Expr::Add(xs) => fold(xs, env, |a, b| a + b)?,
+        Expr::Mul(xs) => fold(xs, env, |a, b| a * b)?,
+        Expr::Neg(x) => -eval_expr(x, env)?,
+        Expr::Div(a, b) => eval_expr(a, env)? / eval_expr(b, env)?,
+        Expr::Powi(x, n) => primitives::powi(eval_expr(x, env)?, *n),
+        Expr::Call1(f, x) => {
+            let x = eval_expr(x, env)?;
+            match f {
+                Func1::Sqrt => libm::sqrt(x),
+                Func1::Sin => libm::sin(x),
+                Func1::Cos => libm::cos(x),
+                Func1::Tan => libm::tan(x),
+                Func1::Atan => libm::atan(x),
+                Func1::Sinc => primitives::sinc(x),
+            }
+        }
+        Expr::Atan2(y, x) => libm::atan2(eval_expr(y, env)?, eval_expr(x, env)?),
+    })
+}
+
+fn fold(xs: &[Expr], env: &BTreeMap<&str, f64>, op: fn(f64, f64) -> f64) -> Result<f64, Error> {
+    let (first, rest) = xs
+        .split_first()
+        .ok_or_else(|| Error::msg("empty n-ary operation"))?;
+    rest.iter().try_fold(eval_expr(first, env)?, |acc, x| {
+        Ok(op(acc, eval_expr(x, env)?))
+    })
+}
+
+/// Evaluate a function: `inputs` in signature order, outputs in `outputs` order.
+pub fn eval_function(f: &Function, inputs: &[f64]) -> Result<Vec<f64>, Error> {
+    if inputs.len() != f.inputs.len() {
+        return Err(Error::msg(format!(
+            "`{}` takes {} inputs, got {}",
+            f.name,
+            f.inputs.len(),
+            inputs.len()
+        )));
+    }
+    let mut env: BTreeMap<&str, f64> = f
+        .inputs
+        .iter()
+        .map(String::as_str)
+        .zip(inputs.iter().copied())
+        .collect();
+    for (name, e) in &f.body {
+        let v = eval_expr(e, &env)?;
+        env.insert(name, v);
+    }
+    f.results.iter().map(|(_, e)| eval_expr(e, &env)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    #[test]
+    fn interpreter_evaluates_like_the_printed_code() {
+        let f = Function::from_json(&json!({
+            "name": "f", "summary": "s", "doc": [], "equations": [],
+            "inputs": ["a", "b"], "outputs": ["u", "w"],
+            "body": [
+                ["x0", ["add", "a", ["neg", "b"], ["num", "1/2"]]],
+                ["x1", ["mul", ["num", "-1"], "x0", ["powi", "b", 3]]],
+                ["x2", ["div", ["sinc", "a"], ["sqrt", ["add", "b", ["num", "4"]]]]]
+            ],
+            "results": [
+                ["u", ["atan2", "x1", "x2"]],
+                ["w", ["add", ["cos", "a"], ["tan", "b"], ["atan", "x0"], ["sin", "x2"]]]
+            ],
+            "op_counts": {}
+        }))
+        .unwrap();
+        let (a, b) = (0.7_f64, -1.3_f64);
+        let out = eval_function(&f, &[a, b]).unwrap();
+        // The same computation written by hand in the printed form.
+        let x0 = a - b + 0.5;
+        let x1 = -(x0 * (b * b * b));
+        let x2 = (libm::sin(a) / a) / libm::sqrt(b + 4.0);
+        assert_eq!(out[0], libm::atan2(x1, x2));
+        assert_eq!(
+            out[1],
+            libm::cos(a) + libm::tan(b) + libm::atan(x0) + libm::sin(x2)
+        );
+        // sinc at 0 is exactly 1, not NaN
+        let g = Function::from_json(&json!({
+            "name": "g", "summary": "s", "doc": [], "equations": [],
+            "inputs": ["a"], "outputs": ["u"], "body": [],
+            "results": [["u", ["sinc", "a"]]], "op_counts": {}
+        }))
+        .unwrap();
+        assert_eq!(eval_function(&g, &[0.0]).unwrap(), vec![1.0]);
+        assert!(eval_function(&g, &[0.0, 1.0]).is_err());
+    }
+
+    #[test]
+    fn sinc_accuracy() {
+        // Against an independent evaluation: for |x| >= 2^-13 the Taylor series
+        // to x^12 in f64 is accurate to < 1 ulp up to |x| = 0.5.
+        let series = |x: f64| {
+            let x2 = x * x;
+            let mut term = 1.0;
+            let mut sum = 1.0;
+            for k in 1..=8 {
+                term *= -x2 / f64::from((2 * k) * (2 * k + 1));
+                sum += term;
+            }
+            sum
+        };
+        let mut x = 1e-300;
+        while x < 0.5 {
+            for s in [x, -x] {
+                let got = primitives::sinc(s);
+                let want = series(s);
+                assert!(
+                    (got - want).abs() <= 4.0 * f64::EPSILON * want.abs(),
+                    "x = {s}: {got} vs {want}"
+                );
+            }
+            x *= 1.37;
+        }
+        assert_eq!(primitives::sinc(0.0), 1.0);
+        assert_eq!(primitives::sinc(-0.0), 1.0);
+        assert!(primitives::sinc(f64::INFINITY).is_nan());
+        assert!(primitives::sinc(f64::NAN).is_nan());
+        assert!(primitives::sinc(core::f64::consts::PI).abs() < 1e-16);
+        assert_eq!(primitives::powi(1.5, 3), 1.5 * 1.5 * 1.5);
+        assert_eq!(primitives::powi(-2.0, 2), 4.0);
+        assert_eq!(primitives::powi(3.0, 0), 1.0);
+    }
+}

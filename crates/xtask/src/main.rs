@@ -1,0 +1,86 @@
+//! `cargo xtask <command>`: see `cargo xtask --help`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use xtask::codegen::{self, CodegenOptions};
+use xtask::test_cmd::{self, TestCtx};
+use xtask::{project_root, python, Error, TempDir};
+
+#[derive(Parser)]
+#[command(name = "cargo xtask", about = "nh3d project automation")]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Create .venv/ and install derive/requirements.txt (idempotent).
+    Setup,
+    /// Run the derivation: writes ir.json, certificate.md, certificate.json to DIR.
+    Derive {
+        /// Output directory (default: a fresh temp dir, printed and kept).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Discharge the proof obligations (`python -m derive prove`).
+    Prove,
+    /// Derive the IR and certificate, and render the generated crate.
+    Codegen {
+        /// Do not write; fail listing every file that is not up to date.
+        #[arg(long)]
+        check: bool,
+        /// Render from the committed generated/ir.json (no Python).
+        #[arg(long)]
+        skip_derive: bool,
+    },
+    /// The project's single test command (all steps, with a summary).
+    Test {
+        /// `cargo test --workspace --release` instead of a debug build.
+        #[arg(long)]
+        release: bool,
+        /// Run the remaining steps after a failure.
+        #[arg(long)]
+        keep_going: bool,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let root = project_root();
+    let result: Result<u8, Error> = match cli.command {
+        Cmd::Setup => python::setup(&root).map(|_| 0),
+        Cmd::Derive { out } => (|| {
+            let dir = match out {
+                Some(d) => {
+                    std::fs::create_dir_all(&d)?;
+                    d
+                }
+                None => TempDir::new("nh3d-derive")?.keep(),
+            };
+            python::derive_emit(&root, &dir)?;
+            println!("{}", dir.display());
+            Ok(0)
+        })(),
+        Cmd::Prove => python::prove(&root).map(|code| u8::try_from(code).unwrap_or(1)),
+        Cmd::Codegen { check, skip_derive } => {
+            codegen::codegen(&root, CodegenOptions { check, skip_derive }).map(|()| 0)
+        }
+        Cmd::Test {
+            release,
+            keep_going,
+        } => {
+            let ctx = TestCtx { root, release };
+            test_cmd::run(&ctx, test_cmd::STEPS, keep_going).map(|()| 0)
+        }
+    };
+    match result {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

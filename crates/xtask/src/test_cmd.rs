@@ -1,0 +1,153 @@
+//! `cargo xtask test`: the project's single test command. The steps are the
+//! [`STEPS`] table; add a step there (a name and a function) and it is run,
+//! reported and summarised like the others.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use crate::codegen::{self, CodegenOptions};
+use crate::{python, Error};
+
+/// Context shared by the steps.
+#[derive(Clone, Debug)]
+pub struct TestCtx {
+    /// Workspace root.
+    pub root: PathBuf,
+    /// `cargo test --release` instead of a debug build.
+    pub release: bool,
+}
+
+/// One step of `cargo xtask test`.
+pub struct Step {
+    /// Header and summary name.
+    pub name: &'static str,
+    /// The step.
+    pub run: fn(&TestCtx) -> Result<(), Error>,
+}
+
+/// Every step, in order. This is the one list: README and CI call
+/// `cargo xtask test` and nothing else.
+pub const STEPS: &[Step] = &[
+    Step {
+        name: "setup (.venv from derive/requirements.txt)",
+        run: step_setup,
+    },
+    Step {
+        name: "pytest derive/tests",
+        run: step_pytest,
+    },
+    Step {
+        name: "cargo xtask codegen --check",
+        run: step_codegen_check,
+    },
+    Step {
+        name: "cargo test --workspace",
+        run: step_cargo_test,
+    },
+    Step {
+        name: "no_std build: cargo build -p nh3d-generated --no-default-features",
+        run: step_no_std,
+    },
+];
+
+fn step_setup(ctx: &TestCtx) -> Result<(), Error> {
+    python::setup(&ctx.root).map(|_| ())
+}
+
+fn step_pytest(ctx: &TestCtx) -> Result<(), Error> {
+    python::pytest(&ctx.root)
+}
+
+fn step_codegen_check(ctx: &TestCtx) -> Result<(), Error> {
+    codegen::codegen(
+        &ctx.root,
+        CodegenOptions {
+            check: true,
+            skip_derive: false,
+        },
+    )
+}
+
+fn step_cargo_test(ctx: &TestCtx) -> Result<(), Error> {
+    let mut args = vec!["test", "--workspace"];
+    if ctx.release {
+        args.push("--release");
+    }
+    cargo(&ctx.root, &args)
+}
+
+fn step_no_std(ctx: &TestCtx) -> Result<(), Error> {
+    cargo(
+        &ctx.root,
+        &["build", "-p", "nh3d-generated", "--no-default-features"],
+    )
+}
+
+/// Run `cargo <args>` from `root` (the cargo that runs xtask, if known).
+pub fn cargo(root: &Path, args: &[&str]) -> Result<(), Error> {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    eprintln!("$ cargo {}", args.join(" "));
+    let status = Command::new(&cargo)
+        .args(args)
+        .current_dir(root)
+        .status()
+        .map_err(|e| Error::msg(format!("could not run cargo: {e}")))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(Error::msg(format!(
+            "`cargo {}` failed ({status})",
+            args.join(" ")
+        )))
+    }
+}
+
+/// Run the steps; stop at the first failure unless `keep_going`. Prints a
+/// header per step and a final summary line; `Err` if any step failed.
+pub fn run(ctx: &TestCtx, steps: &[Step], keep_going: bool) -> Result<(), Error> {
+    let total = steps.len();
+    let mut passed = Vec::new();
+    let mut failed = Vec::new();
+    let start = Instant::now();
+    for (i, step) in steps.iter().enumerate() {
+        eprintln!("\n==== [{}/{total}] {} ====", i + 1, step.name);
+        let t = Instant::now();
+        match (step.run)(ctx) {
+            Ok(()) => {
+                eprintln!(
+                    "---- ok: {} ({:.1} s)",
+                    step.name,
+                    t.elapsed().as_secs_f64()
+                );
+                passed.push(step.name);
+            }
+            Err(e) => {
+                eprintln!(
+                    "---- FAILED: {} ({:.1} s)\n{e}",
+                    step.name,
+                    t.elapsed().as_secs_f64()
+                );
+                failed.push(step.name);
+                if !keep_going {
+                    break;
+                }
+            }
+        }
+    }
+    let skipped = total - passed.len() - failed.len();
+    let secs = start.elapsed().as_secs_f64();
+    if failed.is_empty() {
+        eprintln!("\nxtask test: all {total} steps passed ({secs:.1} s)");
+        Ok(())
+    } else {
+        let summary = format!(
+            "xtask test: {} passed, {} failed, {skipped} skipped of {total} ({secs:.1} s); failed: {}",
+            passed.len(),
+            failed.len(),
+            failed.join("; ")
+        );
+        eprintln!("\n{summary}");
+        Err(Error::msg(summary))
+    }
+}
