@@ -1,1 +1,22 @@
-//! placeholder
+#![doc = include_str!("../README.md")]
+
+mod dopri5;
+mod error;
+mod events;
+mod field;
+mod grid;
+mod options;
+mod solve;
+mod stats;
+mod tracker;
+mod zoh;
+
+pub use dopri5::Integrator;
+pub use error::{InvalidInput, SimError};
+pub use events::{brent, Direction, Event, EventHit, EVENT_T_TOL};
+pub use field::{fallible, infallible, InfallibleField, VectorField};
+pub use grid::{Grid, MAX_GRID_POINTS};
+pub use options::Options;
+pub use solve::{solve, Solution};
+pub use stats::Stats;
+pub use zoh::{simulate_zoh, ZohSample, ZohSolution};

@@ -1,0 +1,104 @@
+//! Measures accuracy and cost of the integrator on closed-form problems;
+//! the numbers in the crate README come from
+//! `cargo run --release -p nh3d-sim --example cost`.
+
+use nh3d_sim::{infallible, simulate_zoh, solve, Grid, Options, Stats};
+use std::convert::Infallible;
+use std::f64::consts::PI;
+use std::time::Instant;
+
+fn time_it<T>(reps: u32, mut f: impl FnMut() -> T) -> (T, f64) {
+    let mut out = f();
+    let start = Instant::now();
+    for _ in 0..reps {
+        out = std::hint::black_box(f());
+    }
+    (out, start.elapsed().as_secs_f64() / f64::from(reps))
+}
+
+fn row(name: &str, rtol: f64, err: f64, s: Stats, secs: f64) {
+    println!(
+        "| {name} | {rtol:.0e} | {err:.1e} | {} | {} | {} | {:.1} |",
+        s.accepted_steps,
+        s.rejected_steps,
+        s.field_evals,
+        secs * 1e6
+    );
+}
+
+fn main() {
+    println!("| problem | rtol | max error | accepted | rejected | field evals | time (us) |");
+    println!("|---|---|---|---|---|---|---|");
+    for rtol in [1e-6, 1e-9, 1e-12] {
+        let opts = Options::with_tolerances(rtol, rtol * 1e-3);
+        let (sol, secs) = time_it(200, || {
+            solve(
+                infallible(|_t, y: &[f64; 2]| [y[1], -y[0]]),
+                [1.0, 0.0],
+                Grid::new(0.0, 20.0 * PI, 0.1).unwrap(),
+                &opts,
+                &mut [],
+            )
+            .unwrap()
+        });
+        let err = sol
+            .samples
+            .iter()
+            .map(|(t, y)| (y[0] - t.cos()).abs().max((y[1] + t.sin()).abs()))
+            .fold(0.0, f64::max);
+        row(
+            "oscillator, 10 periods, dt_out 0.1",
+            rtol,
+            err,
+            sol.stats,
+            secs,
+        );
+    }
+    {
+        let rtol = 1e-9;
+        let opts = Options::with_tolerances(rtol, rtol * 1e-3);
+        let (sol, secs) = time_it(200, || {
+            solve(
+                infallible(|_t, y: &[f64; 2]| [y[1], (1.0 - y[0] * y[0]) * y[1] - y[0]]),
+                [2.0, 0.0],
+                Grid::new(0.0, 20.0, 0.01).unwrap(),
+                &opts,
+                &mut [],
+            )
+            .unwrap()
+        });
+        row(
+            "Van der Pol mu=1, 20 s, dt_out 0.01",
+            rtol,
+            f64::NAN,
+            sol.stats,
+            secs,
+        );
+        let (gain, period) = (2.5, 0.01);
+        let (sol, secs) = time_it(200, || {
+            simulate_zoh(
+                |_t, x: &[f64; 1], u: &[f64; 1]| [-x[0] + u[0]],
+                |_t, x: &[f64; 1]| Ok::<_, Infallible>([-gain * x[0]]),
+                [1.0],
+                Grid::new(0.0, 5.0, period).unwrap(),
+                &opts,
+                &mut [],
+            )
+            .unwrap()
+        });
+        let a = (-period).exp() - gain * (1.0 - (-period).exp());
+        let err = sol
+            .samples
+            .iter()
+            .enumerate()
+            .map(|(k, s)| (s.x[0] - a.powi(k as i32)).abs())
+            .fold(0.0, f64::max);
+        row(
+            "ZOH x'=-x+u, u=-2.5x, 100 Hz, 5 s",
+            rtol,
+            err,
+            sol.stats,
+            secs,
+        );
+    }
+}
