@@ -239,8 +239,9 @@ def p1_dynamics(field_fn=m.spherical_field_printed) -> Result:
             },
             "corrected": "eq:spheric_3d_sys holds for any target position and heading "
             "(x*, y*, z*, psi*) with theta* = 0; for theta* != 0 replace theta by "
-            "theta + theta* inside every sin/cos (proved above). nh3d therefore accepts only "
-            "targets with theta* = 0 (a parked vehicle is level), and rejects others.",
+            "theta + theta* inside every sin/cos (proved above). The coordinate maps implement the "
+            "caption as printed; Theorem 1's guarantees (and nh3d's certification) are claimed only "
+            "for targets with theta* = 0 (the vehicle parks level).",
         }
     )
     return _finish(res)
