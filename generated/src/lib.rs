@@ -335,6 +335,7 @@ fn with_state_gains<T>(f: StateGainsFn<T>, s: &Spherical, g: &Gains) -> Result<T
 /// [`LawError::NonFinite`], [`LawError::NegativeRange`],
 /// [`LawError::OutsideDomain`], [`LawError::InvalidGain`] for bad inputs;
 /// [`LawError::NonFiniteOutput`] if an output overflows.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn law(state: &Spherical, gains: &Gains) -> Result<Inputs, LawError> {
     let o = with_state_gains(raw::law, state, gains)?;
     Ok(Inputs {
@@ -350,6 +351,7 @@ pub fn law(state: &Spherical, gains: &Gains) -> Result<Inputs, LawError> {
 /// # Errors
 ///
 /// As [`law`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn errors(state: &Spherical, gains: &Gains) -> Result<Errors, LawError> {
     let o = with_state_gains(raw::errors, state, gains)?;
     Ok(Errors {
@@ -363,6 +365,7 @@ pub fn errors(state: &Spherical, gains: &Gains) -> Result<Errors, LawError> {
 /// # Errors
 ///
 /// As [`law`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn lyapunov(state: &Spherical, gains: &Gains) -> Result<f64, LawError> {
     let o = with_state_gains(raw::lyapunov, state, gains)?;
     output("V", o.v)
@@ -373,6 +376,7 @@ pub fn lyapunov(state: &Spherical, gains: &Gains) -> Result<f64, LawError> {
 /// # Errors
 ///
 /// As [`law`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn lyapunov_gradient(state: &Spherical, gains: &Gains) -> Result<[f64; 5], LawError> {
     let o = with_state_gains(raw::lyapunov_gradient, state, gains)?;
     Ok([
@@ -393,6 +397,7 @@ pub fn lyapunov_gradient(state: &Spherical, gains: &Gains) -> Result<[f64; 5], L
 /// # Errors
 ///
 /// As [`law`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn input_row(state: &Spherical, gains: &Gains) -> Result<[f64; 3], LawError> {
     let o = with_state_gains(raw::input_row, state, gains)?;
     Ok([
@@ -407,6 +412,7 @@ pub fn input_row(state: &Spherical, gains: &Gains) -> Result<[f64; 3], LawError>
 /// # Errors
 ///
 /// As [`law`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn decay(state: &Spherical, gains: &Gains) -> Result<f64, LawError> {
     let o = with_state_gains(raw::decay, state, gains)?;
     output("W", o.w)
@@ -419,6 +425,7 @@ pub fn decay(state: &Spherical, gains: &Gains) -> Result<f64, LawError> {
 /// # Errors
 ///
 /// As [`law`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn closed_loop_field(state: &Spherical, gains: &Gains) -> Result<[f64; 5], LawError> {
     let o = with_state_gains(raw::closed_loop_field, state, gains)?;
     field_array([o.rho_dot, o.delta_dot, o.gamma_dot, o.zeta_dot, o.theta_dot])
@@ -433,6 +440,7 @@ pub fn closed_loop_field(state: &Spherical, gains: &Gains) -> Result<[f64; 5], L
 ///
 /// As [`law`]; [`LawError::NonFinite`] (`"v"`, `"q"`, `"r_tilde"`) for a
 /// non-finite input.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn open_loop_field(state: &Spherical, inputs: [f64; 3]) -> Result<[f64; 5], LawError> {
     check_state(state)?;
     let [v, q, r_tilde] = inputs;
@@ -468,6 +476,7 @@ fn field_array(field: [f64; 5]) -> Result<[f64; 5], LawError> {
 /// through the target (horizontal range `<= AXIS_TOL * rho`, `rho > 0`), or so
 /// close to it that the result would be outside the domain D;
 /// [`LawError::NonFiniteOutput`] on overflow.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn cartesian_to_spherical(c: &Cartesian, target: &Target) -> Result<Spherical, LawError> {
     finite("x", c.x)?;
     finite("y", c.y)?;
@@ -525,6 +534,7 @@ pub fn cartesian_to_spherical(c: &Cartesian, target: &Target) -> Result<Spherica
 /// [`LawError::NonFinite`], [`LawError::NegativeRange`],
 /// [`LawError::OutsideDomain`] for a bad state or target;
 /// [`LawError::NonFiniteOutput`] on overflow.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn spherical_to_cartesian(s: &Spherical, target: &Target) -> Result<Cartesian, LawError> {
     check_state(s)?;
     check_target(target)?;

@@ -60,6 +60,7 @@ fn checked_spherical(s: Spherical) -> Result<Spherical, LawError> {
 /// `"target.x"`, ...), [`LawError::OnSingularAxis`] if the horizontal range
 /// is `<= AXIS_TOL * rho` with `rho > 0`, [`LawError::NonFiniteOutput`] if a
 /// difference overflows.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn cartesian_to_spherical(c: &Cartesian, target: &Target) -> Result<Spherical, LawError> {
     check_finite(&[
         ("x", c.x),
@@ -131,6 +132,7 @@ pub fn cartesian_to_spherical(c: &Cartesian, target: &Target) -> Result<Spherica
 /// [`LawError::NonFinite`] (state, then target), [`LawError::NegativeRange`],
 /// [`LawError::OutsideDomain`], [`LawError::NonFiniteOutput`] (`"x"`, `"y"`,
 /// `"z"`, `"psi"`, `"theta"`).
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn spherical_to_cartesian(s: &Spherical, target: &Target) -> Result<Cartesian, LawError> {
     check_finite(&[
         ("rho", s.rho),

@@ -297,6 +297,7 @@ fn checked_field(f: [f64; 5]) -> Result<[f64; 5], LawError> {
 /// [`LawError::NegativeRange`], [`LawError::OutsideDomain`] (checked in this
 /// order), and [`LawError::NonFiniteOutput`] naming the first of `v`, `q`,
 /// `r_tilde`, `r` that overflowed.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn law(s: &Spherical, g: &Gains) -> Result<Inputs, LawError> {
     check_state_and_gains(s, g)?;
     let t = Terms::new(s, g);
@@ -311,6 +312,7 @@ pub fn law(s: &Spherical, g: &Gains) -> Result<Inputs, LawError> {
 ///
 /// # Errors
 /// As [`law`] (validation only; `e1`, `e2` are finite for valid inputs).
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn errors(s: &Spherical, g: &Gains) -> Result<Errors, LawError> {
     check_state_and_gains(s, g)?;
     let t = Terms::new(s, g);
@@ -323,6 +325,7 @@ pub fn errors(s: &Spherical, g: &Gains) -> Result<Errors, LawError> {
 ///
 /// # Errors
 /// As [`law`]; `NonFiniteOutput { output: "V" }` on overflow.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn lyapunov(s: &Spherical, g: &Gains) -> Result<f64, LawError> {
     check_state_and_gains(s, g)?;
     let t = Terms::new(s, g);
@@ -343,6 +346,7 @@ pub fn lyapunov(s: &Spherical, g: &Gains) -> Result<f64, LawError> {
 ///
 /// # Errors
 /// As [`law`]; `NonFiniteOutput { output: "W" }` on overflow.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn decay(s: &Spherical, g: &Gains) -> Result<f64, LawError> {
     check_state_and_gains(s, g)?;
     let Gains { k1, k2, k3, k4, k5 } = *g;
@@ -368,6 +372,7 @@ pub fn decay(s: &Spherical, g: &Gains) -> Result<f64, LawError> {
 /// [`LawError::NonFinite`] (state, then `"v"`, `"q"`, `"r_tilde"`),
 /// [`LawError::NegativeRange`], [`LawError::OutsideDomain`],
 /// [`LawError::NonFiniteOutput`].
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn open_loop_field(s: &Spherical, input: [f64; 3]) -> Result<[f64; 5], LawError> {
     let [v, q, r_tilde] = input;
     check_finite(&[
@@ -396,6 +401,7 @@ pub fn open_loop_field(s: &Spherical, input: [f64; 3]) -> Result<[f64; 5], LawEr
 /// # Errors
 /// As [`law`], with `NonFiniteOutput` naming `"v"`, `"q"`, `"r_tilde"` or a
 /// field component.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn closed_loop_field(s: &Spherical, g: &Gains) -> Result<[f64; 5], LawError> {
     check_state_and_gains(s, g)?;
     let t = Terms::new(s, g);

@@ -49,6 +49,10 @@ pub const STEPS: &[Step] = &[
         name: "no_std build: cargo build -p nh3d-generated --no-default-features",
         run: step_no_std,
     },
+    Step {
+        name: "no-panic proof: probe binary, profile nopanic (fat LTO), both implementations",
+        run: step_no_panic,
+    },
 ];
 
 fn step_setup(ctx: &TestCtx) -> Result<(), Error> {
@@ -150,4 +154,24 @@ pub fn run(ctx: &TestCtx, steps: &[Step], keep_going: bool) -> Result<(), Error>
         eprintln!("\n{summary}");
         Err(Error::msg(summary))
     }
+}
+
+fn step_no_panic(ctx: &TestCtx) -> Result<(), Error> {
+    // no-panic turns any panic path left in a checked function into a link
+    // error, so building (linking) the probe is the proof; running it is a
+    // smoke test.
+    cargo(
+        &ctx.root,
+        &[
+            "run",
+            "--profile",
+            "nopanic",
+            "-p",
+            "nh3d-conformance",
+            "--features",
+            "no-panic",
+            "--bin",
+            "nopanic_probe",
+        ],
+    )
 }
