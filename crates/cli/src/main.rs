@@ -1,1 +1,69 @@
-fn main() {}
+//! `nh3d`: command line of the nh3d project.
+//!
+//! * `nh3d eval` evaluates the feedback law of Theorem 1 on CSV rows read
+//!   from standard input.
+//! * `nh3d simulate` reproduces the paper's simulation section (three
+//!   initial conditions, the paper's gains), writing one CSV per trajectory
+//!   and the figures as PNG and SVG.
+//!
+//! Exit codes: 0 success, 1 a row or a trajectory failed (or an I/O error),
+//! 2 a usage error (bad option, bad header).
+
+mod args;
+mod eval;
+mod fsutil;
+mod plot;
+mod simulate;
+
+use std::io::Write;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Proved feedback law for a 3D nonholonomic vehicle: evaluation and simulation.
+#[derive(Parser, Debug)]
+#[command(name = "nh3d", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Evaluate the law on CSV rows from stdin (header
+    /// `rho,delta,gamma,zeta,theta`, or `x,y,z,psi,theta` with
+    /// `--frame cartesian`); writes the rows plus
+    /// `v,q,r_tilde,r,V,e1,e2,status` to stdout.
+    Eval(eval::EvalArgs),
+    /// Simulate the closed loop (default: the paper's three initial
+    /// conditions and gains) and write trajectories and figures.
+    Simulate(simulate::SimulateArgs),
+}
+
+/// A usage error (exit code 2) or a run-time failure (exit code 1).
+#[derive(Debug)]
+pub enum CliError {
+    /// Bad arguments or input format: exit code 2.
+    Usage(String),
+    /// Something failed while running: exit code 1.
+    Failure(String),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Eval(a) => eval::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(CliError::Usage(msg)) => {
+            let _ = writeln!(std::io::stderr(), "nh3d: error: {msg}");
+            ExitCode::from(2)
+        }
+        Err(CliError::Failure(msg)) => {
+            let _ = writeln!(std::io::stderr(), "nh3d: error: {msg}");
+            ExitCode::from(1)
+        }
+    }
+}

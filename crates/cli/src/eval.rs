@@ -1,0 +1,276 @@
+//! `nh3d eval`: the law on CSV rows, streamed from stdin to stdout.
+
+use std::io::{self, BufRead, BufWriter, Write};
+use std::process::ExitCode;
+
+use clap::{Args, ValueEnum};
+
+use crate::args::{parse_gains, parse_tuple, PAPER_GAINS};
+use crate::CliError;
+
+/// Frame of the input rows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Frame {
+    /// `rho,delta,gamma,zeta,theta` relative to the target.
+    Spherical,
+    /// `x,y,z,psi,theta`, converted relative to `--target` (no unwrapping:
+    /// each row is independent).
+    Cartesian,
+}
+
+/// Which implementation of the law to evaluate.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Impl {
+    /// The shipped, generated crate `nh3d-generated`.
+    Generated,
+    /// The hand-written reference `nh3d-law`.
+    Reference,
+}
+
+/// Options of `nh3d eval`.
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Gains `k1,k2,k3,k4,k5` (each finite and > 0).
+    #[arg(long, default_value = PAPER_GAINS, allow_hyphen_values = true)]
+    gains: String,
+    /// Frame of the input columns.
+    #[arg(long, value_enum, default_value_t = Frame::Spherical)]
+    frame: Frame,
+    /// Target pose `x,y,z,psi,theta` (only with `--frame cartesian`).
+    #[arg(long, allow_hyphen_values = true)]
+    target: Option<String>,
+    /// Implementation of the law.
+    #[arg(long = "impl", value_enum, default_value_t = Impl::Generated)]
+    implementation: Impl,
+}
+
+const SPH_HEADER: [&str; 5] = ["rho", "delta", "gamma", "zeta", "theta"];
+const CART_HEADER: [&str; 5] = ["x", "y", "z", "psi", "theta"];
+const OUT_COLUMNS: &str = "v,q,r_tilde,r,V,e1,e2,status";
+
+/// `v, q, r_tilde, r, V, e1, e2`.
+type Outputs = [f64; 7];
+
+macro_rules! eval_with {
+    ($m:ident, $row:expr, $frame:expr, $target:expr, $gains:expr) => {{
+        let row: [f64; 5] = $row;
+        let k: [f64; 5] = $gains;
+        let t: [f64; 5] = $target;
+        let gains = $m::Gains {
+            k1: k[0],
+            k2: k[1],
+            k3: k[2],
+            k4: k[3],
+            k5: k[4],
+        };
+        let state = match $frame {
+            Frame::Spherical => Ok($m::Spherical {
+                rho: row[0],
+                delta: row[1],
+                gamma: row[2],
+                zeta: row[3],
+                theta: row[4],
+            }),
+            Frame::Cartesian => $m::cartesian_to_spherical(
+                &$m::Cartesian {
+                    x: row[0],
+                    y: row[1],
+                    z: row[2],
+                    psi: row[3],
+                    theta: row[4],
+                },
+                &$m::Target {
+                    x: t[0],
+                    y: t[1],
+                    z: t[2],
+                    psi: t[3],
+                    theta: t[4],
+                },
+            ),
+        };
+        state
+            .and_then(|s| {
+                let u = $m::law(&s, &gains)?;
+                let v = $m::lyapunov(&s, &gains)?;
+                let e = $m::errors(&s, &gains)?;
+                Ok([u.v, u.q, u.r_tilde, u.r, v, e.e1, e.e2])
+            })
+            .map_err(|e| e.kind())
+    }};
+}
+
+fn evaluate(
+    imp: Impl,
+    row: [f64; 5],
+    frame: Frame,
+    target: [f64; 5],
+    gains: [f64; 5],
+) -> Result<Outputs, &'static str> {
+    match imp {
+        Impl::Generated => eval_with!(nh3d_generated, row, frame, target, gains),
+        Impl::Reference => eval_with!(nh3d_law, row, frame, target, gains),
+    }
+}
+
+/// Formats a number with 17 significant digits (round-trips exactly).
+pub fn num(x: f64) -> String {
+    format!("{x:.16e}")
+}
+
+/// Strips a trailing `\n` / `\r\n`.
+fn chomp(line: &mut Vec<u8>) {
+    if line.last() == Some(&b'\n') {
+        line.pop();
+        if line.last() == Some(&b'\r') {
+            line.pop();
+        }
+    }
+}
+
+/// Parses one data row: `Err((column, message))` (column 1-based, 0 for the row).
+fn parse_row(line: &[u8], names: &[&str; 5]) -> Result<[f64; 5], (usize, String)> {
+    let text = std::str::from_utf8(line)
+        .map_err(|e| (0, format!("invalid UTF-8 at byte {}", e.valid_up_to())))?;
+    let fields: Vec<&str> = text.split(',').collect();
+    if fields.len() != 5 {
+        return Err((0, format!("expected 5 fields, got {}", fields.len())));
+    }
+    let mut out = [0.0; 5];
+    for (i, f) in fields.iter().enumerate() {
+        out[i] = f.trim().parse::<f64>().map_err(|_| {
+            let shown: String = f.trim().chars().take(40).collect();
+            (i + 1, format!("{} = {shown:?} is not a number", names[i]))
+        })?;
+    }
+    Ok(out)
+}
+
+/// Runs `nh3d eval`.
+pub fn run(a: &EvalArgs) -> Result<ExitCode, CliError> {
+    let gains = parse_gains(&a.gains).map_err(CliError::Usage)?;
+    let gains = [gains.k1, gains.k2, gains.k3, gains.k4, gains.k5];
+    let target = match (&a.target, a.frame) {
+        (None, _) => [0.0; 5],
+        (Some(t), Frame::Cartesian) => {
+            parse_tuple("--target", CART_HEADER, t).map_err(CliError::Usage)?
+        }
+        (Some(_), Frame::Spherical) => {
+            return Err(CliError::Usage(
+                "--target is only meaningful with --frame cartesian".into(),
+            ))
+        }
+    };
+    let names = match a.frame {
+        Frame::Spherical => SPH_HEADER,
+        Frame::Cartesian => CART_HEADER,
+    };
+    let stdin = io::stdin();
+    let mut input = stdin.lock();
+    let stdout = io::stdout();
+    let mut out = BufWriter::new(stdout.lock());
+    let io_err = |e: io::Error| CliError::Failure(format!("I/O error: {e}"));
+
+    let mut line = Vec::new();
+    if input.read_until(b'\n', &mut line).map_err(io_err)? == 0 {
+        return Err(CliError::Usage(format!(
+            "empty input: expected the header {}",
+            names.join(",")
+        )));
+    }
+    chomp(&mut line);
+    let header_ok = std::str::from_utf8(&line)
+        .map(|h| {
+            let h = h.trim_start_matches('\u{feff}');
+            h.split(',').map(str::trim).eq(names.iter().copied())
+        })
+        .unwrap_or(false);
+    if !header_ok {
+        let shown: String = String::from_utf8_lossy(&line).chars().take(80).collect();
+        return Err(CliError::Usage(format!(
+            "bad header {shown:?}: expected {} (for --frame {})",
+            names.join(","),
+            match a.frame {
+                Frame::Spherical => "spherical",
+                Frame::Cartesian => "cartesian",
+            }
+        )));
+    }
+    writeln!(out, "{},{OUT_COLUMNS}", names.join(",")).map_err(io_err)?;
+
+    let mut all_ok = true;
+    let mut row_no = 0usize;
+    loop {
+        line.clear();
+        if input.read_until(b'\n', &mut line).map_err(io_err)? == 0 {
+            break;
+        }
+        row_no += 1;
+        chomp(&mut line);
+        if line.iter().all(u8::is_ascii_whitespace) {
+            continue;
+        }
+        let text = match parse_row(&line, &names) {
+            Err((col, msg)) => {
+                all_ok = false;
+                if col == 0 {
+                    let _ = writeln!(
+                        io::stderr(),
+                        "nh3d eval: row {row_no} (line {}): parse error: {msg}",
+                        row_no + 1
+                    );
+                } else {
+                    let _ = writeln!(
+                        io::stderr(),
+                        "nh3d eval: row {row_no} (line {}), column {col}: parse error: {msg}",
+                        row_no + 1
+                    );
+                }
+                ",,,,,,,,,,,,parse-error".to_string()
+            }
+            Ok(row) => {
+                let inputs: Vec<String> = row.iter().map(|&x| num(x)).collect();
+                match evaluate(a.implementation, row, a.frame, target, gains) {
+                    Ok(o) => {
+                        let outs: Vec<String> = o.iter().map(|&x| num(x)).collect();
+                        format!("{},{},ok", inputs.join(","), outs.join(","))
+                    }
+                    Err(kind) => {
+                        all_ok = false;
+                        format!("{},,,,,,,,{kind}", inputs.join(","))
+                    }
+                }
+            }
+        };
+        writeln!(out, "{text}").map_err(io_err)?;
+    }
+    out.flush().map_err(io_err)?;
+    Ok(if all_ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows() {
+        assert_eq!(
+            parse_row(b"1,2,3,4,5", &SPH_HEADER).unwrap(),
+            [1.0, 2.0, 3.0, 4.0, 5.0]
+        );
+        assert_eq!(parse_row(b"1,2,3,4", &SPH_HEADER).unwrap_err().0, 0);
+        assert_eq!(parse_row(b"1,2,x,4,5", &SPH_HEADER).unwrap_err().0, 3);
+        assert_eq!(parse_row(b"1,2,\xff,4,5", &SPH_HEADER).unwrap_err().0, 0);
+        let x = 0.1f64 + 0.2;
+        assert_eq!(num(x).parse::<f64>().unwrap(), x);
+    }
+
+    #[test]
+    fn same_row_shape() {
+        // A parse-error row has the same number of fields as an ok row.
+        assert_eq!(",,,,,,,,,,,,parse-error".split(',').count(), 13);
+    }
+}

@@ -1,0 +1,333 @@
+//! End-to-end tests of the `nh3d` binary.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_nh3d");
+
+fn run(args: &[&str], stdin: &[u8]) -> Output {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn nh3d");
+    // The binary may exit (usage error) before reading its input.
+    let _ = child.stdin.take().unwrap().write_all(stdin);
+    child.wait_with_output().unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("cli-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// Parses a CSV produced by the binary: header and rows of fields.
+fn csv(s: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut lines = s.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    (header, rows)
+}
+
+const ROWS: &str = "rho,delta,gamma,zeta,theta\n\
+    1,0.5,-0.3,0.2,0.1\n\
+    0.1,3.5,-7,-1.2,2.5\n\
+    0,0,0,0,0\n\
+    2.5,-1e-3,1e-9,0.7853981633974483,-1.5707963267948966\n";
+
+#[test]
+fn eval_round_trip_and_implementations_agree() {
+    let gen = run(&["eval"], ROWS.as_bytes());
+    let reference = run(&["eval", "--impl", "reference"], ROWS.as_bytes());
+    assert_eq!(gen.status.code(), Some(0), "{}", text(&gen.stderr));
+    assert_eq!(
+        reference.status.code(),
+        Some(0),
+        "{}",
+        text(&reference.stderr)
+    );
+    let (h, g_rows) = csv(&text(&gen.stdout));
+    let (h2, r_rows) = csv(&text(&reference.stdout));
+    assert_eq!(
+        h.join(","),
+        "rho,delta,gamma,zeta,theta,v,q,r_tilde,r,V,e1,e2,status"
+    );
+    assert_eq!(h, h2);
+    assert_eq!(g_rows.len(), 4);
+    let gains = nh3d_generated::Gains::PAPER;
+    for ((g, r), line) in g_rows.iter().zip(&r_rows).zip(ROWS.lines().skip(1)) {
+        assert_eq!(g[12], "ok");
+        assert_eq!(r[12], "ok");
+        let input: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        let echoed: Vec<f64> = g[..5].iter().map(|x| x.parse().unwrap()).collect();
+        // The printed inputs round-trip exactly.
+        assert_eq!(input, echoed);
+        let s = nh3d_generated::Spherical::from_array(input.clone().try_into().unwrap());
+        let u = nh3d_generated::law(&s, &gains).unwrap();
+        let v = nh3d_generated::lyapunov(&s, &gains).unwrap();
+        let e = nh3d_generated::errors(&s, &gains).unwrap();
+        let expect = [u.v, u.q, u.r_tilde, u.r, v, e.e1, e.e2];
+        for k in 0..7 {
+            let gv: f64 = g[5 + k].parse().unwrap();
+            let rv: f64 = r[5 + k].parse().unwrap();
+            // Bit-exact round trip of the generated law's outputs.
+            assert_eq!(gv.to_bits(), expect[k].to_bits(), "column {k}");
+            assert!(
+                (gv - rv).abs() <= 1e-12 * (1.0 + gv.abs()),
+                "generated {gv} vs reference {rv} in column {k}"
+            );
+        }
+    }
+}
+
+#[test]
+fn eval_cartesian_frame_with_target() {
+    let out = run(
+        &["eval", "--frame", "cartesian", "--target", "-1,0,0.5,0,0"],
+        b"x,y,z,psi,theta\n1,1,1,0.3,0.1\n-1,0,2,0,0\n",
+    );
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    let (h, rows) = csv(&text(&out.stdout));
+    assert_eq!(h[..5].join(","), "x,y,z,psi,theta");
+    assert_eq!(rows[0][12], "ok");
+    assert_eq!(rows[1][12], "singular-axis");
+    assert!(rows[1][5..12].iter().all(String::is_empty));
+}
+
+#[test]
+fn eval_bad_rows_give_status_and_exit_1() {
+    let input = b"rho,delta,gamma,zeta,theta\n1,0,0,0,0\n1,0,x,0,0\n1,2\n1,0,0,2,0\n\xff\xfe\x00,1,1,1,1\n1,inf,0,0,0\n";
+    let out = run(&["eval"], input);
+    assert_eq!(out.status.code(), Some(1));
+    let (_, rows) = csv(&text(&out.stdout));
+    let status: Vec<&str> = rows.iter().map(|r| r[r.len() - 1].as_str()).collect();
+    assert_eq!(
+        status,
+        [
+            "ok",
+            "parse-error",
+            "parse-error",
+            "outside-domain",
+            "parse-error",
+            "non-finite"
+        ]
+    );
+    for r in &rows {
+        assert_eq!(r.len(), 13);
+    }
+    assert!(rows[1][5..12].iter().all(String::is_empty));
+    let err = text(&out.stderr);
+    assert!(err.contains("row 2") && err.contains("column 3"), "{err}");
+    assert!(
+        err.contains("row 3") && err.contains("expected 5 fields"),
+        "{err}"
+    );
+    assert!(err.contains("row 5") && err.contains("UTF-8"), "{err}");
+}
+
+#[test]
+fn eval_usage_errors_exit_2() {
+    let out = run(&["eval"], b"rho,delta,gamma\n1,2,3\n");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("bad header"));
+    let out = run(&["eval", "--frame", "cartesian"], ROWS.as_bytes());
+    assert_eq!(out.status.code(), Some(2));
+    let out = run(&["eval", "--gains", "1,1,1,1,-1"], ROWS.as_bytes());
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("k5"));
+    let out = run(&["eval", "--gains", "1,1,1"], ROWS.as_bytes());
+    assert_eq!(out.status.code(), Some(2));
+    let out = run(&["eval"], b"");
+    assert_eq!(out.status.code(), Some(2));
+    let out = run(&["eval"], b"\xff\xff\n");
+    assert_eq!(out.status.code(), Some(2));
+}
+
+struct Traj {
+    t: Vec<f64>,
+    cols: Vec<Vec<f64>>,
+}
+
+fn read_traj(path: &Path) -> Traj {
+    let s = std::fs::read_to_string(path).unwrap();
+    let (h, rows) = csv(&s);
+    assert_eq!(
+        h.join(","),
+        "t,x,y,z,psi,theta,rho,delta,gamma,zeta,v,q,r,V"
+    );
+    let cols: Vec<Vec<f64>> = rows
+        .iter()
+        .map(|r| r.iter().map(|x| x.parse::<f64>().unwrap()).collect())
+        .collect();
+    Traj {
+        t: cols.iter().map(|r| r[0]).collect(),
+        cols,
+    }
+}
+
+const FIGS: [&str; 5] = [
+    "paths_3d",
+    "inputs",
+    "spherical_states",
+    "cartesian_states",
+    "lyapunov",
+];
+
+#[test]
+fn simulate_default_reproduces_the_paper() {
+    let dir = tmp("default");
+    let out = run(&["simulate", "--out", dir.to_str().unwrap()], b"");
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert_eq!(
+        stdout.matches("V <= V(0) exp(-2ct): yes").count(),
+        3,
+        "{stdout}"
+    );
+    // c = min{k1, k1 k2, k1 k3, k4, k5} for the paper's gains.
+    let c: f64 = 0.6f64.min(0.3).min(0.15).min(1.0).min(0.5);
+    for i in 1..=3 {
+        let tr = read_traj(&dir.join(format!("traj_{i}.csv")));
+        assert!(tr.t.len() > 100);
+        let v0 = tr.cols[0][13];
+        let v_end = tr.cols.last().unwrap()[13];
+        assert!(v_end < 1e-6 * v0, "IC {i}: final V {v_end} vs V(0) {v0}");
+        for (t, r) in tr.t.iter().zip(&tr.cols) {
+            let bound = v0 * (-2.0 * c * t).exp() * (1.0 + 1e-6);
+            assert!(r[13] <= bound, "IC {i}: V({t}) = {} above {bound}", r[13]);
+            // zeta stays away from the barrier.
+            assert!(r[9].abs() < 1.4, "IC {i}: zeta({t}) = {}", r[9]);
+        }
+    }
+    for f in FIGS {
+        for ext in ["png", "svg"] {
+            let p = dir.join(format!("{f}.{ext}"));
+            let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 1000, "{} missing or empty", p.display());
+        }
+    }
+    // No temporary files left behind.
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.starts_with(".tmp"), "leftover {name}");
+    }
+}
+
+#[test]
+fn simulate_bad_ic_writes_nothing() {
+    for ic in [
+        "cart:0,0,1,0,0",
+        "sph:1,0,0,1.5707963267948966,0",
+        "sph:1,nan,0,0,0",
+        "sph:1,2,3",
+        "cart:inf,0,0,0,0",
+    ] {
+        let dir = tmp("bad-ic");
+        let out = run(
+            &["simulate", "--ic", ic, "--out", dir.to_str().unwrap()],
+            b"",
+        );
+        assert_ne!(out.status.code(), Some(0), "{ic}");
+        assert!(
+            text(&out.stderr).contains("--ic"),
+            "{ic}: {}",
+            text(&out.stderr)
+        );
+        let n = std::fs::read_dir(&dir).map(|d| d.count()).unwrap_or(0);
+        assert_eq!(n, 0, "{ic}: output written");
+    }
+    let dir = tmp("bad-gains");
+    let out = run(
+        &[
+            "simulate",
+            "--gains",
+            "1,1,0,1,1",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!dir.exists());
+    // --out below a regular file cannot be created.
+    let file = tmp("a-file");
+    std::fs::write(&file, b"x").unwrap();
+    let out = run(
+        &["simulate", "--out", file.join("sub").to_str().unwrap()],
+        b"",
+    );
+    assert_ne!(out.status.code(), Some(0));
+    assert!(text(&out.stderr).contains("output directory"));
+}
+
+const THETA_1: &str =
+    "sph:1,-1.5707963267948966,-2.356194490192345,0.7853981633974483,0.7853981633974483";
+
+#[test]
+fn cartesian_plant_agrees_with_spherical() {
+    let mut last = Vec::new();
+    for plant in ["spherical", "cartesian"] {
+        let dir = tmp(&format!("plant-{plant}"));
+        let out = run(
+            &[
+                "simulate",
+                "--ic",
+                THETA_1,
+                "--t-end",
+                "10",
+                "--plant",
+                plant,
+                "--out",
+                dir.to_str().unwrap(),
+            ],
+            b"",
+        );
+        assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+        let tr = read_traj(&dir.join("traj_1.csv"));
+        assert_eq!(*tr.t.last().unwrap(), 10.0);
+        last.push(tr.cols.last().unwrap().clone());
+    }
+    // Columns 1..=3 are x, y, z.
+    for (k, (a, b)) in last[0].iter().zip(&last[1]).enumerate().take(4).skip(1) {
+        assert!((a - b).abs() < 1e-6, "column {k}: {a} vs {b}");
+    }
+}
+
+#[test]
+fn sampled_data_100hz_converges() {
+    let dir = tmp("zoh");
+    let out = run(
+        &[
+            "simulate",
+            "--plant",
+            "cartesian",
+            "--rate",
+            "100",
+            "--ic",
+            THETA_1,
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let tr = read_traj(&dir.join("traj_1.csv"));
+    let v0 = tr.cols[0][13];
+    let v_end = tr.cols.last().unwrap()[13];
+    assert!(v_end < 1e-6 * v0, "final V {v_end} vs V(0) {v0}");
+}
