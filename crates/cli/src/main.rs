@@ -51,6 +51,7 @@ pub enum CliError {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    plot::register_fonts();
     let result = match cli.command {
         Command::Eval(a) => eval::run(&a),
         Command::Simulate(a) => simulate::run(&a),

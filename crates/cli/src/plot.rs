@@ -31,12 +31,27 @@ fn color(i: usize) -> RGBColor {
 
 const FONT: &str = "sans-serif";
 
-fn register_fonts() {
+/// Registers the embedded DejaVu fonts for plotters' `ab_glyph` text
+/// backend under the generic family names (`sans-serif`, `serif`,
+/// `monospace`). With `ab_glyph` enabled, drawing text in a family that was
+/// not registered fails with `FontUnavailable` (also on the SVG backend,
+/// which measures text), so this runs at start-up for every subcommand.
+pub fn register_fonts() {
     static ONCE: Once = Once::new();
     ONCE.call_once(|| {
-        // The embedded font is a valid TrueType file; a failure here would
-        // only degrade text, which the rendering then reports as an error.
-        let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+        // The embedded fonts are valid TrueType files; a failure here would
+        // only make text drawing fail later, which is then reported.
+        let fonts: [(&str, FontStyle, &'static [u8]); 6] = [
+            (FONT, FontStyle::Normal, dejavu::sans::regular()),
+            (FONT, FontStyle::Bold, dejavu::sans::bold()),
+            (FONT, FontStyle::Oblique, dejavu::sans::oblique()),
+            (FONT, FontStyle::Italic, dejavu::sans::oblique()),
+            ("serif", FontStyle::Normal, dejavu::serif::regular()),
+            ("monospace", FontStyle::Normal, dejavu::sans_mono::regular()),
+        ];
+        for (name, style, bytes) in fonts {
+            let _ = plotters::style::register_font(name, style, bytes);
+        }
     });
 }
 

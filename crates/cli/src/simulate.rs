@@ -481,7 +481,7 @@ pub struct Summary {
     pub peak: [f64; 3],
     /// Whether V(t) <= V(0) exp(-2ct) (1 + 1e-6) at every row.
     pub under_bound: bool,
-    /// Largest V(t) / (V(0) exp(-2ct)).
+    /// Largest V(t) / (V(0) exp(-2ct)) over the rows with t > 0.
     pub worst_ratio: f64,
 }
 
@@ -496,7 +496,7 @@ pub fn summarize(tr: &Trajectory, c: f64) -> Summary {
             *p = p.max(u.abs());
         }
         let bound = v0 * (-2.0 * c * r.t).exp();
-        if bound > 0.0 {
+        if bound > 0.0 && r.t > 0.0 {
             worst = worst.max(r.v / bound);
         }
         if t_1e6.is_none() && r.v <= 1e-6 {
@@ -626,7 +626,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
         let _ = writeln!(
             report,
             "IC {} [{}]: {end}; final V = {:.3e}; V <= 1e-6 at t = {}; peak |v| = {:.4}, |q| = {:.4}, |r| = {:.4}; \
-             V <= V(0) exp(-2ct): {} (max ratio {:.6})",
+             V <= V(0) exp(-2ct): {} (max V/bound over t > 0: {:.4})",
             i + 1,
             tr.ic.label,
             s.final_v,
