@@ -1,0 +1,285 @@
+//! Side-by-side timing of the nh3d law implementations.
+//!
+//! `cargo run --release -p nh3d-bench --bin law_bench [ROUNDS]`
+//!
+//! The same 1024 seeded states of D for every implementation; each round times
+//! one full pass per implementation, in an order rotated every round, so slow
+//! drifts of a shared, noisy machine hit all implementations alike. Reported:
+//! medians over rounds of ns per evaluation, and medians of the per-round
+//! ratios. The last two lines are ratios of medians (generated checked law
+//! over the other; smaller is faster).
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use nh3d_bench::{
+    casadi_law, generated_law, generated_raw, generated_raw_std, pass, random_states,
+    reference_law, LawFn, N_STATES, PAPER_GAINS, SEED,
+};
+
+fn median(xs: &[f64]) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn quantile(xs: &[f64], q: f64) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Each implementation gets its own non-inlined pass so that the Rust laws are
+/// inlined into their loop (as a user's code would), and the C is an ordinary
+/// external call (no cross-language LTO).
+macro_rules! timed_pass {
+    ($name:ident, $f:path) => {
+        #[inline(never)]
+        fn $name(states: &[[f64; 5]], out: &mut [[f64; 3]]) -> f64 {
+            let t = Instant::now();
+            pass($f, states, PAPER_GAINS, out);
+            t.elapsed().as_nanos() as f64 / states.len() as f64
+        }
+    };
+}
+timed_pass!(pass_generated, generated_law);
+timed_pass!(pass_raw, generated_raw);
+timed_pass!(pass_reference, reference_law);
+timed_pass!(pass_casadi, casadi_law);
+timed_pass!(pass_raw_std, generated_raw_std);
+
+type PassFn = fn(&[[f64; 5]], &mut [[f64; 3]]) -> f64;
+
+/// Interleaved rounds over `impls`; returns ns/eval per round per impl.
+fn run_rounds(impls: &[PassFn], states: &[[f64; 5]], rounds: usize) -> Vec<Vec<f64>> {
+    let mut out = vec![[0.0; 3]; states.len()];
+    for f in impls {
+        for _ in 0..20 {
+            f(states, &mut out); // warm-up
+        }
+    }
+    let mut ns = vec![Vec::with_capacity(rounds); impls.len()];
+    for r in 0..rounds {
+        for j in 0..impls.len() {
+            let i = (r + j) % impls.len();
+            ns[i].push(impls[i](states, &mut out));
+        }
+    }
+    ns
+}
+
+// ---------------------------------------------------------------- math micro
+
+type Unary = fn(f64) -> f64;
+
+macro_rules! timed_unary {
+    ($name:ident, $f:expr) => {
+        #[inline(never)]
+        fn $name(xs: &[f64]) -> f64 {
+            let t = Instant::now();
+            let mut acc = 0.0;
+            for &x in xs {
+                acc += ($f as Unary)(black_box(x));
+            }
+            black_box(acc);
+            t.elapsed().as_nanos() as f64 / xs.len() as f64
+        }
+    };
+}
+timed_unary!(m_libm_sin, libm::sin);
+timed_unary!(m_std_sin, f64::sin);
+timed_unary!(m_libm_cos, libm::cos);
+timed_unary!(m_std_cos, f64::cos);
+timed_unary!(m_libm_atan, libm::atan);
+timed_unary!(m_std_atan, f64::atan);
+timed_unary!(m_libm_sqrt, libm::sqrt);
+timed_unary!(m_std_sqrt, f64::sqrt);
+timed_unary!(m_libm_sincos, |x| {
+    let (s, c) = libm::sincos(x);
+    s + c
+});
+timed_unary!(m_libm_sin_plus_cos, |x| libm::sin(x) + libm::cos(x));
+timed_unary!(m_std_sin_cos, |x| {
+    let (s, c) = f64::sin_cos(x);
+    s + c
+});
+
+/// Count `needle` in the body of `pub fn law(` of a Rust source, or in the C.
+fn count(body: &str, needle: &str) -> usize {
+    body.matches(needle).count()
+}
+
+fn law_body(raw: &str) -> &str {
+    let i = raw.find("pub fn law(").expect("law in raw.rs");
+    let j = raw[i..].find("\n}\n").expect("end of law") + i;
+    &raw[i..j]
+}
+
+fn main() {
+    let rounds: usize = std::env::args()
+        .nth(1)
+        .map(|a| a.parse().expect("ROUNDS must be an integer"))
+        .unwrap_or(400);
+    let states = random_states(N_STATES, SEED);
+
+    // Sanity: every implementation gives the same numbers on these states.
+    for s in &states {
+        let g = generated_law(*s, PAPER_GAINS);
+        for (name, f) in [
+            ("raw", generated_raw as LawFn),
+            ("reference", reference_law),
+            ("casadi", casadi_law),
+            ("raw_std", generated_raw_std),
+        ] {
+            let o = f(*s, PAPER_GAINS);
+            let d = ((o[0] - g[0]).powi(2) + (o[1] - g[1]).powi(2) + (o[2] - g[2]).powi(2)).sqrt();
+            let n = (g[0].powi(2) + g[1].powi(2) + g[2].powi(2)).sqrt();
+            assert!(d <= 1e-12 * n, "{name} disagrees at {s:?}");
+        }
+    }
+
+    println!(
+        "nh3d law benchmark: {N_STATES} states of D (seed {SEED:#x}), paper gains, \
+         {rounds} interleaved rounds, rotated order"
+    );
+    println!("CasADi C: gcc -O3 -march=native via cc (build.rs); Rust: cargo --release");
+    println!();
+
+    let names = [
+        "generated law (checked)",
+        "generated raw::law",
+        "reference nh3d_law::law",
+        "CasADi C",
+        "experiment: raw::law, std math",
+    ];
+    let impls: [PassFn; 5] = [pass_generated, pass_raw, pass_reference, pass_casadi, pass_raw_std];
+    let ns = run_rounds(&impls, &states, rounds);
+    let med: Vec<f64> = ns.iter().map(|v| median(v)).collect();
+
+    println!(
+        "{:<32} {:>9} {:>9} {:>9}   {:>22}",
+        "implementation", "median", "p10", "p90", "median per-round ratio"
+    );
+    println!("{:<32} {:>9} {:>9} {:>9}   {:>22}", "", "ns/eval", "ns/eval", "ns/eval", "generated / this");
+    for (i, name) in names.iter().enumerate() {
+        let ratios: Vec<f64> = ns[0].iter().zip(&ns[i]).map(|(g, o)| g / o).collect();
+        println!(
+            "{:<32} {:>9.2} {:>9.2} {:>9.2}   {:>22.3}",
+            name,
+            med[i],
+            quantile(&ns[i], 0.1),
+            quantile(&ns[i], 0.9),
+            median(&ratios)
+        );
+    }
+    let ratio_raw_c: Vec<f64> = ns[1].iter().zip(&ns[3]).map(|(g, o)| g / o).collect();
+    let ratio_std_c: Vec<f64> = ns[4].iter().zip(&ns[3]).map(|(g, o)| g / o).collect();
+    println!("median per-round ratio raw::law / CasADi C:          {:.3}", median(&ratio_raw_c));
+    println!("median per-round ratio raw::law(std math) / CasADi C: {:.3}", median(&ratio_std_c));
+    println!();
+
+    // ------------------------------------------------------------ profile
+    let raw_src = include_str!("../../../../generated/src/raw.rs");
+    let body = law_body(raw_src);
+    let c_src = include_str!("../../casadi/nh3d_casadi_law.c");
+    let kinds = ["sin(", "cos(", "tan(", "atan(", "sqrt("];
+    println!("math calls per evaluation (static count; sinc = 1 sin + 1 fabs):");
+    let sinc = count(body, "primitives::sinc(");
+    let gen_counts: Vec<usize> = kinds
+        .iter()
+        .map(|k| count(body, &format!("libm::{k}")) + if *k == "sin(" { sinc } else { 0 })
+        .collect();
+    let c_counts: Vec<usize> = kinds
+        .iter()
+        .map(|k| {
+            // whole-word C calls: preceded by '=' in CasADi's `aNN=sin(aMM);`
+            count(c_src, &format!("={k}"))
+        })
+        .collect();
+    println!("  {:<8} {:>22} {:>10}", "call", "generated raw::law", "CasADi C");
+    for (k, (g, c)) in kinds.iter().zip(gen_counts.iter().zip(&c_counts)) {
+        println!("  {:<8} {:>22} {:>10}", k.trim_end_matches('('), g, c);
+    }
+    println!(
+        "  {:<8} {:>22} {:>10}",
+        "total",
+        gen_counts.iter().sum::<usize>(),
+        c_counts.iter().sum::<usize>()
+    );
+    println!("  (generated uses libm 0.2 (musl-derived); CasADi C and Rust std use the platform libm, glibc here)");
+    println!();
+
+    // Math micro-benchmark on the argument ranges the law sees.
+    let mut rng_states = random_states(N_STATES, SEED ^ 1);
+    let angles: Vec<f64> = rng_states.iter().map(|s| s[2]).collect(); // (-pi, pi)
+    let atan_args: Vec<f64> = rng_states.iter_mut().map(|s| 3.0 * s[1]).collect(); // (-3pi, 3pi)
+    let sqrt_args: Vec<f64> = rng_states.iter().map(|s| 1.0 + s[0]).collect(); // (1, 11]
+    type MicroFn = fn(&[f64]) -> f64;
+    let micro: [(&str, MicroFn, &[f64]); 11] = [
+        ("libm::sin", m_libm_sin, &angles),
+        ("f64::sin (std)", m_std_sin, &angles),
+        ("libm::cos", m_libm_cos, &angles),
+        ("f64::cos (std)", m_std_cos, &angles),
+        ("libm::atan", m_libm_atan, &atan_args),
+        ("f64::atan (std)", m_std_atan, &atan_args),
+        ("libm::sqrt", m_libm_sqrt, &sqrt_args),
+        ("f64::sqrt (std)", m_std_sqrt, &sqrt_args),
+        ("libm::sin + libm::cos", m_libm_sin_plus_cos, &angles),
+        ("libm::sincos", m_libm_sincos, &angles),
+        ("f64::sin_cos (std)", m_std_sin_cos, &angles),
+    ];
+    let mut mns: Vec<Vec<f64>> = vec![Vec::new(); micro.len()];
+    for (_, f, xs) in &micro {
+        for _ in 0..20 {
+            f(xs);
+        }
+    }
+    for r in 0..rounds {
+        for j in 0..micro.len() {
+            let i = (r + j) % micro.len();
+            mns[i].push((micro[i].1)(micro[i].2));
+        }
+    }
+    let mmed: Vec<f64> = mns.iter().map(|v| median(v)).collect();
+    println!("math micro-benchmark ({N_STATES} args, {rounds} interleaved rounds; ns/call, median):");
+    for (i, (name, _, _)) in micro.iter().enumerate() {
+        println!("  {:<24} {:>7.2}", name, mmed[i]);
+    }
+    let ratio = |a: usize, b: usize| -> f64 {
+        median(&mns[a].iter().zip(&mns[b]).map(|(x, y)| x / y).collect::<Vec<_>>())
+    };
+    println!(
+        "  libm/std median per-round ratio: sin {:.2}, cos {:.2}, atan {:.2}, sqrt {:.2}",
+        ratio(0, 1),
+        ratio(2, 3),
+        ratio(4, 5),
+        ratio(6, 7)
+    );
+    // Predicted saving of routing generated math to std, from the micro numbers.
+    let saving = gen_counts[0] as f64 * (mmed[0] - mmed[1])
+        + gen_counts[1] as f64 * (mmed[2] - mmed[3])
+        + gen_counts[3] as f64 * (mmed[4] - mmed[5])
+        + gen_counts[4] as f64 * (mmed[6] - mmed[7]);
+    println!(
+        "  predicted saving of std math in raw::law: {:.1} ns/eval (measured: {:.1})",
+        saving,
+        med[1] - med[4]
+    );
+    println!(
+        "  math share of raw::law (libm micro costs x counts): {:.1} of {:.1} ns/eval",
+        gen_counts[0] as f64 * mmed[0]
+            + gen_counts[1] as f64 * mmed[2]
+            + gen_counts[3] as f64 * mmed[4]
+            + gen_counts[4] as f64 * mmed[6],
+        med[1]
+    );
+    println!();
+    println!("goal (issue): generated_vs_casadi_c <= 0.5");
+    println!("generated_vs_reference: {:.3}", med[0] / med[2]);
+    println!("generated_vs_casadi_c: {:.3}", med[0] / med[3]);
+}
