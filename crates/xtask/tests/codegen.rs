@@ -271,6 +271,7 @@ missing_docs = "warn"
 
 [workspace.dependencies]
 libm = "0.2.16"
+no-panic = "0.1.37"
 "#;
     std::fs::write(ws.join("Cargo.toml"), root_manifest).unwrap();
     std::fs::write(ws.join("generated/ir.json"), fixture()).unwrap();
@@ -282,7 +283,6 @@ libm = "0.2.16"
         &target,
         &[
             "build",
-            "--offline",
             "-p",
             "nh3d-generated",
             "--no-default-features",
@@ -293,7 +293,6 @@ libm = "0.2.16"
         &target,
         &[
             "clippy",
-            "--offline",
             "-p",
             "nh3d-generated",
             "--all-targets",
@@ -305,7 +304,7 @@ libm = "0.2.16"
     cargo(
         &ws,
         &target,
-        &["test", "--offline", "-p", "nh3d-generated", "--doc"],
+        &["test", "-p", "nh3d-generated", "--doc"],
     );
     let out = Command::new("rustfmt")
         .args(["--check", "--edition", "2021"])
