@@ -1,0 +1,828 @@
+//! Integration of the sampled closed loops and the checks along them.
+
+use core::cell::RefCell;
+use core::f64::consts::FRAC_PI_2;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use nh3d_generated::{closed_loop_field, law, lyapunov, Gains, LawError, Spherical};
+use nh3d_sim::{solve, Direction, Event, Grid, Options, SimError};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{CertifyError, Config};
+use crate::sampling::{draw_sample, stratum_counts, Sample, Stratum, STRATA};
+
+/// Number of entries kept in each worst-case list.
+const WORST_N: usize = 10;
+/// Largest number of individual violations listed (all are counted).
+const VIOLATIONS_LISTED: usize = 200;
+/// Trajectories per stratum whose `V(t)/V(0)` envelope is kept for the figure.
+const ENVELOPES_PER_STRATUM: usize = 2;
+/// Envelope points are every this many output samples.
+const ENVELOPE_DECIMATION: usize = 10;
+
+/// The rate `c = min{k1, k1 k2, k1 k3, k4, k5}` of eq. Vdot_bound.
+#[must_use]
+pub fn rate_c(g: &[f64; 5]) -> f64 {
+    let [k1, k2, k3, k4, k5] = *g;
+    k1.min(k1 * k2).min(k1 * k3).min(k4).min(k5)
+}
+
+/// The metric `|Theta|_D = rho + |delta| + |gamma| + |tan zeta| + |theta|` (eq. metricD).
+#[must_use]
+pub fn metric_d(y: &[f64; 5]) -> f64 {
+    y[0] + y[1].abs() + y[2].abs() + y[3].tan().abs() + y[4].abs()
+}
+
+fn gains_of(g: &[f64; 5]) -> Gains {
+    Gains {
+        k1: g[0],
+        k2: g[1],
+        k3: g[2],
+        k4: g[3],
+        k5: g[4],
+    }
+}
+
+/// Outcome of one sampled trajectory and every quantity the checks measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SampleRecord {
+    /// Sample index.
+    pub index: usize,
+    /// Stratum.
+    pub stratum: Stratum,
+    /// Initial state `[rho, delta, gamma, zeta, theta]`.
+    pub ic: [f64; 5],
+    /// Gains used.
+    pub gains: [f64; 5],
+    /// Rate used by the checks (`rate_c(gains) * rate_scale`).
+    pub c: f64,
+    /// `V(0)`.
+    pub v0: f64,
+    /// `|Theta(0)|_D`.
+    pub theta0_d: f64,
+    /// `|tan zeta_0|`.
+    pub tan_zeta0: f64,
+    /// `None` if the integration reached its end (or the stop level);
+    /// otherwise the failure (step underflow, non-finite state, law error).
+    pub failure: Option<Failure>,
+    /// Max over checked times of `V(t) / (V(0) e^{-2ct})`.
+    pub max_bound_ratio: f64,
+    /// Where that max was attained.
+    pub t_max_bound_ratio: f64,
+    /// First checked time with ratio `> 1 + bound_tol`, and the ratio there.
+    pub bound_violation: Option<(f64, f64)>,
+    /// Max over checked times of `|Theta(t)|_D / (|Theta(0)|_D e^{-ct})` (the K of eq. ges_bound).
+    pub max_k: f64,
+    /// Where that max was attained.
+    pub t_max_k: f64,
+    /// Max `|zeta(t)|` over checked times.
+    pub max_abs_zeta: f64,
+    /// First checked time with `|zeta| >= pi/2` (or where V / the law refused the state as outside D).
+    pub zeta_violation: Option<f64>,
+    /// First time `V(t) <= settle_ratio * V(0)` (event located on the dense output).
+    pub t_settle: Option<f64>,
+    /// Time of the stop event `V(t) <= v_stop * V(0)`, if reached before `t_end`.
+    pub t_stop: Option<f64>,
+    /// Last time reached.
+    pub t_final: f64,
+    /// `V(t_final) / V(0)`.
+    pub final_ratio: f64,
+    /// No failure, and the stop level was reached or `V(t_end)/V(0) <= e^{-2c t_end} (1 + bound_tol)`.
+    pub converged: bool,
+    /// Max `|v|` (surge) at the checked step ends.
+    pub peak_v: f64,
+    /// Max `|q|` (pitch rate).
+    pub peak_q: f64,
+    /// Max `|r|` (yaw rate).
+    pub peak_r: f64,
+    /// Number of states checked (step ends plus output samples).
+    pub checks: u64,
+    /// Field evaluations of the integrator (for a failed run, which returns
+    /// no counters, the lower bound `6 * accepted + 2`).
+    pub field_evals: u64,
+    /// Accepted steps.
+    pub accepted_steps: u64,
+    /// Rejected steps.
+    pub rejected_steps: u64,
+}
+
+/// A failed integration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Failure {
+    /// Time reached.
+    pub t: f64,
+    /// Stable reason (`"step-underflow"`, `"non-finite-state"`, `"too-many-steps"`, `"law:<kind>"`, `"invalid"`).
+    pub reason: String,
+    /// Full message.
+    pub message: String,
+}
+
+/// What was violated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ViolationKind {
+    /// `V(t) > V(0) e^{-2ct} (1 + bound_tol)` (eq. Vdot_bound).
+    Bound,
+    /// `|zeta(t)| >= pi/2` (barrier).
+    Barrier,
+    /// The integration failed.
+    Failure,
+    /// Neither the stop level nor the decay ratio at `t_end` was reached.
+    NotConverged,
+}
+
+/// One violation, with what is needed to replay it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Violation {
+    /// What.
+    pub kind: ViolationKind,
+    /// Sample index.
+    pub index: usize,
+    /// Stratum.
+    pub stratum: Stratum,
+    /// Initial state.
+    pub ic: [f64; 5],
+    /// Gains.
+    pub gains: [f64; 5],
+    /// Time of the (first) violation.
+    pub t: f64,
+    /// Bound ratio at that time (bound), `|zeta|` (barrier), final V ratio (others).
+    pub value: f64,
+    /// Explanation.
+    pub detail: String,
+}
+
+/// Statistics of one stratum.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StratumStats {
+    /// Stratum.
+    pub stratum: Stratum,
+    /// Samples.
+    pub count: usize,
+    /// Integration failures.
+    pub failures: usize,
+    /// Bound violations.
+    pub bound_violations: usize,
+    /// Barrier violations.
+    pub barrier_violations: usize,
+    /// Converged trajectories.
+    pub converged: usize,
+    /// Trajectories that reached the stop level before `t_end`.
+    pub reached_stop: usize,
+    /// Trajectories that reached the settle level.
+    pub settled: usize,
+    /// Median settle time over settled trajectories.
+    pub median_settle: Option<f64>,
+    /// Max settle time over settled trajectories.
+    pub max_settle: Option<f64>,
+    /// Max bound ratio.
+    pub max_bound_ratio: f64,
+    /// Max K estimate.
+    pub max_k: f64,
+    /// Median `V(t_final)/V(0)`.
+    pub median_final_ratio: f64,
+    /// Peak `|v|`.
+    pub peak_v: f64,
+    /// Peak `|q|`.
+    pub peak_q: f64,
+    /// Peak `|r|`.
+    pub peak_r: f64,
+    /// Median field evaluations per trajectory.
+    pub median_field_evals: u64,
+    /// Max field evaluations per trajectory.
+    pub max_field_evals: u64,
+}
+
+/// `V(t)/V(0)` along one trajectory, decimated, for the envelope figure.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Envelope {
+    /// Sample index.
+    pub index: usize,
+    /// Stratum.
+    pub stratum: Stratum,
+    /// Rate of the sample.
+    pub c: f64,
+    /// `(t, V(t)/V(0))`.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Re-integration of the worst bound-ratio cases at a 100x tighter tolerance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ToleranceStudy {
+    /// The tighter relative tolerance.
+    pub rtol_fine: f64,
+    /// `(index, max ratio at rtol, max ratio at rtol_fine)`.
+    pub cases: Vec<(usize, f64, f64)>,
+    /// Max `|ratio - ratio_fine|` over the cases.
+    pub max_abs_diff: f64,
+    /// Max `|K - K_fine|`.
+    pub max_k_diff: f64,
+}
+
+/// Wall-clock measurements (the only non-deterministic part of a [`Summary`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// Wall time of the Monte Carlo loop (without the tolerance study), seconds.
+    pub wall_s: f64,
+    /// Samples per second.
+    pub samples_per_s: f64,
+    /// Wall time of the tolerance study, seconds.
+    pub tolerance_study_s: f64,
+    /// Rayon threads.
+    pub threads: usize,
+}
+
+/// Result of [`run`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// The configuration.
+    pub config: Config,
+    /// `c` of the configured gains (times `rate_scale`).
+    pub c: f64,
+    /// Samples.
+    pub samples: usize,
+    /// Bound violations (count).
+    pub bound_violations: usize,
+    /// Barrier violations (count).
+    pub barrier_violations: usize,
+    /// Integration failures (count).
+    pub failures: usize,
+    /// Converged trajectories.
+    pub converged: usize,
+    /// Trajectories reaching the stop level before `t_end`.
+    pub reached_stop: usize,
+    /// Max bound ratio over all samples and times.
+    pub max_bound_ratio: f64,
+    /// The estimate of K in eq. ges_bound: max over samples and times.
+    pub k_estimate: f64,
+    /// Sample attaining `k_estimate`.
+    pub k_estimate_index: usize,
+    /// Listed violations (at most 200; the counts above are complete).
+    pub violations: Vec<Violation>,
+    /// Top 10 by max bound ratio.
+    pub worst_bound: Vec<SampleRecord>,
+    /// Top 10 by K.
+    pub worst_k: Vec<SampleRecord>,
+    /// Top 10 by settle time (unsettled first, by final ratio).
+    pub worst_settle: Vec<SampleRecord>,
+    /// Per-stratum statistics, in [`STRATA`] order.
+    pub strata: Vec<StratumStats>,
+    /// Total field evaluations.
+    pub total_field_evals: u64,
+    /// Median field evaluations per trajectory.
+    pub median_field_evals: u64,
+    /// Tolerance study of the worst bound cases.
+    pub tolerance_study: ToleranceStudy,
+    /// Envelopes of a few trajectories per stratum.
+    pub envelopes: Vec<Envelope>,
+    /// Every sample, sorted by index.
+    pub records: Vec<SampleRecord>,
+    /// Wall-clock timing.
+    pub timing: Timing,
+}
+
+struct Monitor {
+    v0: f64,
+    m0: f64,
+    c: f64,
+    limit: f64,
+    max_ratio: f64,
+    t_max_ratio: f64,
+    violation: Option<(f64, f64)>,
+    max_k: f64,
+    t_max_k: f64,
+    max_abs_zeta: f64,
+    zeta_violation: Option<f64>,
+    peak: [f64; 3],
+    checks: u64,
+    step_ends: u64,
+}
+
+impl Monitor {
+    fn check(&mut self, t: f64, y: &[f64; 5], g: &Gains, inputs: bool) {
+        self.checks += 1;
+        let az = y[3].abs();
+        self.max_abs_zeta = self.max_abs_zeta.max(az);
+        if (az >= FRAC_PI_2 || az.is_nan()) && self.zeta_violation.is_none() {
+            self.zeta_violation = Some(t);
+        }
+        let s = Spherical::from_array(*y);
+        match lyapunov(&s, g) {
+            Ok(v) => {
+                let ratio = v / self.v0 * (2.0 * self.c * t).exp();
+                if ratio > self.max_ratio || ratio.is_nan() {
+                    self.max_ratio = ratio;
+                    self.t_max_ratio = t;
+                }
+                if (ratio > self.limit || ratio.is_nan()) && self.violation.is_none() {
+                    self.violation = Some((t, ratio));
+                }
+            }
+            Err(LawError::OutsideDomain { .. }) => {
+                if self.zeta_violation.is_none() {
+                    self.zeta_violation = Some(t);
+                }
+            }
+            Err(_) => {
+                if self.violation.is_none() {
+                    self.violation = Some((t, f64::NAN));
+                }
+            }
+        }
+        let k = metric_d(y) / self.m0 * (self.c * t).exp();
+        if k > self.max_k {
+            self.max_k = k;
+            self.t_max_k = t;
+        }
+        if inputs {
+            if let Ok(u) = law(&s, g) {
+                self.peak[0] = self.peak[0].max(u.v.abs());
+                self.peak[1] = self.peak[1].max(u.q.abs());
+                self.peak[2] = self.peak[2].max(u.r.abs());
+            }
+        }
+    }
+}
+
+fn failure_of(e: &SimError<LawError>) -> Failure {
+    let (t, reason) = match e {
+        SimError::Invalid(_) => (f64::NAN, "invalid".to_owned()),
+        SimError::StepSizeUnderflow { t, .. } => (*t, "step-underflow".to_owned()),
+        SimError::TooManySteps { t } => (*t, "too-many-steps".to_owned()),
+        SimError::NonFiniteState { t } => (*t, "non-finite-state".to_owned()),
+        SimError::NonFiniteInput { t } => (*t, "non-finite-input".to_owned()),
+        SimError::Field { t, source } => (*t, format!("law:{}", source.kind())),
+    };
+    Failure {
+        t,
+        reason,
+        message: e.to_string(),
+    }
+}
+
+/// Integrates one sample's closed loop and runs every check along it.
+///
+/// The checks (bound ratio, barrier, K, peak inputs) run at the initial
+/// state, at every accepted integrator step end (through a monitoring
+/// event that never fires) and at every output-grid sample (dense output,
+/// spacing `cfg.dt_out`). Peak inputs are taken at the initial state and the
+/// step ends. Settle and stop times are events located on the dense output.
+///
+/// Returns the record and, if `envelope` is set, the decimated `V(t)/V(0)`.
+/// Never panics: a failed integration is recorded in [`SampleRecord::failure`].
+#[must_use]
+pub fn run_sample(
+    cfg: &Config,
+    sample: &Sample,
+    envelope: bool,
+) -> (SampleRecord, Option<Envelope>) {
+    let g = gains_of(&sample.gains);
+    let c = rate_c(&sample.gains) * cfg.rate_scale;
+    let s0 = Spherical::from_array(sample.ic);
+    let theta0_d = metric_d(&sample.ic);
+    let tan_zeta0 = sample.ic[3].tan().abs();
+    let mut rec = SampleRecord {
+        index: sample.index,
+        stratum: sample.stratum,
+        ic: sample.ic,
+        gains: sample.gains,
+        c,
+        v0: f64::NAN,
+        theta0_d,
+        tan_zeta0,
+        failure: None,
+        max_bound_ratio: f64::NEG_INFINITY,
+        t_max_bound_ratio: 0.0,
+        bound_violation: None,
+        max_k: f64::NEG_INFINITY,
+        t_max_k: 0.0,
+        max_abs_zeta: 0.0,
+        zeta_violation: None,
+        t_settle: None,
+        t_stop: None,
+        t_final: 0.0,
+        final_ratio: f64::NAN,
+        converged: false,
+        peak_v: 0.0,
+        peak_q: 0.0,
+        peak_r: 0.0,
+        checks: 0,
+        field_evals: 0,
+        accepted_steps: 0,
+        rejected_steps: 0,
+    };
+    let v0 = match lyapunov(&s0, &g) {
+        Ok(v) if v > 0.0 => v,
+        Ok(v) => {
+            rec.failure = Some(Failure {
+                t: 0.0,
+                reason: "zero-initial-V".into(),
+                message: format!("V(0) = {v} is not positive"),
+            });
+            return (rec, None);
+        }
+        Err(e) => {
+            rec.failure = Some(Failure {
+                t: 0.0,
+                reason: format!("law:{}", e.kind()),
+                message: e.to_string(),
+            });
+            return (rec, None);
+        }
+    };
+    rec.v0 = v0;
+    let grid = match Grid::new(0.0, cfg.t_end, cfg.dt_out) {
+        Ok(gr) => gr,
+        Err(e) => {
+            rec.failure = Some(Failure {
+                t: 0.0,
+                reason: "invalid".into(),
+                message: e.to_string(),
+            });
+            return (rec, None);
+        }
+    };
+    let opts = Options {
+        rtol: cfg.rtol,
+        atol: cfg.rtol * 1e-3,
+        max_steps: cfg.max_steps,
+        ..Options::default()
+    };
+    let mon = RefCell::new(Monitor {
+        v0,
+        m0: theta0_d,
+        c,
+        limit: 1.0 + cfg.bound_tol,
+        max_ratio: f64::NEG_INFINITY,
+        t_max_ratio: 0.0,
+        violation: None,
+        max_k: f64::NEG_INFINITY,
+        t_max_k: 0.0,
+        max_abs_zeta: 0.0,
+        zeta_violation: None,
+        peak: [0.0; 3],
+        checks: 0,
+        step_ends: 0,
+    });
+    let vratio =
+        |y: &[f64; 5]| lyapunov(&Spherical::from_array(*y), &g).map_or(f64::NAN, |v| v / v0);
+    let (settle, stop) = (cfg.settle_ratio, cfg.v_stop);
+    let result = {
+        // Events hold non-Send boxed closures: they are built here, inside the worker.
+        let mut events = [
+            Event::recorded(|t, y: &[f64; 5]| {
+                let mut m = mon.borrow_mut();
+                m.step_ends += 1;
+                m.check(t, y, &g, true);
+                1.0
+            }),
+            Event::recorded(move |_t, y: &[f64; 5]| vratio(y) - settle)
+                .with_direction(Direction::Falling),
+            Event::terminal(move |_t, y: &[f64; 5]| vratio(y) - stop)
+                .with_direction(Direction::Falling),
+        ];
+        solve(
+            |_t: f64, y: &[f64; 5]| closed_loop_field(&Spherical::from_array(*y), &g),
+            sample.ic,
+            grid,
+            &opts,
+            &mut events,
+        )
+    };
+    let mut mon = mon.into_inner();
+    let mut env = None;
+    match result {
+        Ok(sol) => {
+            for &(t, y) in &sol.samples {
+                mon.check(t, &y, &g, false);
+            }
+            for hit in &sol.events {
+                match hit.index {
+                    1 if rec.t_settle.is_none() => rec.t_settle = Some(hit.t),
+                    2 => rec.t_stop = Some(hit.t),
+                    _ => {}
+                }
+            }
+            if let Some(t) = rec.t_stop {
+                // The stop level is below the settle level: settle happened no later.
+                rec.t_settle = rec.t_settle.or(Some(t));
+            }
+            let (tf, yf) = sol.last();
+            rec.t_final = tf;
+            rec.final_ratio = vratio(&yf);
+            rec.field_evals = sol.stats.field_evals;
+            rec.accepted_steps = sol.stats.accepted_steps;
+            rec.rejected_steps = sol.stats.rejected_steps;
+            if envelope {
+                env = Some(Envelope {
+                    index: sample.index,
+                    stratum: sample.stratum,
+                    c,
+                    points: sol
+                        .samples
+                        .iter()
+                        .enumerate()
+                        .filter(|(k, _)| {
+                            k % ENVELOPE_DECIMATION == 0 || *k + 1 == sol.samples.len()
+                        })
+                        .map(|(_, (t, y))| (*t, vratio(y)))
+                        .collect(),
+                });
+            }
+        }
+        Err(e) => {
+            let f = failure_of(&e);
+            if f.reason == "law:outside-domain" && mon.zeta_violation.is_none() {
+                mon.zeta_violation = Some(f.t);
+            }
+            rec.t_final = f.t;
+            rec.failure = Some(f);
+            // solve() returns no counters with an error: the monitor saw every
+            // accepted step end (plus the initial state); 6 evaluations per
+            // step plus 2 at the start is a lower bound (rejections uncounted).
+            rec.accepted_steps = mon.step_ends.saturating_sub(1);
+            rec.field_evals = 6 * rec.accepted_steps + 2;
+        }
+    }
+    rec.max_bound_ratio = mon.max_ratio;
+    rec.t_max_bound_ratio = mon.t_max_ratio;
+    rec.bound_violation = mon.violation;
+    rec.max_k = mon.max_k;
+    rec.t_max_k = mon.t_max_k;
+    rec.max_abs_zeta = mon.max_abs_zeta;
+    rec.zeta_violation = mon.zeta_violation;
+    rec.peak_v = mon.peak[0];
+    rec.peak_q = mon.peak[1];
+    rec.peak_r = mon.peak[2];
+    rec.checks = mon.checks;
+    let decay_at_end = (-2.0 * c * cfg.t_end).exp() * (1.0 + cfg.bound_tol);
+    rec.converged = rec.failure.is_none()
+        && (rec.t_stop.is_some() || rec.final_ratio <= decay_at_end.max(cfg.v_stop));
+    (rec, env)
+}
+
+fn median_f(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
+fn median_u(mut v: Vec<u64>) -> u64 {
+    if v.is_empty() {
+        return 0;
+    }
+    v.sort_unstable();
+    v[v.len() / 2]
+}
+
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+fn top_by(records: &[SampleRecord], key: impl Fn(&SampleRecord) -> f64) -> Vec<SampleRecord> {
+    let mut idx: Vec<usize> = (0..records.len()).collect();
+    // Descending by key (NaN first: a NaN is a defect and must be seen), ties by index.
+    idx.sort_by(|&a, &b| {
+        let (ka, kb) = (key(&records[a]), key(&records[b]));
+        match (ka.is_nan(), kb.is_nan()) {
+            (true, false) => core::cmp::Ordering::Less,
+            (false, true) => core::cmp::Ordering::Greater,
+            _ => kb.total_cmp(&ka),
+        }
+        .then(a.cmp(&b))
+    });
+    idx.into_iter()
+        .take(WORST_N)
+        .map(|i| records[i].clone())
+        .collect()
+}
+
+fn violations_of(r: &SampleRecord, out: &mut Vec<Violation>) {
+    let mk = |kind, t, value, detail: String| Violation {
+        kind,
+        index: r.index,
+        stratum: r.stratum,
+        ic: r.ic,
+        gains: r.gains,
+        t,
+        value,
+        detail,
+    };
+    if let Some((t, ratio)) = r.bound_violation {
+        out.push(mk(
+            ViolationKind::Bound,
+            t,
+            ratio,
+            format!("V(t)/(V(0) e^(-2ct)) = {ratio:.9} with c = {}", r.c),
+        ));
+    }
+    if let Some(t) = r.zeta_violation {
+        out.push(mk(
+            ViolationKind::Barrier,
+            t,
+            r.max_abs_zeta,
+            format!(
+                "|zeta| reached {} (>= pi/2 or refused as outside D)",
+                r.max_abs_zeta
+            ),
+        ));
+    }
+    if let Some(f) = &r.failure {
+        out.push(mk(
+            ViolationKind::Failure,
+            f.t,
+            r.final_ratio,
+            f.message.clone(),
+        ));
+    } else if !r.converged {
+        out.push(mk(
+            ViolationKind::NotConverged,
+            r.t_final,
+            r.final_ratio,
+            format!("V(t_end)/V(0) = {:e}", r.final_ratio),
+        ));
+    }
+}
+
+/// Runs the Monte Carlo certification.
+///
+/// Draws `cfg.samples` initial conditions ([`draw_sample`]), integrates each
+/// spherical closed loop (`nh3d_generated::closed_loop_field` through
+/// `nh3d_sim::solve`, rtol `cfg.rtol`, atol `1e-3 rtol`) in parallel with
+/// rayon, and checks along every trajectory: (a) the exponential bound
+/// `V(t) <= V(0) e^{-2ct} (1 + bound_tol)`, (b) `|zeta(t)| < pi/2`,
+/// (c) convergence (stop level `v_stop V(0)`, or the decay ratio at `t_end`),
+/// (d) the GES constant K of eq. ges_bound. Then re-integrates the 10 worst
+/// bound-ratio cases at `rtol / 100` (tolerance study).
+///
+/// `progress` is called with the number of finished samples (from worker
+/// threads, in no particular order of calls but with increasing values per
+/// call site; the last call reports `cfg.samples`).
+///
+/// The result is deterministic in `cfg` except for [`Summary::timing`].
+///
+/// # Errors
+/// [`CertifyError::InvalidConfig`] for an invalid configuration,
+/// [`CertifyError::Sampling`] if a sample cannot be drawn. Failed
+/// integrations are not errors: they are counted and listed.
+pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary, CertifyError> {
+    cfg.validate()?;
+    let n = cfg.samples;
+    let samples: Vec<Sample> = (0..n)
+        .map(|i| draw_sample(cfg, i))
+        .collect::<Result<_, _>>()?;
+    let counts = stratum_counts(n);
+    let mut starts = [0usize; 7];
+    for k in 1..7 {
+        starts[k] = starts[k - 1] + counts[k - 1];
+    }
+    let wants_envelope = |s: &Sample| {
+        let k = STRATA
+            .iter()
+            .position(|(st, _)| *st == s.stratum)
+            .unwrap_or(0);
+        s.index < starts[k] + ENVELOPES_PER_STRATUM
+    };
+    let done = AtomicUsize::new(0);
+    let t0 = Instant::now();
+    let results: Vec<(SampleRecord, Option<Envelope>)> = samples
+        .par_iter()
+        .map(|s| {
+            let r = run_sample(cfg, s, wants_envelope(s));
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+            r
+        })
+        .collect();
+    let wall_s = t0.elapsed().as_secs_f64();
+    let mut records = Vec::with_capacity(n);
+    let mut envelopes = Vec::new();
+    for (r, e) in results {
+        records.push(r);
+        envelopes.extend(e);
+    }
+    records.sort_by_key(|r| r.index);
+    envelopes.sort_by_key(|e| e.index);
+
+    // Tolerance study: the worst bound cases again at rtol / 100.
+    let t1 = Instant::now();
+    let worst_bound = top_by(&records, |r| r.max_bound_ratio);
+    let fine = Config {
+        rtol: (cfg.rtol * 1e-2).max(1e-14),
+        ..*cfg
+    };
+    let cases: Vec<(usize, f64, f64, f64)> = worst_bound
+        .par_iter()
+        .map(|r| {
+            let s = samples[r.index];
+            let (rf, _) = run_sample(&fine, &s, false);
+            (
+                r.index,
+                r.max_bound_ratio,
+                rf.max_bound_ratio,
+                (r.max_k - rf.max_k).abs(),
+            )
+        })
+        .collect();
+    let tolerance_study = ToleranceStudy {
+        rtol_fine: fine.rtol,
+        max_abs_diff: cases.iter().map(|c| (c.1 - c.2).abs()).fold(0.0, nan_max),
+        max_k_diff: cases.iter().map(|c| c.3).fold(0.0, nan_max),
+        cases: cases.iter().map(|c| (c.0, c.1, c.2)).collect(),
+    };
+    let tolerance_study_s = t1.elapsed().as_secs_f64();
+
+    let mut violations = Vec::new();
+    for r in &records {
+        violations_of(r, &mut violations);
+    }
+    let count = |k: ViolationKind| violations.iter().filter(|v| v.kind == k).count();
+    let bound_violations = count(ViolationKind::Bound);
+    let barrier_violations = count(ViolationKind::Barrier);
+    let failures = count(ViolationKind::Failure);
+    violations.truncate(VIOLATIONS_LISTED);
+
+    let strata = STRATA
+        .iter()
+        .map(|(st, _)| {
+            let rs: Vec<&SampleRecord> = records.iter().filter(|r| r.stratum == *st).collect();
+            let settles: Vec<f64> = rs.iter().filter_map(|r| r.t_settle).collect();
+            StratumStats {
+                stratum: *st,
+                count: rs.len(),
+                failures: rs.iter().filter(|r| r.failure.is_some()).count(),
+                bound_violations: rs.iter().filter(|r| r.bound_violation.is_some()).count(),
+                barrier_violations: rs.iter().filter(|r| r.zeta_violation.is_some()).count(),
+                converged: rs.iter().filter(|r| r.converged).count(),
+                reached_stop: rs.iter().filter(|r| r.t_stop.is_some()).count(),
+                settled: settles.len(),
+                max_settle: settles.iter().copied().reduce(f64::max),
+                median_settle: median_f(settles),
+                max_bound_ratio: rs
+                    .iter()
+                    .map(|r| r.max_bound_ratio)
+                    .fold(f64::NEG_INFINITY, nan_max),
+                max_k: rs.iter().map(|r| r.max_k).fold(f64::NEG_INFINITY, nan_max),
+                median_final_ratio: median_f(rs.iter().map(|r| r.final_ratio).collect())
+                    .unwrap_or(f64::NAN),
+                peak_v: rs.iter().map(|r| r.peak_v).fold(0.0, f64::max),
+                peak_q: rs.iter().map(|r| r.peak_q).fold(0.0, f64::max),
+                peak_r: rs.iter().map(|r| r.peak_r).fold(0.0, f64::max),
+                median_field_evals: median_u(rs.iter().map(|r| r.field_evals).collect()),
+                max_field_evals: rs.iter().map(|r| r.field_evals).max().unwrap_or(0),
+            }
+        })
+        .collect();
+
+    let worst_k = top_by(&records, |r| r.max_k);
+    let worst_settle = top_by(&records, |r| match r.t_settle {
+        Some(t) => t,
+        // Unsettled trajectories first, ordered by how far they got.
+        None => cfg.t_end + 1.0 + r.final_ratio.max(0.0).log10().max(-300.0) + 300.0,
+    });
+    let k_estimate_index = worst_k.first().map_or(0, |r| r.index);
+    Ok(Summary {
+        config: *cfg,
+        c: rate_c(&cfg.gains) * cfg.rate_scale,
+        samples: n,
+        bound_violations,
+        barrier_violations,
+        failures,
+        converged: records.iter().filter(|r| r.converged).count(),
+        reached_stop: records.iter().filter(|r| r.t_stop.is_some()).count(),
+        max_bound_ratio: records
+            .iter()
+            .map(|r| r.max_bound_ratio)
+            .fold(f64::NEG_INFINITY, nan_max),
+        k_estimate: worst_k.first().map_or(f64::NAN, |r| r.max_k),
+        k_estimate_index,
+        violations,
+        worst_bound,
+        worst_k,
+        worst_settle,
+        strata,
+        total_field_evals: records.iter().map(|r| r.field_evals).sum(),
+        median_field_evals: median_u(records.iter().map(|r| r.field_evals).collect()),
+        tolerance_study,
+        envelopes,
+        records,
+        timing: Timing {
+            wall_s,
+            samples_per_s: n as f64 / wall_s.max(1e-9),
+            tolerance_study_s,
+            threads: rayon::current_num_threads(),
+        },
+    })
+}

@@ -1,0 +1,218 @@
+//! Integration tests of the certification: a small clean run, determinism,
+//! a check that can fail, the report files, typed config errors.
+
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nh3d_certify::{
+    run, stratum_counts, write_report, Config, Stratum, Summary, Timing, FIGURE_FILES,
+};
+
+fn small(samples: usize) -> Config {
+    Config {
+        samples,
+        seed: 7,
+        // The near-singular shells need up to ~1e6 steps with the nominal
+        // law; a small budget keeps the test fast and exercises the
+        // failure path (counted, reasoned, never a panic).
+        max_steps: 20_000,
+        ..Config::default()
+    }
+}
+
+fn is_shell(st: Stratum) -> bool {
+    matches!(
+        st,
+        Stratum::Shell10 | Stratum::Shell100 | Stratum::Shell1000
+    )
+}
+
+#[test]
+fn small_run_has_no_violations_and_converges() {
+    let calls = AtomicUsize::new(0);
+    let last = AtomicUsize::new(0);
+    let s = run(&small(200), &|k| {
+        calls.fetch_add(1, Ordering::Relaxed);
+        last.fetch_max(k, Ordering::Relaxed);
+    })
+    .unwrap();
+    assert_eq!(calls.load(Ordering::Relaxed), 200);
+    assert_eq!(last.load(Ordering::Relaxed), 200);
+    assert_eq!(s.samples, 200);
+    assert_eq!(s.records.len(), 200);
+    assert_eq!(s.bound_violations, 0, "{:#?}", s.violations);
+    assert_eq!(s.barrier_violations, 0, "{:#?}", s.violations);
+    assert!(s.max_bound_ratio <= 1.0 + s.config.bound_tol);
+    assert!(s.k_estimate >= 1.0 && s.k_estimate.is_finite());
+    for r in &s.records {
+        // Either certified, or the integration budget ran out: nothing else.
+        if let Some(f) = &r.failure {
+            assert_eq!(f.reason, "too-many-steps", "{r:#?}");
+            // ... and only where the nominal law is known to be fast: near the
+            // singular set or far away (rho^2 terms of the law).
+            assert!(
+                is_shell(r.stratum) || r.ic[0] > 100.0 || r.tan_zeta0 > 10.0,
+                "{r:#?}"
+            );
+        } else {
+            assert!(r.converged, "{r:#?}");
+        }
+        if !is_shell(r.stratum) && r.ic[0] <= 100.0 && r.tan_zeta0 <= 10.0 {
+            assert!(r.failure.is_none() && r.converged, "{r:#?}");
+        }
+    }
+    assert!(s.failures <= 50, "{} failures", s.failures);
+    // Every stratum is represented with its fixed fraction.
+    let counts = stratum_counts(200);
+    assert_eq!(counts.iter().sum::<usize>(), 200);
+    for (st, n) in s.strata.iter().zip(counts) {
+        assert_eq!(st.count, n);
+    }
+    // The tolerance study confirms the integration error is far below bound_tol.
+    assert!(s.tolerance_study.max_abs_diff < 1e-3 * s.config.bound_tol);
+}
+
+fn without_timing(mut s: Summary) -> Summary {
+    s.timing = Timing {
+        wall_s: 0.0,
+        samples_per_s: 0.0,
+        tolerance_study_s: 0.0,
+        threads: 0,
+    };
+    s
+}
+
+#[test]
+fn same_seed_same_summary() {
+    let cfg = small(60);
+    let a = without_timing(run(&cfg, &|_| {}).unwrap());
+    let b = without_timing(run(&cfg, &|_| {}).unwrap());
+    assert_eq!(
+        serde_json::to_string(&a).unwrap(),
+        serde_json::to_string(&b).unwrap()
+    );
+    let c = without_timing(run(&Config { seed: 8, ..cfg }, &|_| {}).unwrap());
+    assert_ne!(a.records[0].ic, c.records[0].ic);
+}
+
+#[test]
+fn doubled_rate_is_caught() {
+    let cfg = Config {
+        rate_scale: 2.0,
+        ..small(40)
+    };
+    let s = run(&cfg, &|_| {}).unwrap();
+    assert!(s.bound_violations > 0);
+    assert!(s.max_bound_ratio > 1.0 + cfg.bound_tol);
+    let v = s
+        .violations
+        .iter()
+        .find(|v| v.kind == nh3d_certify::ViolationKind::Bound)
+        .unwrap();
+    assert!(v.value > 1.0 + cfg.bound_tol && v.t > 0.0);
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("nh3d-certify-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+#[test]
+fn report_files_verdict_and_obligations() {
+    let s = run(&small(40), &|_| {}).unwrap();
+    let cert = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/certificate.json"
+    ))
+    .unwrap();
+    let dir = temp_dir("report").join("nested");
+    let files = write_report(&s, Some(&cert), &dir).unwrap();
+    assert_eq!(files.len(), 2 + FIGURE_FILES.len());
+    for f in &files {
+        assert!(f.exists(), "{}", f.display());
+        assert!(std::fs::metadata(f).unwrap().len() > 100);
+    }
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.contains("0 bound violations"), "verdict missing");
+    assert!(html.contains("over 40 samples"));
+    assert!(html.contains("class=\"obligations\""));
+    for id in ["P1", "P4", "P5", "P8", "F1"] {
+        assert!(html.contains(&format!("<td>{id}</td>")), "{id} missing");
+    }
+    assert!(html.contains("nh3d simulate --ic sph:"));
+    for f in FIGURE_FILES {
+        assert!(html.contains(&format!("src=\"{f}\"")));
+        let svg = std::fs::read_to_string(dir.join(f)).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("<text"), "{f}");
+    }
+    let back: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(back["samples"], 40);
+    // No temporary file is left behind.
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let name = e.unwrap().file_name().into_string().unwrap();
+        assert!(!name.starts_with('.'), "{name}");
+    }
+    // A broken certificate is a typed error and writes nothing.
+    let dir2 = temp_dir("broken");
+    let err = write_report(&s, Some("{not json"), &dir2).unwrap_err();
+    assert_eq!(err.kind(), "certificate");
+    assert!(!dir2.join("report.html").exists());
+    let _ = std::fs::remove_dir_all(temp_dir("report"));
+}
+
+#[test]
+fn invalid_configs_are_typed_errors() {
+    let cases: [(Config, &str); 6] = [
+        (
+            Config {
+                samples: 0,
+                ..Config::default()
+            },
+            "samples",
+        ),
+        (
+            Config {
+                gains: [0.6, 0.0, 0.25, 1.0, 0.5],
+                ..Config::default()
+            },
+            "gains.k2",
+        ),
+        (
+            Config {
+                gains: [0.6, 0.5, 0.25, -1.0, 0.5],
+                ..Config::default()
+            },
+            "gains.k4",
+        ),
+        (
+            Config {
+                rtol: 0.0,
+                ..Config::default()
+            },
+            "rtol",
+        ),
+        (
+            Config {
+                rtol: -1e-9,
+                ..Config::default()
+            },
+            "rtol",
+        ),
+        (
+            Config {
+                t_end: f64::NAN,
+                ..Config::default()
+            },
+            "t_end",
+        ),
+    ];
+    for (cfg, field) in cases {
+        match run(&cfg, &|_| {}) {
+            Err(nh3d_certify::CertifyError::InvalidConfig { field: f, .. }) => assert_eq!(f, field),
+            other => panic!("expected InvalidConfig({field}), got {other:?}"),
+        }
+    }
+    assert!(Config::default().validate().is_ok());
+}
