@@ -256,6 +256,11 @@ def from_ir(x, env: dict):
         return sp.atan2(a[0], a[1])
     if op == "sinc":
         return atoms.sinc(a[0])
+    if op == "sinc_of":
+        # sinc(x) given s = sin(x): valid only if s really is sin(x).
+        if a[1] != sp.sin(a[0]):
+            raise IrError(f"sinc_of({args[0]}, {args[1]}): {args[1]} is not sin({args[0]})")
+        return atoms.sinc(a[0])
     inv = {v: k for k, v in UNARY.items()}
     if op in inv:
         return inv[op](a[0])
@@ -286,6 +291,7 @@ def build_function(spec: FunctionSpec) -> dict:
         body.append([str(sym), to_ir(e, names)])
         names[sym] = str(sym)
     results = [[n, to_ir(e, names)] for (n, _), e in zip(spec.outputs, reduced)]
+    body, results = _reuse_sines(body, results)
     counts: Counter = Counter()
     for _, e in body + results:
         count_ops(e, counts)
@@ -300,6 +306,37 @@ def build_function(spec: FunctionSpec) -> dict:
         "results": results,
         "op_counts": dict(sorted(counts.items())),
     }
+
+
+def _reuse_sines(body, results):
+    """["sinc", x] -> ["sinc_of", x, s] where a binding s = ["sin", x] exists:
+    sinc(x) = sin(x)/x then costs a division, not a second sin call. A sin
+    binding needed earlier than CSE placed it is moved up (it depends on x
+    only, which is bound before its first use)."""
+    sin_binding = {e[1]: (name, e) for name, e in body if e[0] == "sin" and isinstance(e[1], str)}
+    emitted: set[str] = set()
+    out = []
+
+    def walk(e):
+        if isinstance(e, str) or e[0] == "num":
+            return e
+        if e[0] == "sinc" and isinstance(e[1], str) and e[1] in sin_binding:
+            name, sin_e = sin_binding[e[1]]
+            if name not in emitted:
+                out.append([name, sin_e])
+                emitted.add(name)
+            return ["sinc_of", e[1], name]
+        if e[0] == "powi":
+            return ["powi", walk(e[1]), e[2]]
+        return [e[0], *[walk(a) for a in e[1:]]]
+
+    for name, e in body:
+        if name in emitted:
+            continue
+        new_e = walk(e)
+        out.append([name, new_e])
+        emitted.add(name)
+    return out, [[n, walk(e)] for n, e in results]
 
 
 def build_ir(sources_sha256: str, specs: list[FunctionSpec] | None = None) -> dict:

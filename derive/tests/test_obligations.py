@@ -124,7 +124,8 @@ def test_p8_fails_when_a_function_is_missing(ir_text):
 
 def test_ir_is_deterministic_and_uses_only_primitive_ops(ir_text):
     assert ir.dumps(ir.build_ir("test")) == ir_text
-    allowed = {"num", "add", "mul", "neg", "div", "powi", "sqrt", "sin", "cos", "tan", "atan", "atan2", "sinc"}
+    allowed = {"num", "add", "mul", "neg", "div", "powi", "sqrt", "sin", "cos", "tan", "atan", "atan2", "sinc",
+               "sinc_of"}
     seen = set()
 
     def walk(x):
@@ -142,3 +143,24 @@ def test_ir_is_deterministic_and_uses_only_primitive_ops(ir_text):
 def test_ir_rejects_an_operation_outside_the_primitive_set():
     with pytest.raises(ir.IrError):
         ir.to_ir(sp.asin(m.zeta), {m.zeta: "zeta"})
+
+
+def test_p8_fails_when_sinc_of_is_given_the_wrong_sine(ir_text):
+    doc = json.loads(ir_text)
+    law = next(f for f in doc["functions"] if f["name"] == "law")
+    text = json.dumps(law)
+    assert '"sinc_of"' in text  # the law reuses its sin(e/2) for sinc(e/2)
+    cos_binding = next(name for name, e in law["body"] if e[0] == "cos")
+    text = text.replace('"sinc_of", ', '"sinc_of", ', 1)
+
+    def swap(e):
+        if isinstance(e, list):
+            if e[0] == "sinc_of":
+                return ["sinc_of", e[1], cos_binding]
+            return [swap(x) if isinstance(x, list) else x for x in e]
+        return e
+
+    law["body"] = [[n, swap(e)] for n, e in law["body"]]
+    law["results"] = [[n, swap(e)] for n, e in law["results"]]
+    res = ir.p8_ir_matches(json.dumps(doc))
+    assert not res.ok

@@ -105,27 +105,15 @@ pub fn casadi_work_sizes() -> [i64; 4] {
     ffi::work_sizes()
 }
 
-/// Experiment, benchmark only: the generated `raw::law` mechanically rewritten
-/// by `build.rs` to call `std`'s `f64` math instead of `libm` (what a `std`
-/// feature of the generated crate would do). Not hand-typed, not shipped.
-pub mod std_experiment {
-    include!(concat!(env!("OUT_DIR"), "/law_std_experiment.rs"));
-}
-
-/// [`std_experiment`]'s law behind the common signature.
-#[inline]
-#[must_use]
-pub fn generated_raw_std(state: [f64; 5], gains: [f64; 5]) -> [f64; 3] {
-    let [rho, delta, gamma, zeta, theta] = state;
-    let [k1, k2, k3, k4, k5] = gains;
-    let o = std_experiment::law(rho, delta, gamma, zeta, theta, k1, k2, k3, k4, k5);
-    [o.v, o.q, o.r_tilde]
-}
-
 /// One timed pass: evaluate `f` at every state, inputs and outputs through
 /// [`core::hint::black_box`] so that nothing is hoisted or elided.
 #[inline]
-pub fn pass<F: Fn([f64; 5], [f64; 5]) -> [f64; 3]>(f: F, states: &[[f64; 5]], gains: [f64; 5], out: &mut [[f64; 3]]) {
+pub fn pass<F: Fn([f64; 5], [f64; 5]) -> [f64; 3]>(
+    f: F,
+    states: &[[f64; 5]],
+    gains: [f64; 5],
+    out: &mut [[f64; 3]],
+) {
     use core::hint::black_box;
     let gains = black_box(gains);
     for (s, o) in states.iter().zip(out.iter_mut()) {

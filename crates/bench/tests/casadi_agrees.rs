@@ -29,10 +29,16 @@ fn casadi_agrees_with_generated() {
         for s in random_states(300, 17 + i as u64) {
             let g = generated_law(s, *gains);
             let c = casadi_law(s, *gains);
-            assert!(g.iter().all(|v| v.is_finite()), "generated not finite at {s:?}");
+            assert!(
+                g.iter().all(|v| v.is_finite()),
+                "generated not finite at {s:?}"
+            );
             let e = rel_err(c, g);
             worst = worst.max(e);
-            assert!(e <= 1e-12, "state {s:?} gains {gains:?}: casadi {c:?} generated {g:?} rel {e:e}");
+            assert!(
+                e <= 1e-12,
+                "state {s:?} gains {gains:?}: casadi {c:?} generated {g:?} rel {e:e}"
+            );
         }
     }
     eprintln!("worst normwise relative difference casadi vs generated: {worst:e}");
@@ -44,16 +50,10 @@ fn reference_agrees_with_generated() {
         let g = generated_law(s, PAPER_GAINS);
         let r = reference_law(s, PAPER_GAINS);
         let e = rel_err(r, g);
-        assert!(e <= 1e-12, "state {s:?}: reference {r:?} generated {g:?} rel {e:e}");
-    }
-}
-
-#[test]
-fn std_experiment_agrees_with_generated() {
-    for s in random_states(300, 5) {
-        let g = generated_law(s, PAPER_GAINS);
-        let e = rel_err(nh3d_bench::generated_raw_std(s, PAPER_GAINS), g);
-        assert!(e <= 1e-12, "state {s:?}: rel {e:e}");
+        assert!(
+            e <= 1e-12,
+            "state {s:?}: reference {r:?} generated {g:?} rel {e:e}"
+        );
     }
 }
 

@@ -79,8 +79,14 @@ pub const DERIVED_FILES: &[(&str, &str)] = &[
     ("certificate.md", "docs/certificate.md"),
     ("certificate.json", "docs/certificate.json"),
     // CasADi-generated C of the same law, for the benchmark only.
-    ("casadi/nh3d_casadi_law.c", "crates/bench/casadi/nh3d_casadi_law.c"),
-    ("casadi/nh3d_casadi_law.h", "crates/bench/casadi/nh3d_casadi_law.h"),
+    (
+        "casadi/nh3d_casadi_law.c",
+        "crates/bench/casadi/nh3d_casadi_law.c",
+    ),
+    (
+        "casadi/nh3d_casadi_law.h",
+        "crates/bench/casadi/nh3d_casadi_law.h",
+    ),
 ];
 
 /// Directory whose `.rs` files are owned entirely by the renderer.

@@ -34,6 +34,7 @@ pub fn eval_expr(e: &Expr, env: &BTreeMap<&str, f64>) -> Result<f64, Error> {
             }
         }
         Expr::Atan2(y, x) => libm::atan2(eval_expr(y, env)?, eval_expr(x, env)?),
+        Expr::SincOf(x, s) => primitives::sinc_of(eval_expr(x, env)?, eval_expr(s, env)?),
     })
 }
 

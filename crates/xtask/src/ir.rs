@@ -120,6 +120,9 @@ pub enum Expr {
     Call1(Func1, Box<Expr>),
     /// `atan2(y, x)`.
     Atan2(Box<Expr>, Box<Expr>),
+    /// `sinc_of(x, s)`: `sinc(x)` given `s = sin(x)` (an earlier binding), so
+    /// that the sine is not computed twice.
+    SincOf(Box<Expr>, Box<Expr>),
 }
 
 impl Expr {
@@ -130,7 +133,7 @@ impl Expr {
             Expr::Num { .. } => {}
             Expr::Add(xs) | Expr::Mul(xs) => xs.iter().for_each(|x| x.for_each_var(f)),
             Expr::Neg(x) | Expr::Powi(x, _) | Expr::Call1(_, x) => x.for_each_var(f),
-            Expr::Div(a, b) | Expr::Atan2(a, b) => {
+            Expr::Div(a, b) | Expr::Atan2(a, b) | Expr::SincOf(a, b) => {
                 a.for_each_var(f);
                 b.for_each_var(f);
             }
@@ -224,6 +227,10 @@ pub fn parse_expr(v: &Value) -> Result<Expr, Error> {
                 "atan2" => {
                     arity(2)?;
                     Ok(Expr::Atan2(sub(0)?, sub(1)?))
+                }
+                "sinc_of" => {
+                    arity(2)?;
+                    Ok(Expr::SincOf(sub(0)?, sub(1)?))
                 }
                 "powi" => {
                     arity(2)?;

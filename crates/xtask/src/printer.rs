@@ -16,7 +16,7 @@
 //! `-`, binary operators left associative), except that a negation is never
 //! printed directly after another minus sign (`-(-x)`, `a - (-b)`).
 
-use crate::ir::{Expr, Func1};
+use crate::ir::Expr;
 use crate::Error;
 
 /// Precedence level of a printed expression.
@@ -166,13 +166,13 @@ impl Printer<'_> {
                 Ok((format!("primitives::powi({base}, {n})"), Level::Atom))
             }
             Expr::Call1(f, x) => {
-                let path = match f {
-                    Func1::Sinc => "primitives::sinc".to_owned(),
-                    other => format!("libm::{}", other.op()),
-                };
+                // Every math call goes through `primitives`, which routes it to
+                // std (feature `std`, the platform libm) or to the `libm` crate.
+                let path = format!("primitives::{}", f.op());
                 self.call(&path, &[x])
             }
-            Expr::Atan2(y, x) => self.call("libm::atan2", &[y, x]),
+            Expr::Atan2(y, x) => self.call("primitives::atan2", &[y, x]),
+            Expr::SincOf(x, s) => self.call("primitives::sinc_of", &[x, s]),
         }
     }
 
@@ -230,7 +230,10 @@ mod tests {
             p(json!(["add", ["mul", "a", "b"], ["div", "c", "d"]])),
             "a * b + c / d"
         );
-        assert_eq!(p(json!(["sqrt", ["add", "a", "b"]])), "libm::sqrt(a + b)");
+        assert_eq!(
+            p(json!(["sqrt", ["add", "a", "b"]])),
+            "primitives::sqrt(a + b)"
+        );
         assert_eq!(
             p(json!(["powi", ["add", "a", "b"], 3])),
             "primitives::powi(a + b, 3)"
@@ -265,7 +268,7 @@ mod tests {
         assert_eq!(p(json!(["neg", ["add", "a", "b"]])), "-(a + b)");
         assert_eq!(p(json!(["neg", ["mul", "a", "b"]])), "-(a * b)");
         assert_eq!(p(json!(["neg", "a"])), "-a");
-        assert_eq!(p(json!(["neg", ["sin", "a"]])), "-libm::sin(a)");
+        assert_eq!(p(json!(["neg", ["sin", "a"]])), "-primitives::sin(a)");
         assert_eq!(p(json!(["mul", ["neg", "a"], "b"])), "-a * b");
         assert_eq!(p(json!(["mul", "a", ["neg", "b"]])), "a * -b");
         assert_eq!(p(json!(["mul", ["num", "-1"], "a", "b"])), "-(a * b)");
@@ -334,13 +337,16 @@ mod tests {
 
     #[test]
     fn calls() {
-        assert_eq!(p(json!(["atan2", "y", ["neg", "x"]])), "libm::atan2(y, -x)");
+        assert_eq!(
+            p(json!(["atan2", "y", ["neg", "x"]])),
+            "primitives::atan2(y, -x)"
+        );
         assert_eq!(
             p(json!(["sinc", ["mul", "a", "b"]])),
             "primitives::sinc(a * b)"
         );
         for f in ["sin", "cos", "tan", "atan", "sqrt"] {
-            assert_eq!(p(json!([f, "t"])), format!("libm::{f}(t)"));
+            assert_eq!(p(json!([f, "t"])), format!("primitives::{f}(t)"));
         }
     }
 
@@ -349,6 +355,8 @@ mod tests {
         let err = |v: serde_json::Value| parse_expr(&v).unwrap_err().to_string();
         assert!(err(json!(["exp", "a"])).contains("unknown operation `exp`"));
         assert!(err(json!(["sincos", "a"])).contains("unknown operation"));
+        assert_eq!(p(json!(["sinc_of", "x", "s"])), "primitives::sinc_of(x, s)");
+        assert!(err(json!(["sinc_of", "x"])).contains("takes 2 argument"));
         assert!(err(json!(["add", "a"])).contains("at least 2"));
         assert!(err(json!(["div", "a"])).contains("takes 2"));
         assert!(err(json!(["powi", "a", 1])).contains("integer >= 2"));

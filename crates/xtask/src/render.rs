@@ -4,6 +4,7 @@
 //! Output is a pure function of the IR text (and the rustfmt version): no
 //! timestamps, no hash-map iteration order, no paths of the machine.
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -187,18 +188,50 @@ fn function_view(f: &Function) -> Result<FunctionView, Error> {
             })
         })
         .collect::<Result<Vec<_>, Error>>()?;
-    let lets = f
-        .body
-        .iter()
-        .map(|(name, e)| {
-            let code = printer::print_expr(e, &ident)
-                .map_err(|err| Error::msg(format!("{ctx}, binding `{name}`: {err}")))?;
-            Ok(LetView {
-                name: ident(name)?,
-                code,
-            })
-        })
-        .collect::<Result<Vec<_>, Error>>()?;
+    // sin(y) and cos(y) of the same variable are fused into one
+    // `primitives::sin_cos(y)` at the first of the two bindings (y is bound
+    // before both, so moving the later one up is sound).
+    let trig_of = |e: &ir::Expr, want: ir::Func1| match e {
+        ir::Expr::Call1(f, x) if *f == want => match x.as_ref() {
+            ir::Expr::Var(y) => Some(y.clone()),
+            _ => None,
+        },
+        _ => None,
+    };
+    let mut fused: BTreeMap<usize, (String, String, String)> = BTreeMap::new();
+    let mut skip: BTreeSet<usize> = BTreeSet::new();
+    for (i, (sname, e)) in f.body.iter().enumerate() {
+        if let Some(y) = trig_of(e, ir::Func1::Sin) {
+            if let Some(j) = f
+                .body
+                .iter()
+                .position(|(_, e2)| trig_of(e2, ir::Func1::Cos).as_ref() == Some(&y))
+            {
+                let cname = f.body[j].0.clone();
+                fused.insert(i.min(j), (sname.clone(), cname, y));
+                skip.insert(i.max(j));
+            }
+        }
+    }
+    let mut lets = Vec::new();
+    for (i, (name, e)) in f.body.iter().enumerate() {
+        if skip.contains(&i) {
+            continue;
+        }
+        if let Some((s, c, y)) = fused.get(&i) {
+            lets.push(LetView {
+                name: format!("({}, {})", ident(s)?, ident(c)?),
+                code: format!("primitives::sin_cos({})", ident(y)?),
+            });
+            continue;
+        }
+        let code = printer::print_expr(e, &ident)
+            .map_err(|err| Error::msg(format!("{ctx}, binding `{name}`: {err}")))?;
+        lets.push(LetView {
+            name: ident(name)?,
+            code,
+        });
+    }
     let results = f
         .results
         .iter()
@@ -301,11 +334,11 @@ fn uses_primitives(ir: &Ir) -> bool {
     fn walk(e: &ir::Expr) -> bool {
         use ir::Expr;
         match e {
-            Expr::Powi(..) | Expr::Call1(ir::Func1::Sinc, _) => true,
+            Expr::Powi(..) | Expr::Call1(..) | Expr::Atan2(..) | Expr::SincOf(..) => true,
             Expr::Var(_) | Expr::Num { .. } => false,
             Expr::Add(xs) | Expr::Mul(xs) => xs.iter().any(walk),
-            Expr::Neg(x) | Expr::Call1(_, x) => walk(x),
-            Expr::Div(a, b) | Expr::Atan2(a, b) => walk(a) || walk(b),
+            Expr::Neg(x) => walk(x),
+            Expr::Div(a, b) => walk(a) || walk(b),
         }
     }
     ir.functions

@@ -1,18 +1,91 @@
+// Math calls. With the `std` feature (the default) they go to std's f64
+// methods, i.e. the platform libm (glibc on Linux), which is faster and lets
+// LLVM fuse sin/cos pairs; without it (the `no_std` build) to the `libm` crate.
+// Both are faithfully rounded; the conformance suite checks the std build
+// against 50-digit reference values.
+
+macro_rules! math1 {
+    ($(#[$doc:meta] $name:ident),* $(,)?) => {$(
+        #[$doc]
+        #[inline(always)]
+        #[must_use]
+        pub fn $name(x: f64) -> f64 {
+            #[cfg(feature = "std")]
+            {
+                x.$name()
+            }
+            #[cfg(not(feature = "std"))]
+            {
+                libm::$name(x)
+            }
+        }
+    )*};
+}
+
+math1!(
+    /// `sin(x)`.
+    sin,
+    /// `cos(x)`.
+    cos,
+    /// `tan(x)`.
+    tan,
+    /// `atan(x)`.
+    atan,
+    /// `sqrt(x)` (correctly rounded on every target).
+    sqrt,
+);
+
+/// `atan2(y, x)`.
+#[inline(always)]
+#[must_use]
+pub fn atan2(y: f64, x: f64) -> f64 {
+    #[cfg(feature = "std")]
+    {
+        y.atan2(x)
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        libm::atan2(y, x)
+    }
+}
+
+/// `(sin(x), cos(x))` in one call.
+#[inline(always)]
+#[must_use]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    #[cfg(feature = "std")]
+    {
+        x.sin_cos()
+    }
+    #[cfg(not(feature = "std"))]
+    {
+        libm::sincos(x)
+    }
+}
+
 /// `sin(x) / x`, with its removable singularity filled in: `sinc(0) == 1`.
 ///
 /// For `|x| < 2^-13` it evaluates the Taylor polynomial
 /// `1 - x^2/6 + x^4/120`, whose truncation error `x^6/5040` is below
-/// `1e-26` relative there; elsewhere `libm::sin(x) / x` (libm's `sin` is
-/// faithfully rounded, so the quotient is within about 1.5 ulp). Non-finite
-/// `x` gives NaN, like `sin`.
+/// `1e-26` relative there; elsewhere `sin(x) / x` (`sin` is faithfully
+/// rounded, so the quotient is within about 1.5 ulp). Non-finite `x` gives
+/// NaN, like `sin`.
 #[inline]
 #[must_use]
 pub fn sinc(x: f64) -> f64 {
-    if libm::fabs(x) < SINC_SERIES_BELOW {
+    sinc_of(x, sin(x))
+}
+
+/// [`sinc`]`(x)` when `s = sin(x)` is already known (the IR's `sinc_of`):
+/// saves the second sine.
+#[inline]
+#[must_use]
+pub fn sinc_of(x: f64, s: f64) -> f64 {
+    if (if x < 0.0 { -x } else { x }) < SINC_SERIES_BELOW {
         let x2 = x * x;
         1.0 - x2 / 6.0 * (1.0 - x2 / 20.0)
     } else {
-        libm::sin(x) / x
+        s / x
     }
 }
 

@@ -281,12 +281,7 @@ no-panic = "0.1.37"
     cargo(
         &ws,
         &target,
-        &[
-            "build",
-            "-p",
-            "nh3d-generated",
-            "--no-default-features",
-        ],
+        &["build", "-p", "nh3d-generated", "--no-default-features"],
     );
     cargo(
         &ws,
@@ -301,11 +296,7 @@ no-panic = "0.1.37"
             "warnings",
         ],
     );
-    cargo(
-        &ws,
-        &target,
-        &["test", "-p", "nh3d-generated", "--doc"],
-    );
+    cargo(&ws, &target, &["test", "-p", "nh3d-generated", "--doc"]);
     let out = Command::new("rustfmt")
         .args(["--check", "--edition", "2021"])
         .arg(ws.join("generated/src/lib.rs"))

@@ -13,8 +13,8 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use nh3d_bench::{
-    casadi_law, generated_law, generated_raw, generated_raw_std, pass, random_states,
-    reference_law, LawFn, N_STATES, PAPER_GAINS, SEED,
+    casadi_law, generated_law, generated_raw, pass, random_states, reference_law, LawFn, N_STATES,
+    PAPER_GAINS, SEED,
 };
 
 fn median(xs: &[f64]) -> f64 {
@@ -51,7 +51,6 @@ timed_pass!(pass_generated, generated_law);
 timed_pass!(pass_raw, generated_raw);
 timed_pass!(pass_reference, reference_law);
 timed_pass!(pass_casadi, casadi_law);
-timed_pass!(pass_raw_std, generated_raw_std);
 
 type PassFn = fn(&[[f64; 5]], &mut [[f64; 3]]) -> f64;
 
@@ -134,7 +133,6 @@ fn main() {
             ("raw", generated_raw as LawFn),
             ("reference", reference_law),
             ("casadi", casadi_law),
-            ("raw_std", generated_raw_std),
         ] {
             let o = f(*s, PAPER_GAINS);
             let d = ((o[0] - g[0]).powi(2) + (o[1] - g[1]).powi(2) + (o[2] - g[2]).powi(2)).sqrt();
@@ -155,9 +153,8 @@ fn main() {
         "generated raw::law",
         "reference nh3d_law::law",
         "CasADi C",
-        "experiment: raw::law, std math",
     ];
-    let impls: [PassFn; 5] = [pass_generated, pass_raw, pass_reference, pass_casadi, pass_raw_std];
+    let impls: [PassFn; 4] = [pass_generated, pass_raw, pass_reference, pass_casadi];
     let ns = run_rounds(&impls, &states, rounds);
     let med: Vec<f64> = ns.iter().map(|v| median(v)).collect();
 
@@ -165,7 +162,10 @@ fn main() {
         "{:<32} {:>9} {:>9} {:>9}   {:>22}",
         "implementation", "median", "p10", "p90", "median per-round ratio"
     );
-    println!("{:<32} {:>9} {:>9} {:>9}   {:>22}", "", "ns/eval", "ns/eval", "ns/eval", "generated / this");
+    println!(
+        "{:<32} {:>9} {:>9} {:>9}   {:>22}",
+        "", "ns/eval", "ns/eval", "ns/eval", "generated / this"
+    );
     for (i, name) in names.iter().enumerate() {
         let ratios: Vec<f64> = ns[0].iter().zip(&ns[i]).map(|(g, o)| g / o).collect();
         println!(
@@ -178,9 +178,10 @@ fn main() {
         );
     }
     let ratio_raw_c: Vec<f64> = ns[1].iter().zip(&ns[3]).map(|(g, o)| g / o).collect();
-    let ratio_std_c: Vec<f64> = ns[4].iter().zip(&ns[3]).map(|(g, o)| g / o).collect();
-    println!("median per-round ratio raw::law / CasADi C:          {:.3}", median(&ratio_raw_c));
-    println!("median per-round ratio raw::law(std math) / CasADi C: {:.3}", median(&ratio_std_c));
+    println!(
+        "median per-round ratio raw::law / CasADi C:          {:.3}",
+        median(&ratio_raw_c)
+    );
     println!();
 
     // ------------------------------------------------------------ profile
@@ -188,11 +189,16 @@ fn main() {
     let body = law_body(raw_src);
     let c_src = include_str!("../../casadi/nh3d_casadi_law.c");
     let kinds = ["sin(", "cos(", "tan(", "atan(", "sqrt("];
-    println!("math calls per evaluation (static count; sinc = 1 sin + 1 fabs):");
+    println!("math calls per evaluation (static count; sinc = 1 sin, sin_cos = 1 sin + 1 cos):");
     let sinc = count(body, "primitives::sinc(");
+    let sin_cos = count(body, "primitives::sin_cos(");
     let gen_counts: Vec<usize> = kinds
         .iter()
-        .map(|k| count(body, &format!("libm::{k}")) + if *k == "sin(" { sinc } else { 0 })
+        .map(|k| {
+            count(body, &format!("primitives::{k}"))
+                + if *k == "sin(" { sinc + sin_cos } else { 0 }
+                + if *k == "cos(" { sin_cos } else { 0 }
+        })
         .collect();
     let c_counts: Vec<usize> = kinds
         .iter()
@@ -201,7 +207,10 @@ fn main() {
             count(c_src, &format!("={k}"))
         })
         .collect();
-    println!("  {:<8} {:>22} {:>10}", "call", "generated raw::law", "CasADi C");
+    println!(
+        "  {:<8} {:>22} {:>10}",
+        "call", "generated raw::law", "CasADi C"
+    );
     for (k, (g, c)) in kinds.iter().zip(gen_counts.iter().zip(&c_counts)) {
         println!("  {:<8} {:>22} {:>10}", k.trim_end_matches('('), g, c);
     }
@@ -211,7 +220,8 @@ fn main() {
         gen_counts.iter().sum::<usize>(),
         c_counts.iter().sum::<usize>()
     );
-    println!("  (generated uses libm 0.2 (musl-derived); CasADi C and Rust std use the platform libm, glibc here)");
+    println!("  (generated with its default `std` feature, CasADi C and Rust std use the platform libm, glibc here;");
+    println!("   a sin_cos pair is one call to the platform's sincos)");
     println!();
 
     // Math micro-benchmark on the argument ranges the law sees.
@@ -246,12 +256,20 @@ fn main() {
         }
     }
     let mmed: Vec<f64> = mns.iter().map(|v| median(v)).collect();
-    println!("math micro-benchmark ({N_STATES} args, {rounds} interleaved rounds; ns/call, median):");
+    println!(
+        "math micro-benchmark ({N_STATES} args, {rounds} interleaved rounds; ns/call, median):"
+    );
     for (i, (name, _, _)) in micro.iter().enumerate() {
         println!("  {:<24} {:>7.2}", name, mmed[i]);
     }
     let ratio = |a: usize, b: usize| -> f64 {
-        median(&mns[a].iter().zip(&mns[b]).map(|(x, y)| x / y).collect::<Vec<_>>())
+        median(
+            &mns[a]
+                .iter()
+                .zip(&mns[b])
+                .map(|(x, y)| x / y)
+                .collect::<Vec<_>>(),
+        )
     };
     println!(
         "  libm/std median per-round ratio: sin {:.2}, cos {:.2}, atan {:.2}, sqrt {:.2}",
@@ -260,22 +278,12 @@ fn main() {
         ratio(4, 5),
         ratio(6, 7)
     );
-    // Predicted saving of routing generated math to std, from the micro numbers.
-    let saving = gen_counts[0] as f64 * (mmed[0] - mmed[1])
-        + gen_counts[1] as f64 * (mmed[2] - mmed[3])
-        + gen_counts[3] as f64 * (mmed[4] - mmed[5])
-        + gen_counts[4] as f64 * (mmed[6] - mmed[7]);
     println!(
-        "  predicted saving of std math in raw::law: {:.1} ns/eval (measured: {:.1})",
-        saving,
-        med[1] - med[4]
-    );
-    println!(
-        "  math share of raw::law (libm micro costs x counts): {:.1} of {:.1} ns/eval",
-        gen_counts[0] as f64 * mmed[0]
-            + gen_counts[1] as f64 * mmed[2]
-            + gen_counts[3] as f64 * mmed[4]
-            + gen_counts[4] as f64 * mmed[6],
+        "  math share of raw::law (std micro costs x counts): {:.1} of {:.1} ns/eval",
+        gen_counts[0] as f64 * mmed[1]
+            + gen_counts[1] as f64 * mmed[3]
+            + gen_counts[3] as f64 * mmed[5]
+            + gen_counts[4] as f64 * mmed[7],
         med[1]
     );
     println!();
