@@ -1,0 +1,841 @@
+#![doc = include_str!("../README.md")]
+#![allow(clippy::needless_range_loop)] // small fixed-size index arithmetic reads better with indices
+
+use core::fmt;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
+    SupportedConeT::NonnegativeConeT,
+};
+use nh3d_generated::{Gains, LawError, Spherical};
+
+/// Floor on `|cos(theta)|` used to turn the physical yaw-rate bound
+/// `|r~ cos(theta)| <= r_max` into a finite bound on `r~`:
+/// `|r~| <= r_max / max(|cos(theta)|, COS_THETA_FLOOR)`.
+///
+/// The floored bound is never looser than the physical one, so every input the
+/// filter returns satisfies `|r~ cos(theta)| <= r_max`; it only matters within
+/// `1e-6` rad of `theta = pi/2 + k pi` and keeps `r~` finite there.
+pub const COS_THETA_FLOOR: f64 = 1e-6;
+
+/// Relative tolerance on the hard decrease accepted from the interior-point
+/// solver: a QP answer is returned only if `a.u <= -kappa (1 - HARD_REL_TOL) d*`.
+/// The closed-form fallback meets the same test.
+pub const HARD_REL_TOL: f64 = 1e-6;
+
+// ---------------------------------------------------------------- bounds ---
+
+/// Why [`Bounds::new`] refused its arguments.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BoundsError {
+    /// A limit is NaN or infinite.
+    NonFinite {
+        /// `"v_min"`, `"v_max"`, `"q_max"`, `"r_max"` or `"r_tilde_max"`.
+        field: &'static str,
+    },
+    /// A limit that must be strictly positive is not
+    /// (`v_max`, `q_max`, `r_max`, `r_tilde_max`).
+    NonPositive {
+        /// Name of the limit.
+        field: &'static str,
+        /// The rejected value.
+        value: f64,
+    },
+    /// `v_min > v_max`.
+    Inverted {
+        /// The rejected minimum speed.
+        v_min: f64,
+        /// The rejected maximum speed.
+        v_max: f64,
+    },
+    /// `v_min > 0`: a forward-only vehicle with a minimum speed. The
+    /// feasibility proof of the hard decrease needs `v_min <= 0` (see the
+    /// crate docs, "Why `v_min <= 0`"): with `v_min > 0` there are states
+    /// where no admissible input decreases `V`.
+    PositiveMinSpeed {
+        /// The rejected minimum speed.
+        v_min: f64,
+    },
+}
+
+impl fmt::Display for BoundsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            BoundsError::NonFinite { field } => write!(f, "bound `{field}` is not finite"),
+            BoundsError::NonPositive { field, value } => {
+                write!(f, "bound `{field}` = {value} must be > 0")
+            }
+            BoundsError::Inverted { v_min, v_max } => {
+                write!(f, "v_min = {v_min} > v_max = {v_max}")
+            }
+            BoundsError::PositiveMinSpeed { v_min } => write!(
+                f,
+                "v_min = {v_min} > 0: the hard decrease of V is not always feasible (need v_min <= 0)"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for BoundsError {}
+
+/// Input limits: `v_min <= v <= v_max`, `|q| <= q_max`,
+/// `|r~ cos(theta)| <= r_max` (physical yaw rate) and optionally
+/// `|r~| <= r_tilde_max`.
+///
+/// Only [`Bounds::new`] and [`Bounds::DEFAULT`] build one, so a `Bounds` is
+/// always valid: finite, `v_min <= 0 < v_max`, `q_max, r_max > 0`,
+/// `r_tilde_max > 0` if present.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds {
+    v_min: f64,
+    v_max: f64,
+    q_max: f64,
+    r_max: f64,
+    r_tilde_max: Option<f64>,
+}
+
+impl Bounds {
+    /// `v` in `[0, 1]`, `|q| <= 1`, `|r~ cos(theta)| <= 1`, no extra bound on `r~`.
+    pub const DEFAULT: Bounds = Bounds {
+        v_min: 0.0,
+        v_max: 1.0,
+        q_max: 1.0,
+        r_max: 1.0,
+        r_tilde_max: None,
+    };
+
+    /// Validated bounds.
+    ///
+    /// # Errors
+    ///
+    /// [`BoundsError`]: non-finite values, non-positive `v_max`, `q_max`,
+    /// `r_max`, `r_tilde_max`, `v_min > v_max`, or `v_min > 0`.
+    pub fn new(
+        v_min: f64,
+        v_max: f64,
+        q_max: f64,
+        r_max: f64,
+        r_tilde_max: Option<f64>,
+    ) -> Result<Bounds, BoundsError> {
+        let mut fields = vec![
+            ("v_min", v_min),
+            ("v_max", v_max),
+            ("q_max", q_max),
+            ("r_max", r_max),
+        ];
+        if let Some(rt) = r_tilde_max {
+            fields.push(("r_tilde_max", rt));
+        }
+        for &(field, value) in &fields {
+            if !value.is_finite() {
+                return Err(BoundsError::NonFinite { field });
+            }
+        }
+        if v_min > v_max {
+            return Err(BoundsError::Inverted { v_min, v_max });
+        }
+        for &(field, value) in &fields[1..] {
+            if value <= 0.0 {
+                return Err(BoundsError::NonPositive { field, value });
+            }
+        }
+        if v_min > 0.0 {
+            return Err(BoundsError::PositiveMinSpeed { v_min });
+        }
+        Ok(Bounds {
+            v_min,
+            v_max,
+            q_max,
+            r_max,
+            r_tilde_max,
+        })
+    }
+
+    /// Minimum surge speed (`<= 0`).
+    #[must_use]
+    pub fn v_min(&self) -> f64 {
+        self.v_min
+    }
+    /// Maximum surge speed (`> 0`).
+    #[must_use]
+    pub fn v_max(&self) -> f64 {
+        self.v_max
+    }
+    /// Pitch-rate limit.
+    #[must_use]
+    pub fn q_max(&self) -> f64 {
+        self.q_max
+    }
+    /// Physical yaw-rate limit on `r = r~ cos(theta)`.
+    #[must_use]
+    pub fn r_max(&self) -> f64 {
+        self.r_max
+    }
+    /// Optional limit on `r~` itself.
+    #[must_use]
+    pub fn r_tilde_max(&self) -> Option<f64> {
+        self.r_tilde_max
+    }
+
+    /// The bound `R(theta)` on `|r~|` at pitch `theta`:
+    /// `min(r_tilde_max, r_max / max(|cos theta|, COS_THETA_FLOOR))`.
+    /// Always finite and `> 0`.
+    #[must_use]
+    pub fn r_tilde_bound(&self, theta: f64) -> f64 {
+        let c = theta.cos().abs().max(COS_THETA_FLOOR);
+        let phys = self.r_max / c;
+        match self.r_tilde_max {
+            Some(rt) => rt.min(phys),
+            None => phys,
+        }
+    }
+
+    /// Lower and upper bounds `([v_min, -q_max, -R], [v_max, q_max, R])` of
+    /// the input box at pitch `theta`.
+    #[must_use]
+    pub fn input_box(&self, theta: f64) -> ([f64; 3], [f64; 3]) {
+        let r = self.r_tilde_bound(theta);
+        ([self.v_min, -self.q_max, -r], [self.v_max, self.q_max, r])
+    }
+}
+
+/// The nominal input clamped componentwise to the input box at pitch `theta`
+/// (the naive saturation baseline). Non-finite components are not repaired.
+#[must_use]
+pub fn clipped(u_nom: [f64; 3], bounds: &Bounds, theta: f64) -> [f64; 3] {
+    let (lo, hi) = bounds.input_box(theta);
+    [
+        u_nom[0].clamp(lo[0], hi[0]),
+        u_nom[1].clamp(lo[1], hi[1]),
+        u_nom[2].clamp(lo[2], hi[2]),
+    ]
+}
+
+/// `d*(Theta) = -min over the input box of a.u`, in closed form:
+/// `max(-a_v v_min, -a_v v_max) + |a_q| q_max + |a_r~| R(theta)`.
+///
+/// `d* >= 0` always; `d* > 0` at every `Theta != 0` in D for every valid
+/// [`Bounds`] (proof in the crate docs).
+#[must_use]
+pub fn d_star(a: [f64; 3], bounds: &Bounds, theta: f64) -> f64 {
+    (-a[0] * bounds.v_min).max(-a[0] * bounds.v_max)
+        + a[1].abs() * bounds.q_max
+        + a[2].abs() * bounds.r_tilde_bound(theta)
+}
+
+/// The box vertex minimising `a.u` (so `a.u = -d*`); ties (`a_i = 0`) pick
+/// `0` for `q`, `r~` and `v_min` ... `0` for `v` (`0` is in `[v_min, v_max]`).
+#[must_use]
+pub fn steepest_vertex(a: [f64; 3], bounds: &Bounds, theta: f64) -> [f64; 3] {
+    let r = bounds.r_tilde_bound(theta);
+    let v = if a[0] < 0.0 {
+        bounds.v_max
+    } else if a[0] > 0.0 {
+        bounds.v_min
+    } else {
+        0.0
+    };
+    let sgn = |x: f64| {
+        if x > 0.0 {
+            -1.0
+        } else if x < 0.0 {
+            1.0
+        } else {
+            0.0
+        }
+    };
+    [v, sgn(a[1]) * bounds.q_max, sgn(a[2]) * r]
+}
+
+// ---------------------------------------------------------------- config ---
+
+/// Why [`FilterConfig::new`] refused its arguments.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ConfigError {
+    /// `alpha` must be finite and `>= 0`.
+    Alpha(f64),
+    /// `kappa` must satisfy `0 < kappa < 1`.
+    Kappa(f64),
+    /// Each weight `h[i]` must be finite and `> 0`.
+    Weight {
+        /// Index (0 = v, 1 = q, 2 = r~).
+        index: usize,
+        /// The rejected value.
+        value: f64,
+    },
+    /// `slack_penalty` must be finite and `> 0`.
+    SlackPenalty(f64),
+    /// `max_iter` must be `> 0`.
+    MaxIter,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ConfigError::Alpha(x) => write!(f, "alpha = {x} must be finite and >= 0"),
+            ConfigError::Kappa(x) => write!(f, "kappa = {x} must satisfy 0 < kappa < 1"),
+            ConfigError::Weight { index, value } => {
+                write!(f, "weight h[{index}] = {value} must be finite and > 0")
+            }
+            ConfigError::SlackPenalty(x) => {
+                write!(f, "slack_penalty = {x} must be finite and > 0")
+            }
+            ConfigError::MaxIter => write!(f, "max_iter must be > 0"),
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// Parameters of the QP: soft decay rate `alpha`, hard fraction `kappa`,
+/// diagonal input weights `h = [h_v, h_q, h_r~]`, slack penalty, and the
+/// interior-point iteration limit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FilterConfig {
+    alpha: f64,
+    kappa: f64,
+    h: [f64; 3],
+    slack_penalty: f64,
+    max_iter: u32,
+}
+
+impl FilterConfig {
+    /// `alpha = 0.1`, `kappa = 0.5`, `h = [1, 1, 1]`, `slack_penalty = 100`,
+    /// `max_iter = 50`.
+    pub const DEFAULT: FilterConfig = FilterConfig {
+        alpha: 0.1,
+        kappa: 0.5,
+        h: [1.0, 1.0, 1.0],
+        slack_penalty: 100.0,
+        max_iter: 50,
+    };
+
+    /// Validated configuration.
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError`] naming the offending parameter.
+    pub fn new(
+        alpha: f64,
+        kappa: f64,
+        h: [f64; 3],
+        slack_penalty: f64,
+        max_iter: u32,
+    ) -> Result<FilterConfig, ConfigError> {
+        if !(alpha.is_finite() && alpha >= 0.0) {
+            return Err(ConfigError::Alpha(alpha));
+        }
+        if !(kappa > 0.0 && kappa < 1.0) {
+            return Err(ConfigError::Kappa(kappa));
+        }
+        for (index, &value) in h.iter().enumerate() {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ConfigError::Weight { index, value });
+            }
+        }
+        if !(slack_penalty.is_finite() && slack_penalty > 0.0) {
+            return Err(ConfigError::SlackPenalty(slack_penalty));
+        }
+        if max_iter == 0 {
+            return Err(ConfigError::MaxIter);
+        }
+        Ok(FilterConfig {
+            alpha,
+            kappa,
+            h,
+            slack_penalty,
+            max_iter,
+        })
+    }
+
+    /// Soft decay rate.
+    #[must_use]
+    pub fn alpha(&self) -> f64 {
+        self.alpha
+    }
+    /// Fraction of the best achievable decrease that is enforced.
+    #[must_use]
+    pub fn kappa(&self) -> f64 {
+        self.kappa
+    }
+    /// Diagonal input weights.
+    #[must_use]
+    pub fn h(&self) -> [f64; 3] {
+        self.h
+    }
+    /// Penalty `p` on the normalised slack (objective term `p sigma^2 / 2`).
+    #[must_use]
+    pub fn slack_penalty(&self) -> f64 {
+        self.slack_penalty
+    }
+    /// Interior-point iteration limit.
+    #[must_use]
+    pub fn max_iter(&self) -> u32 {
+        self.max_iter
+    }
+}
+
+// ---------------------------------------------------------------- output ---
+
+/// Why the filter used the closed-form fallback instead of the QP answer.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FallbackReason {
+    /// Clarabel ended with a status other than `Solved` / `AlmostSolved`.
+    Status(SolverStatus),
+    /// Clarabel reported success but the answer (after clamping to the box)
+    /// failed the hard-decrease check or was not finite.
+    Verification,
+    /// Clarabel refused the data update (should not happen: presolve,
+    /// zero-dropping and chordal decomposition are off).
+    DataUpdate,
+    /// `d*(Theta) = 0`: no admissible input decreases `V` (only at
+    /// `Theta = 0` for valid bounds; the clipped nominal input is returned).
+    NoDecreaseAvailable,
+}
+
+/// Which code path produced the input.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Path {
+    /// The nominal input met every constraint; returned bit-for-bit, the solver
+    /// was not called.
+    Passthrough,
+    /// The Clarabel QP answer (status `Solved` or `AlmostSolved`).
+    Qp(SolverStatus),
+    /// The closed-form fallback: within the bounds and meeting the hard decrease.
+    Fallback(FallbackReason),
+}
+
+/// Result of one filter step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Filtered {
+    /// The input `[v, q, r~]`.
+    pub u: [f64; 3],
+    /// Which path produced it.
+    pub path: Path,
+    /// Violation of the soft decay in `dV/dt` units:
+    /// `max(0, a.u + alpha V)`.
+    pub slack: f64,
+    /// `d*(Theta)`.
+    pub d_star: f64,
+    /// `a(Theta).u = dV/dt` under `u`.
+    pub a_dot_u: f64,
+    /// `V(Theta)`.
+    pub v: f64,
+    /// The input row `a(Theta)`.
+    pub a: [f64; 3],
+}
+
+/// Why a filter step failed.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FilterError {
+    /// The generated law refused the state or the gains, or an output was
+    /// not finite (for example `a_v` at `rho = 0`, outside D).
+    Law(LawError),
+    /// A nominal input passed to [`SafetyFilter::filter_nominal`] is not finite.
+    NonFiniteNominal,
+    /// Clarabel refused to build the solver (message from Clarabel).
+    SolverSetup(String),
+}
+
+impl fmt::Display for FilterError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FilterError::Law(e) => write!(f, "law: {e}"),
+            FilterError::NonFiniteNominal => write!(f, "nominal input is not finite"),
+            FilterError::SolverSetup(m) => write!(f, "clarabel setup failed: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for FilterError {}
+
+impl From<LawError> for FilterError {
+    fn from(e: LawError) -> Self {
+        FilterError::Law(e)
+    }
+}
+
+// --------------------------------------------------------------- problem ---
+
+/// The QP data at one state, in the units the crate docs define (inputs in
+/// physical units, decay rows normalised by `|a|`). Used by the filter and
+/// public so that tests can hand the same problem to an independent solver.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpData {
+    /// Nominal input.
+    pub u_nom: [f64; 3],
+    /// Input row `a(Theta)`.
+    pub a: [f64; 3],
+    /// `V(Theta)`.
+    pub v: f64,
+    /// `d*(Theta)`.
+    pub d_star: f64,
+    /// Box lower bounds.
+    pub lo: [f64; 3],
+    /// Box upper bounds.
+    pub hi: [f64; 3],
+}
+
+impl QpData {
+    /// Problem data from the nominal input, the row, `V`, the bounds and pitch.
+    #[must_use]
+    pub fn new(u_nom: [f64; 3], a: [f64; 3], v: f64, bounds: &Bounds, theta: f64) -> QpData {
+        let (lo, hi) = bounds.input_box(theta);
+        QpData {
+            u_nom,
+            a,
+            v,
+            d_star: d_star(a, bounds, theta),
+            lo,
+            hi,
+        }
+    }
+
+    /// `|a|` (Euclidean).
+    #[must_use]
+    pub fn a_norm(&self) -> f64 {
+        let [x, y, z] = self.a;
+        (x * x + y * y + z * z).sqrt()
+    }
+
+    /// True if `u` is in the box and meets the soft and the hard constraint
+    /// with zero slack (exact comparisons).
+    #[must_use]
+    pub fn admits(&self, u: [f64; 3], cfg: &FilterConfig) -> bool {
+        let in_box = (0..3).all(|i| u[i] >= self.lo[i] && u[i] <= self.hi[i]);
+        let au = dot(self.a, u);
+        in_box && au <= -cfg.alpha * self.v && au <= -cfg.kappa * self.d_star
+    }
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Closed-form fallback: the point `u = c + t (w - c)` on the segment from the
+/// clipped nominal `c` to the steepest vertex `w` (where `a.w = -d*`) with the
+/// smallest `t` in `[0, 1]` such that `a.u <= tau`, where
+/// `tau = min(-kappa d*, max(-alpha V, -d*))`. It is in the box (convexity),
+/// meets the hard decrease and, when the box allows it, the soft decay.
+/// If rounding makes the check fail, the vertex itself (`t = 1`) is returned.
+#[must_use]
+pub fn fallback(data: &QpData, cfg: &FilterConfig, bounds: &Bounds, theta: f64) -> [f64; 3] {
+    let c = clipped(data.u_nom, bounds, theta);
+    let w = steepest_vertex(data.a, bounds, theta);
+    let ac = dot(data.a, c);
+    let aw = dot(data.a, w);
+    let tau = (-cfg.kappa * data.d_star).min((-cfg.alpha * data.v).max(-data.d_star));
+    let t = if ac <= tau {
+        0.0
+    } else if ac > aw {
+        ((ac - tau) / (ac - aw)).clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
+    let mut u = [0.0; 3];
+    for i in 0..3 {
+        u[i] = (c[i] + t * (w[i] - c[i])).clamp(data.lo[i], data.hi[i]);
+    }
+    if u.iter().all(|x| x.is_finite()) && hard_ok(dot(data.a, u), data.d_star, cfg) {
+        u
+    } else {
+        w
+    }
+}
+
+fn hard_ok(au: f64, d_star: f64, cfg: &FilterConfig) -> bool {
+    au <= -cfg.kappa * (1.0 - HARD_REL_TOL) * d_star
+}
+
+// ---------------------------------------------------------------- filter ---
+
+const N_VAR: usize = 4;
+const N_CON: usize = 9;
+
+/// The CLF-QP safety filter. Owns one Clarabel solver, built once in
+/// [`SafetyFilter::new`] and updated in place each step
+/// (`update_P`, `update_q`, `update_A`, `update_b`).
+pub struct SafetyFilter {
+    bounds: Bounds,
+    cfg: FilterConfig,
+    /// Box scales `S = [max(|v_min|, v_max), q_max, r_max]`.
+    scale: [f64; 3],
+    solver: DefaultSolver<f64>,
+    q_buf: Vec<f64>,
+    p_buf: Vec<f64>,
+    a_buf: Vec<f64>,
+    b_buf: Vec<f64>,
+    solves: u64,
+}
+
+impl fmt::Debug for SafetyFilter {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("SafetyFilter")
+            .field("bounds", &self.bounds)
+            .field("cfg", &self.cfg)
+            .finish_non_exhaustive()
+    }
+}
+
+fn settings(max_iter: u32) -> DefaultSettings<f64> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .equilibrate_enable(false)
+        .max_iter(max_iter)
+        .build()
+        .unwrap_or_default()
+}
+
+impl SafetyFilter {
+    /// Build the filter and its solver (once).
+    ///
+    /// # Errors
+    ///
+    /// [`FilterError::SolverSetup`] if Clarabel refuses the initial problem.
+    pub fn new(bounds: Bounds, cfg: FilterConfig) -> Result<SafetyFilter, FilterError> {
+        let scale = [
+            bounds.v_min.abs().max(bounds.v_max),
+            bounds.q_max,
+            bounds.r_max,
+        ];
+        let raw = [
+            cfg.h[0] * scale[0] * scale[0],
+            cfg.h[1] * scale[1] * scale[1],
+            cfg.h[2] * scale[2] * scale[2],
+            cfg.slack_penalty,
+        ];
+        let c = raw.iter().copied().fold(0.0, f64::max);
+        let p_diag = [raw[0] / c, raw[1] / c, raw[2] / c, raw[3] / c];
+        let p = CscMatrix::new(
+            N_VAR,
+            N_VAR,
+            vec![0, 1, 2, 3, 4],
+            vec![0, 1, 2, 3],
+            p_diag.to_vec(),
+        );
+        let g = 1.0 / 3f64.sqrt();
+        let a_buf = vec![
+            1.0, -1.0, g, g, 1.0, -1.0, g, g, 1.0, -1.0, g, g, -1.0, -1.0,
+        ];
+        let a = CscMatrix::new(
+            N_CON,
+            N_VAR,
+            vec![0, 4, 8, 12, 14],
+            vec![0, 1, 6, 8, 2, 3, 6, 8, 4, 5, 6, 8, 6, 7],
+            a_buf.clone(),
+        );
+        let q_buf = vec![0.0; N_VAR];
+        let b_buf = vec![1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, -0.1];
+        let cones = [NonnegativeConeT(N_CON)];
+        let solver = DefaultSolver::new(&p, &q_buf, &a, &b_buf, &cones, settings(cfg.max_iter))
+            .map_err(|e| FilterError::SolverSetup(format!("{e:?}")))?;
+        Ok(SafetyFilter {
+            bounds,
+            cfg,
+            scale,
+            solver,
+            q_buf,
+            p_buf: p_diag.to_vec(),
+            a_buf,
+            b_buf,
+            solves: 0,
+        })
+    }
+
+    /// The bounds.
+    #[must_use]
+    pub fn bounds(&self) -> &Bounds {
+        &self.bounds
+    }
+
+    /// How many times Clarabel's `solve` has been called by this filter.
+    #[must_use]
+    pub fn qp_solves(&self) -> u64 {
+        self.solves
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> &FilterConfig {
+        &self.cfg
+    }
+
+    /// The QP data at `state` for the nominal input `u_nom`.
+    ///
+    /// # Errors
+    ///
+    /// [`FilterError::Law`] if the generated `input_row` or `lyapunov`
+    /// refuse the state (including `rho = 0`, where `a_v` is not finite).
+    pub fn qp_data(
+        &self,
+        state: &Spherical,
+        gains: &Gains,
+        u_nom: [f64; 3],
+    ) -> Result<QpData, FilterError> {
+        let a = nh3d_generated::input_row(state, gains)?;
+        let v = nh3d_generated::lyapunov(state, gains)?;
+        Ok(QpData::new(u_nom, a, v, &self.bounds, state.theta))
+    }
+
+    /// Filter the paper's nominal law (Theorem 1) at `state`.
+    ///
+    /// # Errors
+    ///
+    /// [`FilterError::Law`] for a state outside D (including `rho = 0`), bad
+    /// gains, or a non-finite law output.
+    pub fn filter(&mut self, state: &Spherical, gains: &Gains) -> Result<Filtered, FilterError> {
+        let n = nh3d_generated::law(state, gains)?;
+        self.filter_nominal(state, gains, [n.v, n.q, n.r_tilde])
+    }
+
+    /// Filter an arbitrary finite nominal input `u_nom = [v, q, r~]`.
+    ///
+    /// # Errors
+    ///
+    /// As [`SafetyFilter::filter`]; [`FilterError::NonFiniteNominal`].
+    pub fn filter_nominal(
+        &mut self,
+        state: &Spherical,
+        gains: &Gains,
+        u_nom: [f64; 3],
+    ) -> Result<Filtered, FilterError> {
+        if !u_nom.iter().all(|x| x.is_finite()) {
+            return Err(FilterError::NonFiniteNominal);
+        }
+        let data = self.qp_data(state, gains, u_nom)?;
+        if data.admits(u_nom, &self.cfg) {
+            return Ok(self.finish(&data, u_nom, Path::Passthrough));
+        }
+        if data.d_star.is_nan() || data.d_star <= 0.0 {
+            let u = clipped(u_nom, &self.bounds, state.theta);
+            return Ok(self.finish(
+                &data,
+                u,
+                Path::Fallback(FallbackReason::NoDecreaseAvailable),
+            ));
+        }
+        match self.solve_qp(&data) {
+            Ok((u, status)) => Ok(self.finish(&data, u, Path::Qp(status))),
+            Err(reason) => {
+                let u = fallback(&data, &self.cfg, &self.bounds, state.theta);
+                Ok(self.finish(&data, u, Path::Fallback(reason)))
+            }
+        }
+    }
+
+    fn finish(&self, data: &QpData, u: [f64; 3], path: Path) -> Filtered {
+        let au = dot(data.a, u);
+        Filtered {
+            u,
+            path,
+            slack: (au + self.cfg.alpha * data.v).max(0.0),
+            d_star: data.d_star,
+            a_dot_u: au,
+            v: data.v,
+            a: data.a,
+        }
+    }
+
+    fn solve_qp(&mut self, data: &QpData) -> Result<([f64; 3], SolverStatus), FallbackReason> {
+        let ds = data.d_star;
+        // Per-state variable scales T_i = min(S_i, d*/|a_i|): u_i = T_i w_i.
+        // Each input's share of the normalised row a_i T_i / d* is then at most
+        // 1 in magnitude, and at least one share is >= 1/3 (d* is a sum of
+        // three terms |a_i| * extent_i), so the decay rows are well scaled even
+        // when one a_i is many orders larger than the others.
+        let mut t = [0.0; 3];
+        let mut g = [0.0; 3];
+        for i in 0..3 {
+            let ai = data.a[i].abs();
+            t[i] = if ai > 0.0 {
+                self.scale[i].min(ds / ai)
+            } else {
+                self.scale[i]
+            };
+            g[i] = data.a[i] * t[i] / ds;
+        }
+        // Objective in w: 1/2 sum h_i T_i^2 (w_i - w_nom_i)^2 + 1/2 p sigma^2,
+        // divided by the largest coefficient of P and q.
+        let p_raw = [
+            self.cfg.h[0] * t[0] * t[0],
+            self.cfg.h[1] * t[1] * t[1],
+            self.cfg.h[2] * t[2] * t[2],
+            self.cfg.slack_penalty,
+        ];
+        // Soft row a.u/d* - sigma <= -beta with beta = alpha V / d*. On the box
+        // a.u/d* >= -1, so sigma >= beta' = max(beta - 1, 0) at every feasible
+        // point: substitute sigma = beta' + sigma' (objective gains the linear
+        // term p beta' sigma', the row's right side becomes -min(beta, 1), and
+        // sigma' >= 0 is implied). Far from the origin beta is huge (V grows
+        // like tan^2 zeta, d* only like |a|), and the shift keeps every entry
+        // of b of order one.
+        let beta = self.cfg.alpha * data.v / ds;
+        let beta_excess = (beta - 1.0).max(0.0);
+        let q_raw = [
+            -self.cfg.h[0] * t[0] * data.u_nom[0],
+            -self.cfg.h[1] * t[1] * data.u_nom[1],
+            -self.cfg.h[2] * t[2] * data.u_nom[2],
+            self.cfg.slack_penalty * beta_excess,
+        ];
+        let c = p_raw
+            .iter()
+            .chain(&q_raw)
+            .fold(0.0f64, |m, x| m.max(x.abs()));
+        for i in 0..N_VAR {
+            self.p_buf[i] = p_raw[i] / c;
+            self.q_buf[i] = q_raw[i] / c;
+        }
+        for i in 0..3 {
+            self.a_buf[4 * i + 2] = g[i];
+            self.a_buf[4 * i + 3] = g[i];
+        }
+        self.a_buf[12] = -1.0;
+        self.a_buf[13] = -1.0;
+        self.b_buf.copy_from_slice(&[
+            data.hi[0] / t[0],
+            -data.lo[0] / t[0],
+            data.hi[1] / t[1],
+            -data.lo[1] / t[1],
+            data.hi[2] / t[2],
+            -data.lo[2] / t[2],
+            -beta.min(1.0),
+            0.0,
+            -self.cfg.kappa,
+        ]);
+        if !(self
+            .p_buf
+            .iter()
+            .chain(&self.q_buf)
+            .chain(&self.a_buf)
+            .chain(&self.b_buf))
+        .all(|x| x.is_finite())
+        {
+            return Err(FallbackReason::Verification);
+        }
+        self.solver
+            .update_P(&self.p_buf)
+            .and_then(|()| self.solver.update_q(&self.q_buf))
+            .and_then(|()| self.solver.update_A(&self.a_buf))
+            .and_then(|()| self.solver.update_b(&self.b_buf))
+            .map_err(|_| FallbackReason::DataUpdate)?;
+        self.solves += 1;
+        self.solver.solve();
+        let status = self.solver.solution.status;
+        if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+            return Err(FallbackReason::Status(status));
+        }
+        let x = &self.solver.solution.x;
+        let mut u = [0.0; 3];
+        for i in 0..3 {
+            u[i] = (x[i] * t[i]).clamp(data.lo[i], data.hi[i]);
+        }
+        if u.iter().all(|x| x.is_finite()) && hard_ok(dot(data.a, u), data.d_star, &self.cfg) {
+            Ok((u, status))
+        } else {
+            Err(FallbackReason::Verification)
+        }
+    }
+}

@@ -1,0 +1,105 @@
+//! Behaviour: passthrough is bit-exact and skips the solver, every output is
+//! within the bounds with the hard decrease, forced fallback, typed errors.
+
+mod common;
+
+use common::*;
+use nh3d_generated::{Gains, Spherical};
+use nh3d_saturate::*;
+
+#[test]
+fn passthrough_is_exact_and_skips_solver() {
+    // The hard row asks for kappa d*, and d* grows with the box: a small
+    // kappa is needed for the nominal law to pass (README, "Finding 2").
+    let b = Bounds::new(-10.0, 10.0, 10.0, 10.0, None).unwrap();
+    let cfg = FilterConfig::new(0.0, 1e-3, [1.0; 3], 100.0, 50).unwrap();
+    let mut f = SafetyFilter::new(b, cfg).unwrap();
+    let s = Spherical {
+        rho: 1.0,
+        delta: 0.3,
+        gamma: -0.2,
+        zeta: 0.4,
+        theta: 0.1,
+    };
+    let n = nh3d_generated::law(&s, &Gains::PAPER).unwrap();
+    let out = f.filter(&s, &Gains::PAPER).unwrap();
+    assert_eq!(out.path, Path::Passthrough);
+    assert_eq!(
+        out.u.map(f64::to_bits),
+        [n.v, n.q, n.r_tilde].map(f64::to_bits)
+    );
+    assert_eq!(f.qp_solves(), 0);
+}
+
+#[test]
+fn every_output_in_bounds_with_hard_decrease() {
+    let mut r = rng(5);
+    let mut f = SafetyFilter::new(Bounds::DEFAULT, FilterConfig::DEFAULT).unwrap();
+    let forced = FilterConfig::new(0.1, 0.5, [1.0; 3], 100.0, 1).unwrap();
+    let mut g = SafetyFilter::new(Bounds::DEFAULT, forced).unwrap();
+    let mut n_fb = 0;
+    for _ in 0..5_000 {
+        let s = random_state(&mut r);
+        for filt in [&mut f, &mut g] {
+            let Ok(out) = filt.filter(&s, &Gains::PAPER) else {
+                continue;
+            };
+            let (lo, hi) = Bounds::DEFAULT.input_box(s.theta);
+            assert!((0..3).all(|i| out.u[i] >= lo[i] && out.u[i] <= hi[i]));
+            assert!((out.u[2] * s.theta.cos()).abs() <= 1.0 + 1e-12);
+            assert!(out.a_dot_u < 0.0, "V must strictly decrease: {out:?}");
+            assert!(out.a_dot_u <= -0.5 * (1.0 - HARD_REL_TOL) * out.d_star);
+            if matches!(out.path, Path::Fallback(FallbackReason::Status(_))) {
+                n_fb += 1;
+            }
+        }
+    }
+    assert!(n_fb > 0, "max_iter = 1 must force the fallback path");
+}
+
+#[test]
+fn typed_errors() {
+    assert!(matches!(
+        Bounds::new(1.0, 0.5, 1.0, 1.0, None),
+        Err(BoundsError::Inverted { .. })
+    ));
+    assert!(matches!(
+        Bounds::new(0.0, 1.0, 0.0, 1.0, None),
+        Err(BoundsError::NonPositive { field: "q_max", .. })
+    ));
+    assert!(matches!(
+        Bounds::new(0.0, 1.0, 1.0, 1.0, Some(-1.0)),
+        Err(BoundsError::NonPositive {
+            field: "r_tilde_max",
+            ..
+        })
+    ));
+    assert!(matches!(
+        Bounds::new(0.0, f64::NAN, 1.0, 1.0, None),
+        Err(BoundsError::NonFinite { field: "v_max" })
+    ));
+    assert!(matches!(
+        Bounds::new(0.0, 0.0, 1.0, 1.0, None),
+        Err(BoundsError::NonPositive { field: "v_max", .. })
+    ));
+    assert!(FilterConfig::new(0.1, 1.0, [1.0; 3], 1.0, 10).is_err());
+    assert!(FilterConfig::new(-0.1, 0.5, [1.0; 3], 1.0, 10).is_err());
+    assert!(FilterConfig::new(0.1, 0.5, [1.0, 0.0, 1.0], 1.0, 10).is_err());
+    let mut f = SafetyFilter::new(Bounds::DEFAULT, FilterConfig::DEFAULT).unwrap();
+    let s0 = Spherical {
+        rho: 0.0,
+        delta: 0.3,
+        gamma: 0.1,
+        zeta: 0.2,
+        theta: 0.0,
+    };
+    assert!(matches!(
+        f.filter(&s0, &Gains::PAPER),
+        Err(FilterError::Law(_))
+    ));
+    let s = Spherical { rho: 1.0, ..s0 };
+    assert_eq!(
+        f.filter_nominal(&s, &Gains::PAPER, [f64::NAN, 0.0, 0.0]),
+        Err(FilterError::NonFiniteNominal)
+    );
+}
