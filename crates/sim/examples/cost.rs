@@ -1,8 +1,8 @@
-//! Measures accuracy and cost of the integrator on closed-form problems;
-//! the numbers in the crate README come from
+//! Measures accuracy and cost of both integrators (DOPRI5, DOP853) on
+//! closed-form problems; the numbers in the crate README come from
 //! `cargo run --release -p nh3d-sim --example cost`.
 
-use nh3d_sim::{infallible, simulate_zoh, solve, Grid, Options, Stats};
+use nh3d_sim::{infallible, simulate_zoh, solve, Grid, Method, Options, Stats};
 use std::convert::Infallible;
 use std::f64::consts::PI;
 use std::time::Instant;
@@ -16,9 +16,13 @@ fn time_it<T>(reps: u32, mut f: impl FnMut() -> T) -> (T, f64) {
     (out, start.elapsed().as_secs_f64() / f64::from(reps))
 }
 
-fn row(name: &str, rtol: f64, err: f64, s: Stats, secs: f64) {
+fn row(name: &str, method: Method, rtol: f64, err: f64, s: Stats, secs: f64) {
+    let m = match method {
+        Method::Dopri5 => "DOPRI5",
+        Method::Dop853 => "DOP853",
+    };
     println!(
-        "| {name} | {rtol:.0e} | {err:.1e} | {} | {} | {} | {:.1} |",
+        "| {name} | {m} | {rtol:.0e} | {err:.1e} | {} | {} | {} | {:.1} |",
         s.accepted_steps,
         s.rejected_steps,
         s.field_evals,
@@ -26,11 +30,47 @@ fn row(name: &str, rtol: f64, err: f64, s: Stats, secs: f64) {
     );
 }
 
+/// A 5-dimensional linear test problem with closed-form solution: a damped
+/// rotation (rate 1, damping 0.1), an undamped rotation at rate 3, and a
+/// decay at rate 0.5.
+fn linear5(_t: f64, y: &[f64; 5]) -> [f64; 5] {
+    [
+        -0.1 * y[0] + y[1],
+        -y[0] - 0.1 * y[1],
+        3.0 * y[3],
+        -3.0 * y[2],
+        -0.5 * y[4],
+    ]
+}
+
+fn linear5_exact(t: f64) -> [f64; 5] {
+    let d = (-0.1 * t).exp();
+    [
+        d * t.cos(),
+        -d * t.sin(),
+        (3.0 * t).cos(),
+        -(3.0 * t).sin(),
+        (-0.5 * t).exp(),
+    ]
+}
+
 fn main() {
-    println!("| problem | rtol | max error | accepted | rejected | field evals | time (us) |");
-    println!("|---|---|---|---|---|---|---|");
+    println!(
+        "| problem | method | rtol | max error | accepted | rejected | field evals | time (us) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for method in [Method::Dopri5, Method::Dop853] {
+        run_all(method);
+    }
+}
+
+fn run_all(method: Method) {
+    let with = |rtol: f64| Options {
+        method,
+        ..Options::with_tolerances(rtol, rtol * 1e-3)
+    };
     for rtol in [1e-6, 1e-9, 1e-12] {
-        let opts = Options::with_tolerances(rtol, rtol * 1e-3);
+        let opts = with(rtol);
         let (sol, secs) = time_it(200, || {
             solve(
                 infallible(|_t, y: &[f64; 2]| [y[1], -y[0]]),
@@ -48,6 +88,56 @@ fn main() {
             .fold(0.0, f64::max);
         row(
             "oscillator, 10 periods, dt_out 0.1",
+            method,
+            rtol,
+            err,
+            sol.stats,
+            secs,
+        );
+    }
+    {
+        // Output only at the end (as in the closed-loop benchmark).
+        let rtol = 1e-9;
+        let opts = with(rtol);
+        let (sol, secs) = time_it(200, || {
+            solve(
+                infallible(|_t, y: &[f64; 2]| [y[1], -y[0]]),
+                [1.0, 0.0],
+                Grid::new(0.0, 20.0 * PI, 20.0 * PI).unwrap(),
+                &opts,
+                &mut [],
+            )
+            .unwrap()
+        });
+        let err = oscillator_end_error(&sol.samples);
+        row(
+            "oscillator, 10 periods, output at end",
+            method,
+            rtol,
+            err,
+            sol.stats,
+            secs,
+        );
+        let (sol, secs) = time_it(200, || {
+            solve(
+                infallible(linear5),
+                [1.0, 0.0, 1.0, 0.0, 1.0],
+                Grid::new(0.0, 60.0, 60.0).unwrap(),
+                &opts,
+                &mut [],
+            )
+            .unwrap()
+        });
+        let (t, y) = sol.last();
+        let exact = linear5_exact(t);
+        let err = y
+            .iter()
+            .zip(exact)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        row(
+            "5-dim linear, 60 s, output at end",
+            method,
             rtol,
             err,
             sol.stats,
@@ -56,7 +146,7 @@ fn main() {
     }
     {
         let rtol = 1e-9;
-        let opts = Options::with_tolerances(rtol, rtol * 1e-3);
+        let opts = with(rtol);
         let (sol, secs) = time_it(200, || {
             solve(
                 infallible(|_t, y: &[f64; 2]| [y[1], (1.0 - y[0] * y[0]) * y[1] - y[0]]),
@@ -69,6 +159,7 @@ fn main() {
         });
         row(
             "Van der Pol mu=1, 20 s, dt_out 0.01",
+            method,
             rtol,
             f64::NAN,
             sol.stats,
@@ -95,10 +186,16 @@ fn main() {
             .fold(0.0, f64::max);
         row(
             "ZOH x'=-x+u, u=-2.5x, 100 Hz, 5 s",
+            method,
             rtol,
             err,
             sol.stats,
             secs,
         );
     }
+}
+
+fn oscillator_end_error(samples: &[(f64, [f64; 2])]) -> f64 {
+    let (t, y) = samples[samples.len() - 1];
+    (y[0] - t.cos()).abs().max((y[1] + t.sin()).abs())
 }

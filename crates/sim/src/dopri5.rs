@@ -1,14 +1,23 @@
-//! The Dormand–Prince 5(4) stepper: FSAL, PI step-size control, Hairer's
-//! initial step selection and the 4th-order continuous extension.
+//! The adaptive Dormand–Prince steppers.
 //!
-//! Coefficients and control constants are those of Hairer's `dopri5.f`
-//! (Hairer, Nørsett, Wanner, *Solving Ordinary Differential Equations I*,
-//! 2nd ed., §II.4–II.6): `safe = 0.9`, step ratio in `[0.2, 10]`,
-//! PI exponents `alpha = 0.2 - 0.75 beta`, `beta = 0.04`.
+//! [`Method::Dopri5`]: FSAL, PI step-size control, Hairer's initial step
+//! selection and the 4th-order continuous extension. Coefficients and
+//! control constants are those of Hairer's `dopri5.f` (Hairer, Nørsett,
+//! Wanner, *Solving Ordinary Differential Equations I*, 2nd ed., §II.4–II.6):
+//! `safe = 0.9`, step ratio in `[0.2, 10]`, PI exponents
+//! `alpha = 0.2 - 0.75 beta`, `beta = 0.04`.
+//!
+//! [`Method::Dop853`]: the 12-stage 8th-order pair of `dop853.f` (tableau in
+//! [`crate::dop853`]), step-size control as SciPy's `DOP853`
+//! (`h_new = h * clamp(0.9 err^(-1/8), 0.2, 10)`, no increase right after a
+//! rejection), `hinit` with exponent 1/8, and the 7th-order continuous
+//! extension whose 3 extra stages are evaluated lazily
+//! ([`Integrator::prepare_dense`]).
 
+use crate::dop853;
 use crate::error::{InvalidInput, SimError};
 use crate::field::VectorField;
-use crate::options::Options;
+use crate::options::{Method, Options};
 use crate::stats::Stats;
 
 // Butcher tableau (Dormand & Prince 1980).
@@ -59,6 +68,9 @@ const BETA: f64 = 0.04;
 const EXPO1: f64 = 0.2 - BETA * 0.75;
 /// Shrink factor after a trial step that produced non-finite values.
 const NONFINITE_SHRINK: f64 = 0.1;
+// DOP853 step-size control (SciPy `rk.py`): `h_new = h * fac`,
+// `fac = clamp(SAFE * err^(-1/8), FAC_MIN, FAC_MAX)`.
+const EXPO_853: f64 = -1.0 / 8.0;
 
 fn all_finite<const N: usize>(v: &[f64; N]) -> bool {
     v.iter().all(|x| x.is_finite())
@@ -78,7 +90,8 @@ fn combine<const N: usize>(y: &[f64; N], h: f64, terms: &[(f64, &[f64; N])]) -> 
     out
 }
 
-/// An adaptive Dormand–Prince 5(4) integrator for a state `[f64; N]`.
+/// An adaptive Dormand–Prince integrator (5(4) or 8(5,3), chosen by
+/// [`Options::method`]) for a state `[f64; N]`.
 ///
 /// Low-level, step-by-step interface; the drivers [`solve`](crate::solve)
 /// and [`simulate_zoh`](crate::simulate_zoh) are built on it. The field is
@@ -87,7 +100,9 @@ fn combine<const N: usize>(y: &[f64; N], h: f64, terms: &[(f64, &[f64; N])]) -> 
 ///
 /// Usage: [`Integrator::new`], then [`Integrator::start`] once, then
 /// [`Integrator::step`] repeatedly; after each step [`Integrator::dense`]
-/// evaluates the continuous extension on `[t_prev, t]`.
+/// evaluates the continuous extension on `[t_prev, t]`. With
+/// [`Method::Dop853`] call [`Integrator::prepare_dense`] (same field as the
+/// step) before [`Integrator::dense`] to get the 7th-order extension.
 #[derive(Debug, Clone)]
 pub struct Integrator<const N: usize> {
     opts: Options,
@@ -103,8 +118,18 @@ pub struct Integrator<const N: usize> {
     last_nonfinite: bool,
     t_prev: f64,
     h_last: f64,
-    /// Dense-output coefficients of the last accepted step.
+    /// Dense-output coefficients of the last accepted step (DOPRI5).
     rcont: [[f64; N]; 5],
+    /// DOP853: stages `0..=12` of the last accepted step, and `13..=15`
+    /// once [`Integrator::prepare_dense`] has evaluated them.
+    k: [[f64; N]; 16],
+    /// DOP853: state at `t_prev`.
+    y_prev: [f64; N],
+    /// DOP853: continuous-extension coefficients `F_0..F_6` of the last
+    /// accepted step (`F_3..F_6` zero until prepared).
+    fcont: [[f64; N]; 7],
+    /// DOP853: whether `prepare_dense` ran for the last accepted step.
+    dense_prepared: bool,
     stats: Stats,
 }
 
@@ -135,6 +160,10 @@ impl<const N: usize> Integrator<N> {
             t_prev: t0,
             h_last: 0.0,
             rcont: [y0, [0.0; N], [0.0; N], [0.0; N], [0.0; N]],
+            k: [[0.0; N]; 16],
+            y_prev: y0,
+            fcont: [[0.0; N]; 7],
+            dense_prepared: true,
             stats: Stats::default(),
         })
     }
@@ -246,7 +275,8 @@ impl<const N: usize> Integrator<N> {
     /// Hairer's `hinit`: `h0 = 0.01 * ||y0|| / ||f0||`, one explicit Euler
     /// step to estimate the second derivative, `h1 = (0.01 / max(||f'||, ||f0||))^(1/5)`,
     /// `h = min(100 h0, h1, h_max, span)`. Norms are unscaled sums of squares
-    /// of `v_i / (atol + rtol |y0_i|)`, as in `dopri5.f`.
+    /// of `v_i / (atol + rtol |y0_i|)`, as in `dopri5.f`. For DOP853 the
+    /// exponent is 1/8 instead of 1/5 (`dop853.f`, `iord = 8`).
     fn hinit<F: VectorField<N>>(
         &mut self,
         field: &mut F,
@@ -288,7 +318,11 @@ impl<const N: usize> Integrator<N> {
         let h1 = if der12 <= 1e-15 {
             (h * 1e-3).max(1e-6)
         } else {
-            (0.01 / der12).powf(1.0 / 5.0)
+            let order = match self.opts.method {
+                Method::Dopri5 => 5.0,
+                Method::Dop853 => 8.0,
+            };
+            (0.01 / der12).powf(1.0 / order)
         };
         Ok((100.0 * h).min(h1).min(hmax))
     }
@@ -316,8 +350,6 @@ impl<const N: usize> Integrator<N> {
         if t_bound.is_nan() || t_bound <= self.t {
             return Err(InvalidInput::new("t_bound must be greater than t").into());
         }
-        let n = N as f64;
-        let (rtol, atol) = (self.opts.rtol, self.opts.atol);
         loop {
             let t = self.t;
             if self.stats.accepted_steps + self.stats.rejected_steps >= self.opts.max_steps {
@@ -335,6 +367,30 @@ impl<const N: usize> Integrator<N> {
             let h = if last { t_bound - t } else { h_prop };
             let t_new = if last { t_bound } else { t + h };
 
+            let accepted = match self.opts.method {
+                Method::Dopri5 => self.attempt_dopri5(field, h, t_new, h_prop, last)?,
+                Method::Dop853 => self.attempt_dop853(field, h, t_new, h_prop, last)?,
+            };
+            if accepted {
+                return Ok(());
+            }
+        }
+    }
+
+    /// One DOPRI5 trial step of size `h` from `(t, y)`; `Ok(true)` if accepted
+    /// (state advanced), `Ok(false)` if rejected (`self.h` shrunk).
+    fn attempt_dopri5<F: VectorField<N>>(
+        &mut self,
+        field: &mut F,
+        h: f64,
+        t_new: f64,
+        h_prop: f64,
+        last: bool,
+    ) -> Result<bool, SimError<F::Error>> {
+        let n = N as f64;
+        let (rtol, atol) = (self.opts.rtol, self.opts.atol);
+        let t = self.t;
+        {
             let y = self.y;
             let k1 = self.f;
             let y2 = combine(&y, h, &[(A21, &k1)]);
@@ -372,7 +428,7 @@ impl<const N: usize> Integrator<N> {
                 self.last_rejected = true;
                 self.last_nonfinite = true;
                 self.h = h_prop * NONFINITE_SHRINK;
-                continue;
+                return Ok(false);
             }
             self.last_nonfinite = false;
 
@@ -416,24 +472,166 @@ impl<const N: usize> Integrator<N> {
                 self.h = h_new;
                 self.last_rejected = false;
                 self.stats.accepted_steps += 1;
-                return Ok(());
+                return Ok(true);
             }
             self.stats.rejected_steps += 1;
             self.last_rejected = true;
             self.h = h / (1.0 / FAC_MIN).min(fac11 / SAFE);
+            Ok(false)
         }
     }
 
-    /// Evaluates the 4th-order continuous extension of the last accepted
-    /// step at `t` (meaningful for `t` in `[t_prev, t]`; extrapolates
-    /// outside). Before the first step returns the initial state. Costs no
-    /// field evaluation.
+    /// One DOP853 trial step of size `h` from `(t, y)` (12 field
+    /// evaluations: stages 1..=11 and `f(t_new, y_new)`); `Ok(true)` if
+    /// accepted (state advanced), `Ok(false)` if rejected (`self.h` shrunk).
+    fn attempt_dop853<F: VectorField<N>>(
+        &mut self,
+        field: &mut F,
+        h: f64,
+        t_new: f64,
+        h_prop: f64,
+        last: bool,
+    ) -> Result<bool, SimError<F::Error>> {
+        let (rtol, atol) = (self.opts.rtol, self.opts.atol);
+        let t = self.t;
+        let y = self.y;
+        let mut k = [[0.0; N]; dop853::N_STAGES + 1];
+        k[0] = self.f;
+        for s in 1..dop853::N_STAGES {
+            let ys = dop853::stage_state(&y, h, &k, s);
+            k[s] = self.eval(field, t + dop853::C[s] * h, &ys)?;
+        }
+        let y_new = dop853::stage_state(&y, h, &k, dop853::N_STAGES);
+        let f_new = self.eval(field, t_new, &y_new)?;
+        k[dop853::N_STAGES] = f_new;
+        let err = dop853::error_norm(&k, h, &y, &y_new, rtol, atol);
+
+        if !(all_finite(&y_new) && all_finite(&f_new) && !err.is_nan()) {
+            self.stats.rejected_steps += 1;
+            self.last_rejected = true;
+            self.last_nonfinite = true;
+            self.h = h_prop * NONFINITE_SHRINK;
+            return Ok(false);
+        }
+        self.last_nonfinite = false;
+
+        if err <= 1.0 {
+            let mut fac = if err == 0.0 {
+                FAC_MAX
+            } else {
+                (SAFE * err.powf(EXPO_853)).min(FAC_MAX)
+            };
+            if self.last_rejected {
+                fac = fac.min(1.0);
+            }
+            let mut h_new = (h * fac).min(self.opts.h_max);
+            if last && h < h_prop {
+                // The step was shortened only to hit t_bound; do not let
+                // that shrink the next proposal.
+                h_new = h_new.max(h_prop.min(self.opts.h_max));
+            }
+            // Continuous extension: the cubic Hermite part now, the
+            // 7th-order terms in `prepare_dense`.
+            let f_old = &k[0];
+            let mut fc = [[0.0; N]; 7];
+            for i in 0..N {
+                let dy = y_new[i] - y[i];
+                fc[0][i] = dy;
+                fc[1][i] = h * f_old[i] - dy;
+                fc[2][i] = 2.0 * dy - h * (f_new[i] + f_old[i]);
+            }
+            self.fcont = fc;
+            self.k[..=dop853::N_STAGES].copy_from_slice(&k);
+            self.dense_prepared = false;
+            self.y_prev = y;
+            self.t_prev = t;
+            self.h_last = h;
+            self.t = t_new;
+            self.y = y_new;
+            self.f = f_new;
+            self.h = h_new;
+            self.last_rejected = false;
+            self.stats.accepted_steps += 1;
+            return Ok(true);
+        }
+        self.stats.rejected_steps += 1;
+        self.last_rejected = true;
+        self.h = h * (SAFE * err.powf(EXPO_853)).max(FAC_MIN);
+        Ok(false)
+    }
+
+    /// Readies the full continuous extension of the last accepted step.
+    ///
+    /// With [`Method::Dop853`] this evaluates the 3 extra stages of the
+    /// 7th-order extension (3 field evaluations, once per step; later calls
+    /// for the same step are free). `field` must be the field the step was
+    /// taken with (call it before [`Integrator::restart`] switches fields).
+    /// Without it, [`Integrator::dense`] returns the cubic Hermite
+    /// interpolant of the step's end values and derivatives (3rd order).
+    /// If an extra stage comes out non-finite, the step keeps the cubic
+    /// Hermite interpolant.
+    ///
+    /// With [`Method::Dopri5`], or before the first step, this does nothing.
+    ///
+    /// # Errors
+    /// [`SimError::Field`] if the field fails.
+    pub fn prepare_dense<F: VectorField<N>>(
+        &mut self,
+        field: &mut F,
+    ) -> Result<(), SimError<F::Error>> {
+        if self.dense_prepared || self.opts.method != Method::Dop853 || self.h_last == 0.0 {
+            return Ok(());
+        }
+        let (t0, h) = (self.t_prev, self.h_last);
+        for s in dop853::N_STAGES + 1..16 {
+            let ys = dop853::stage_state(&self.y_prev, h, &self.k, s);
+            let ks = self.eval(field, t0 + dop853::C[s] * h, &ys)?;
+            self.k[s] = ks;
+        }
+        self.dense_prepared = true;
+        if self.k[dop853::N_STAGES + 1..].iter().all(all_finite) {
+            let tail = dop853::dense_tail(&self.k, h);
+            self.fcont[3..].copy_from_slice(&tail);
+        }
+        Ok(())
+    }
+
+    /// Whether [`Integrator::dense`] currently gives the method's full-order
+    /// continuous extension: always with [`Method::Dopri5`]; with
+    /// [`Method::Dop853`] once [`Integrator::prepare_dense`] ran for the
+    /// last accepted step (or before the first step).
+    #[must_use]
+    pub fn dense_ready(&self) -> bool {
+        self.opts.method == Method::Dopri5 || self.dense_prepared
+    }
+
+    /// Evaluates the continuous extension of the last accepted step at `t`
+    /// (meaningful for `t` in `[t_prev, t]`; extrapolates outside): 4th order
+    /// with [`Method::Dopri5`], 7th order with [`Method::Dop853`] after
+    /// [`Integrator::prepare_dense`] (cubic Hermite before it). Before the
+    /// first step returns the initial state. Costs no field evaluation.
     #[must_use]
     pub fn dense(&self, t: f64) -> [f64; N] {
         if self.h_last == 0.0 {
             return self.y;
         }
         let s = (t - self.t_prev) / self.h_last;
+        if self.opts.method == Method::Dop853 {
+            let s1 = 1.0 - s;
+            let (f, y0) = (&self.fcont, &self.y_prev);
+            let mut out = [0.0; N];
+            for (i, o) in out.iter_mut().enumerate() {
+                let mut v = f[6][i];
+                v = f[5][i] + s * v;
+                v = f[4][i] + s1 * v;
+                v = f[3][i] + s * v;
+                v = f[2][i] + s1 * v;
+                v = f[1][i] + s * v;
+                v = f[0][i] + s1 * v;
+                *o = y0[i] + s * v;
+            }
+            return out;
+        }
         let s1 = 1.0 - s;
         let rc = &self.rcont;
         let mut out = [0.0; N];

@@ -1,5 +1,6 @@
 #![doc = include_str!("../README.md")]
 
+mod dop853;
 mod dopri5;
 mod error;
 mod events;
@@ -16,7 +17,7 @@ pub use error::{InvalidInput, SimError};
 pub use events::{brent, Direction, Event, EventHit, EVENT_T_TOL};
 pub use field::{fallible, infallible, InfallibleField, VectorField};
 pub use grid::{Grid, MAX_GRID_POINTS};
-pub use options::Options;
+pub use options::{Method, Options};
 pub use solve::{solve, Solution};
 pub use stats::Stats;
 pub use zoh::{simulate_zoh, ZohSample, ZohSolution};

@@ -2,10 +2,36 @@
 
 use crate::error::InvalidInput;
 
-/// Options of the adaptive Dormand–Prince 5(4) integrator.
+/// The Runge–Kutta pair used by the integrator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Method {
+    /// Dormand–Prince 5(4) (Hairer's `dopri5`): 7 stages, FSAL (6 field
+    /// evaluations per step), PI step-size control, 4th-order continuous
+    /// extension at no extra cost. The default.
+    #[default]
+    Dopri5,
+    /// Dormand–Prince 8(5,3) (Hairer's `dop853`, as in SciPy's `DOP853`):
+    /// 12 stages, FSAL (12 field evaluations per step), error estimate
+    /// combining the 5th- and 3rd-order estimators, step-size control with
+    /// exponent 1/8, 7th-order continuous extension that costs 3 more field
+    /// evaluations for each step on which it is used (see
+    /// [`Integrator::prepare_dense`](crate::Integrator::prepare_dense)).
+    /// Much cheaper than [`Method::Dopri5`] at tight tolerances.
+    Dop853,
+}
+
+/// Options of the adaptive Dormand–Prince integrators.
 ///
-/// The local error of a step is accepted when the RMS norm
-/// `sqrt(mean_i (err_i / (atol + rtol * max(|y_i|, |y_new_i|)))^2) <= 1`.
+/// With [`Method::Dopri5`] the local error of a step is accepted when the
+/// RMS norm `sqrt(mean_i (err_i / sc_i)^2) <= 1`, with
+/// `sc_i = atol + rtol * max(|y_i|, |y_new_i|)`. With [`Method::Dop853`]
+/// the norm is `dop853.f`'s / SciPy's combination of the 5th-order estimate
+/// `e5` and the 3rd-order estimate `e3`:
+/// `sum(e5/sc)^2 / sqrt(N * (sum(e5/sc)^2 + 0.01 sum(e3/sc)^2))`.
+///
+/// Build it with struct-update syntax from [`Options::default`] (or
+/// [`Options::with_tolerances`]), e.g.
+/// `Options { method: Method::Dop853, ..Options::default() }`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Options {
     /// Relative tolerance; finite and at least `10 * f64::EPSILON`. Default `1e-9`.
@@ -24,6 +50,8 @@ pub struct Options {
     /// Largest number of attempted (accepted plus rejected) steps per run; at
     /// least 1. Default `1_000_000`.
     pub max_steps: u64,
+    /// The Runge–Kutta pair. Default [`Method::Dopri5`].
+    pub method: Method,
 }
 
 impl Default for Options {
@@ -34,6 +62,7 @@ impl Default for Options {
             h_max: f64::INFINITY,
             h_min: 0.0,
             max_steps: 1_000_000,
+            method: Method::Dopri5,
         }
     }
 }

@@ -35,10 +35,13 @@ impl<const N: usize> Solution<N> {
 }
 
 /// Integrates `dy/dt = field(t, y)` from `(grid.t0(), y0)` to
-/// `grid.t_end()` with the adaptive Dormand–Prince 5(4) method, samples the
-/// solution at every grid time through the continuous extension (steps are
-/// not shortened for output, only the last one lands on `t_end`), and stops
-/// at the first terminal event.
+/// `grid.t_end()` with the adaptive Dormand–Prince method chosen by
+/// [`Options::method`] (5(4) by default), samples the solution at every grid
+/// time through the continuous extension (steps are not shortened for
+/// output, only the last one lands on `t_end`), and stops at the first
+/// terminal event. With [`Method::Dop853`](crate::Method::Dop853) the 3
+/// extra stages of the 7th-order extension are evaluated only on steps that
+/// contain an interior output time or an event crossing.
 ///
 /// # Errors
 /// Any [`SimError`]: invalid options, a field error, step-size underflow,
@@ -76,13 +79,14 @@ pub fn solve<const N: usize, F: VectorField<N>>(
     let mut terminal = None;
     while integ.t() < t_end {
         integ.step(&mut field, t_end)?;
-        let hit = tracker.check(events, &integ, &mut stats, &mut hits);
+        let hit = tracker.check(events, &mut integ, &mut field, &mut stats, &mut hits)?;
         let t_stop = hit.map_or(integ.t(), |h| h.t);
         while next < grid.len() && grid.time(next) <= t_stop {
             let t = grid.time(next);
             let y = if t == integ.t() {
                 *integ.y()
             } else {
+                integ.prepare_dense(&mut field)?;
                 integ.dense(t)
             };
             samples.push((t, y));

@@ -1,7 +1,9 @@
 //! Shared event bookkeeping of the drivers.
 
 use crate::dopri5::Integrator;
+use crate::error::SimError;
 use crate::events::{brent, Event, EventHit, EVENT_T_TOL};
+use crate::field::VectorField;
 use crate::stats::Stats;
 
 /// Last values of every event function.
@@ -24,25 +26,36 @@ impl Tracker {
 
     /// Checks the last accepted step of `integ`; appends the hits in time
     /// order to `hits` up to and including the first terminal one, which is
-    /// also returned.
-    pub(crate) fn check<const N: usize>(
+    /// also returned. When some event changed sign, readies the dense output
+    /// first ([`Integrator::prepare_dense`] with `field`, the step's field).
+    pub(crate) fn check<const N: usize, F: VectorField<N>>(
         &mut self,
         events: &mut [Event<'_, N>],
-        integ: &Integrator<N>,
+        integ: &mut Integrator<N>,
+        field: &mut F,
         stats: &mut Stats,
         hits: &mut Vec<EventHit<N>>,
-    ) -> Option<EventHit<N>> {
+    ) -> Result<Option<EventHit<N>>, SimError<F::Error>> {
         let (t0, t1) = (integ.t_prev(), integ.t());
         let y1 = *integ.y();
-        let mut found: Vec<(f64, usize)> = Vec::new();
+        let mut crossed: Vec<(usize, f64, f64)> = Vec::new();
         for (i, ev) in events.iter_mut().enumerate() {
             let g1 = ev.eval(t1, &y1);
             stats.event_evals += 1;
             let g0 = self.g_old[i];
             self.g_old[i] = g1;
-            if !ev.crosses(g0, g1) {
-                continue;
+            if ev.crosses(g0, g1) {
+                crossed.push((i, g0, g1));
             }
+        }
+        if crossed.is_empty() {
+            return Ok(None);
+        }
+        integ.prepare_dense(field)?;
+        let integ = &*integ;
+        let mut found: Vec<(f64, usize)> = Vec::new();
+        for (i, g0, g1) in crossed {
+            let ev = &mut events[i];
             let xtol = EVENT_T_TOL + 4.0 * f64::EPSILON * t1.abs();
             let mut evals = 0u64;
             let te = brent(
@@ -66,9 +79,9 @@ impl Tracker {
             let hit = EventHit { index, t, y };
             hits.push(hit);
             if events[index].terminal {
-                return Some(hit);
+                return Ok(Some(hit));
             }
         }
-        None
+        Ok(None)
     }
 }

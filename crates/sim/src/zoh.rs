@@ -39,8 +39,8 @@ pub struct ZohSolution<const N: usize, const M: usize> {
 /// Simulates a sampled-data loop: at every instant `t_k` of `grid` the
 /// controller is evaluated on the sampled state, `u_k = controller(t_k, x(t_k))`,
 /// and `u_k` is held while the plant `dx/dt = plant(t, x, u_k)` is
-/// integrated over `[t_k, t_{k+1}]` by the adaptive Dormand–Prince 5(4)
-/// method.
+/// integrated over `[t_k, t_{k+1}]` by the adaptive Dormand–Prince method
+/// chosen by [`Options::method`] (5(4) by default).
 ///
 /// Each period is a fresh initial-value problem (the field is discontinuous
 /// at `t_k`): the integrator lands exactly on `t_{k+1}`, re-evaluates the
@@ -91,7 +91,10 @@ where
             integ.restart(&mut fld, t_next).map_err(SimError::widen)?;
             while integ.t() < t_next {
                 integ.step(&mut fld, t_next).map_err(SimError::widen)?;
-                if let Some(h) = tracker.check(events, &integ, &mut stats, &mut hits) {
+                let hit = tracker
+                    .check(events, &mut integ, &mut fld, &mut stats, &mut hits)
+                    .map_err(SimError::widen)?;
+                if let Some(h) = hit {
                     samples.push(ZohSample {
                         t: h.t,
                         x: h.y,
