@@ -128,6 +128,10 @@ pub fn codegen(root: &Path, opts: CodegenOptions) -> Result<(), Error> {
             .iter()
             .map(|f| (f.path.to_owned(), f.contents.clone())),
     );
+    // The C header of crates/ffi (cbindgen), when the workspace has that crate.
+    if let Some(header) = crate::cheader::render_header(root)? {
+        files.push((crate::cheader::HEADER_PATH.to_owned(), header));
+    }
 
     let mut stale = Vec::new();
     for (rel, contents) in &files {

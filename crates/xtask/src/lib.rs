@@ -6,10 +6,12 @@
 //! * [`ir`], [`printer`], [`render`]: the IR, the project's own Rust printer,
 //!   and the tera templates that render the generated crate;
 //! * [`codegen`]: `ensure_file_contents` and `cargo xtask codegen [--check]`;
+//! * [`cheader`]: the C header of `crates/ffi`, rendered by cbindgen;
 //! * [`test_cmd`]: `cargo xtask test`, the project's single test command;
 //! * [`interp`]: an f64 interpreter of the IR (same evaluation order as the
 //!   printed code).
 
+pub mod cheader;
 pub mod codegen;
 pub mod interp;
 pub mod ir;

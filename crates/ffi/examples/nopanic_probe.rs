@@ -1,0 +1,87 @@
+//! Links every extern function of the C ABI into one binary so that no-panic
+//! can prove, at link time, that none of them contains a reachable panic:
+//!
+//! ```text
+//! cargo run -p nh3d-ffi --profile nopanic --features no-panic --example nopanic_probe
+//! ```
+//!
+//! (A binary, not the static library: cargo does not apply LTO to a library
+//! that is also built as an rlib, and without LTO the guards of no-panic stay.)
+#![allow(unsafe_code)]
+
+use std::hint::black_box;
+
+use nh3d_ffi::*;
+
+fn main() {
+    let s = black_box(Nh3dSpherical {
+        rho: 1.0,
+        delta: 0.2,
+        gamma: 0.3,
+        zeta: 0.4,
+        theta: 0.5,
+    });
+    let g = black_box(nh3d_gains_paper());
+    let c = black_box(Nh3dCartesian {
+        x: 1.0,
+        y: 2.0,
+        z: 3.0,
+        psi: 0.1,
+        theta: 0.2,
+    });
+    let t = black_box(Nh3dTarget {
+        x: 0.0,
+        y: 0.0,
+        z: 0.0,
+        psi: 0.0,
+        theta: 0.0,
+    });
+    let mut u = Nh3dInputs {
+        v: 0.0,
+        q: 0.0,
+        r_tilde: 0.0,
+        r: 0.0,
+    };
+    let mut e = Nh3dErrors { e1: 0.0, e2: 0.0 };
+    let mut x = 0.0f64;
+    let mut a = Nh3dInputRow {
+        a_v: 0.0,
+        a_q: 0.0,
+        a_r_tilde: 0.0,
+    };
+    let mut f = Nh3dField {
+        rho_dot: 0.0,
+        delta_dot: 0.0,
+        gamma_dot: 0.0,
+        zeta_dot: 0.0,
+        theta_dot: 0.0,
+    };
+    let mut sp = s;
+    let mut cp = c;
+    let mut sum = 0i64;
+    // SAFETY: every pointer points to a live local of its type.
+    unsafe {
+        sum += i64::from(nh3d_law(&s, &g, black_box(&mut u)));
+        sum += i64::from(nh3d_errors(&s, &g, black_box(&mut e)));
+        sum += i64::from(nh3d_lyapunov(&s, &g, black_box(&mut x)));
+        sum += i64::from(nh3d_decay(&s, &g, black_box(&mut x)));
+        sum += i64::from(nh3d_input_row(&s, &g, black_box(&mut a)));
+        sum += i64::from(nh3d_closed_loop_field(&s, &g, black_box(&mut f)));
+        sum += i64::from(nh3d_cartesian_to_spherical(&c, &t, black_box(&mut sp)));
+        sum += i64::from(nh3d_spherical_to_cartesian(&s, &t, black_box(&mut cp)));
+        sum += i64::from(nh3d_check_gains(&g));
+        sum += i64::from(nh3d_law(black_box(core::ptr::null()), &g, &mut u));
+    }
+    let names = nh3d_status_name(black_box(4)) as usize + nh3d_version() as usize;
+    println!(
+        "no-panic probe (nh3d-ffi): status sum {sum}, {} {} {} {} {} {} {} {}",
+        u.v,
+        e.e1,
+        x,
+        a.a_v,
+        f.rho_dot,
+        sp.rho,
+        cp.x,
+        names != 0
+    );
+}

@@ -1,0 +1,572 @@
+#![doc = include_str!("../README.md")]
+// The header `include/nh3d.h` is generated from this file by cbindgen
+// (`cargo xtask codegen`, crates/xtask/src/cheader.rs): every type and function
+// below that C sees is declared here, with plain C layouts, and every doc
+// comment is copied into the header.
+
+use core::ffi::c_char;
+
+use nh3d_generated::{self as law, LawError};
+
+/// A status code: `NH3D_OK` (0) or one of the `NH3D_*` error codes below.
+/// Every function that computes something returns one; on any status other
+/// than `NH3D_OK` nothing has been written through the output pointer.
+pub type Nh3dStatus = i32;
+
+/// Success: the output has been written and every field of it is finite.
+pub const NH3D_OK: Nh3dStatus = 0;
+/// An input field is NaN or infinite.
+pub const NH3D_NON_FINITE: Nh3dStatus = 1;
+/// A gain is not finite and strictly positive.
+pub const NH3D_INVALID_GAIN: Nh3dStatus = 2;
+/// The range `rho` is negative.
+pub const NH3D_NEGATIVE_RANGE: Nh3dStatus = 3;
+/// `zeta` is outside the domain D (`|zeta| >= pi/2` or `cos(zeta) <= 1e-12`).
+pub const NH3D_OUTSIDE_DOMAIN: Nh3dStatus = 4;
+/// The Cartesian pose is on the vertical line through the target, where the
+/// spherical coordinates are singular.
+pub const NH3D_SINGULAR_AXIS: Nh3dStatus = 5;
+/// An output came out NaN or infinite (overflow, or `1/rho` at `rho = 0`).
+pub const NH3D_NON_FINITE_OUTPUT: Nh3dStatus = 6;
+/// A pointer argument is NULL.
+pub const NH3D_NULL_POINTER: Nh3dStatus = 7;
+
+/// The five gains `k1 .. k5` of Theorem 1; each must be finite and `> 0`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dGains {
+    /// Gain `k1`.
+    pub k1: f64,
+    /// Gain `k2`.
+    pub k2: f64,
+    /// Gain `k3`.
+    pub k3: f64,
+    /// Gain `k4`.
+    pub k4: f64,
+    /// Gain `k5`.
+    pub k5: f64,
+}
+
+/// Spherical state of the vehicle relative to the target.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dSpherical {
+    /// Range `rho >= 0` to the target.
+    pub rho: f64,
+    /// Angle `delta`.
+    pub delta: f64,
+    /// Angle `gamma`.
+    pub gamma: f64,
+    /// Angle `zeta`, `|zeta| < pi/2` in the domain D.
+    pub zeta: f64,
+    /// Angle `theta` (pitch relative to the target's).
+    pub theta: f64,
+}
+
+/// Cartesian pose of the vehicle: position and heading (yaw `psi`, pitch `theta`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dCartesian {
+    /// Position `x`.
+    pub x: f64,
+    /// Position `y`.
+    pub y: f64,
+    /// Position `z`.
+    pub z: f64,
+    /// Yaw `psi`.
+    pub psi: f64,
+    /// Pitch `theta`.
+    pub theta: f64,
+}
+
+/// Target pose `x*, y*, z*, psi*, theta*`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dTarget {
+    /// Position `x*`.
+    pub x: f64,
+    /// Position `y*`.
+    pub y: f64,
+    /// Position `z*`.
+    pub z: f64,
+    /// Yaw `psi*`.
+    pub psi: f64,
+    /// Pitch `theta*`.
+    pub theta: f64,
+}
+
+/// Control inputs of the law.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dInputs {
+    /// Surge velocity `v`.
+    pub v: f64,
+    /// Pitch rate `q`.
+    pub q: f64,
+    /// Virtual yaw-rate input `r_tilde`.
+    pub r_tilde: f64,
+    /// Actual yaw rate `r`.
+    pub r: f64,
+}
+
+/// The backstepping errors `e1`, `e2`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dErrors {
+    /// Error `e1`.
+    pub e1: f64,
+    /// Error `e2`.
+    pub e2: f64,
+}
+
+/// The input row `a`: `dV/dt = a_v v + a_q q + a_r_tilde r_tilde` along the
+/// open-loop system.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dInputRow {
+    /// Coefficient of `v` (contains `1/rho`).
+    pub a_v: f64,
+    /// Coefficient of `q`.
+    pub a_q: f64,
+    /// Coefficient of `r_tilde`.
+    pub a_r_tilde: f64,
+}
+
+/// The closed-loop vector field: time derivatives of the spherical state.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dField {
+    /// `d rho / dt`.
+    pub rho_dot: f64,
+    /// `d delta / dt`.
+    pub delta_dot: f64,
+    /// `d gamma / dt`.
+    pub gamma_dot: f64,
+    /// `d zeta / dt`.
+    pub zeta_dot: f64,
+    /// `d theta / dt`.
+    pub theta_dot: f64,
+}
+
+impl From<Nh3dGains> for law::Gains {
+    fn from(g: Nh3dGains) -> Self {
+        // Not `Gains::new`: every checked function re-checks the gains.
+        law::Gains {
+            k1: g.k1,
+            k2: g.k2,
+            k3: g.k3,
+            k4: g.k4,
+            k5: g.k5,
+        }
+    }
+}
+
+impl From<Nh3dSpherical> for law::Spherical {
+    fn from(s: Nh3dSpherical) -> Self {
+        law::Spherical {
+            rho: s.rho,
+            delta: s.delta,
+            gamma: s.gamma,
+            zeta: s.zeta,
+            theta: s.theta,
+        }
+    }
+}
+
+impl From<law::Spherical> for Nh3dSpherical {
+    fn from(s: law::Spherical) -> Self {
+        Nh3dSpherical {
+            rho: s.rho,
+            delta: s.delta,
+            gamma: s.gamma,
+            zeta: s.zeta,
+            theta: s.theta,
+        }
+    }
+}
+
+impl From<Nh3dCartesian> for law::Cartesian {
+    fn from(c: Nh3dCartesian) -> Self {
+        law::Cartesian {
+            x: c.x,
+            y: c.y,
+            z: c.z,
+            psi: c.psi,
+            theta: c.theta,
+        }
+    }
+}
+
+impl From<law::Cartesian> for Nh3dCartesian {
+    fn from(c: law::Cartesian) -> Self {
+        Nh3dCartesian {
+            x: c.x,
+            y: c.y,
+            z: c.z,
+            psi: c.psi,
+            theta: c.theta,
+        }
+    }
+}
+
+impl From<Nh3dTarget> for law::Target {
+    fn from(t: Nh3dTarget) -> Self {
+        law::Target {
+            x: t.x,
+            y: t.y,
+            z: t.z,
+            psi: t.psi,
+            theta: t.theta,
+        }
+    }
+}
+
+impl From<law::Inputs> for Nh3dInputs {
+    fn from(i: law::Inputs) -> Self {
+        Nh3dInputs {
+            v: i.v,
+            q: i.q,
+            r_tilde: i.r_tilde,
+            r: i.r,
+        }
+    }
+}
+
+/// The status code of a [`LawError`] (exhaustive: a new variant in the
+/// generated crate is a compile error here).
+#[must_use]
+pub fn status_of(e: &LawError) -> Nh3dStatus {
+    match e {
+        LawError::NonFinite { .. } => NH3D_NON_FINITE,
+        LawError::InvalidGain { .. } => NH3D_INVALID_GAIN,
+        LawError::NegativeRange { .. } => NH3D_NEGATIVE_RANGE,
+        LawError::OutsideDomain { .. } => NH3D_OUTSIDE_DOMAIN,
+        LawError::OnSingularAxis { .. } => NH3D_SINGULAR_AXIS,
+        LawError::NonFiniteOutput { .. } => NH3D_NON_FINITE_OUTPUT,
+    }
+}
+
+/// Read two inputs, evaluate `f`, write its result: the one place that
+/// dereferences pointers.
+///
+/// # Safety
+///
+/// Each of `a`, `b`, `out` is NULL or valid for a read (`a`, `b`) or write
+/// (`out`) of one value of its type; alignment is not required.
+#[allow(unsafe_code)]
+#[inline(always)]
+unsafe fn call2<A: Copy, B: Copy, O>(
+    a: *const A,
+    b: *const B,
+    out: *mut O,
+    f: impl FnOnce(A, B) -> Result<O, LawError>,
+) -> Nh3dStatus {
+    if a.is_null() || b.is_null() || out.is_null() {
+        return NH3D_NULL_POINTER;
+    }
+    // SAFETY: `a` and `b` are non-null and, by this function's contract,
+    // valid for reads of one `A` / `B`; `read_unaligned` needs no alignment.
+    // `A`, `B` are `Copy` structs of `f64`s, so every bit pattern is valid.
+    let (a, b) = unsafe { (a.read_unaligned(), b.read_unaligned()) };
+    match f(a, b) {
+        Ok(o) => {
+            // SAFETY: `out` is non-null and, by contract, valid for a write of
+            // one `O`; the inputs were copied out first, so aliasing between
+            // `out` and `a`/`b` is harmless.
+            unsafe { out.write_unaligned(o) };
+            NH3D_OK
+        }
+        Err(e) => status_of(&e),
+    }
+}
+
+/// The feedback law of Theorem 1: surge velocity `v`, pitch rate `q`, virtual
+/// and actual yaw rates `r_tilde`, `r`. `rho = 0` is allowed.
+///
+/// Returns `NH3D_OK`, `NH3D_NULL_POINTER`, `NH3D_NON_FINITE`,
+/// `NH3D_NEGATIVE_RANGE`, `NH3D_OUTSIDE_DOMAIN`, `NH3D_INVALID_GAIN` or
+/// `NH3D_NON_FINITE_OUTPUT`; `*out` is written only on `NH3D_OK`.
+///
+/// # Safety
+///
+/// Each pointer is NULL or valid for one read (`state`, `gains`) or one write
+/// (`out`) of its type; it need not be aligned.
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_law(
+    state: *const Nh3dSpherical,
+    gains: *const Nh3dGains,
+    out: *mut Nh3dInputs,
+) -> Nh3dStatus {
+    // SAFETY: forwarded contract of this function.
+    unsafe {
+        call2(state, gains, out, |s, g| {
+            law::law(&s.into(), &g.into()).map(Nh3dInputs::from)
+        })
+    }
+}
+
+/// The backstepping errors `e1`, `e2`. Statuses as `nh3d_law`.
+///
+/// # Safety
+///
+/// As `nh3d_law`.
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_errors(
+    state: *const Nh3dSpherical,
+    gains: *const Nh3dGains,
+    out: *mut Nh3dErrors,
+) -> Nh3dStatus {
+    // SAFETY: forwarded contract of this function.
+    unsafe {
+        call2(state, gains, out, |s, g| {
+            law::errors(&s.into(), &g.into()).map(|e| Nh3dErrors { e1: e.e1, e2: e.e2 })
+        })
+    }
+}
+
+/// The strict barrier control Lyapunov function `V`. Statuses as `nh3d_law`.
+///
+/// # Safety
+///
+/// As `nh3d_law`.
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_lyapunov(
+    state: *const Nh3dSpherical,
+    gains: *const Nh3dGains,
+    out: *mut f64,
+) -> Nh3dStatus {
+    // SAFETY: forwarded contract of this function.
+    unsafe {
+        call2(state, gains, out, |s, g| {
+            law::lyapunov(&s.into(), &g.into())
+        })
+    }
+}
+
+/// The decay `W`, so that `dV/dt = -W` along the closed loop. Statuses as
+/// `nh3d_law`.
+///
+/// # Safety
+///
+/// As `nh3d_law`.
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_decay(
+    state: *const Nh3dSpherical,
+    gains: *const Nh3dGains,
+    out: *mut f64,
+) -> Nh3dStatus {
+    // SAFETY: forwarded contract of this function.
+    unsafe { call2(state, gains, out, |s, g| law::decay(&s.into(), &g.into())) }
+}
+
+/// The input row `a = [a_v, a_q, a_r_tilde]`. `a_v` contains `1/rho`, so at
+/// `rho = 0` this returns `NH3D_NON_FINITE_OUTPUT`. Statuses as `nh3d_law`.
+///
+/// # Safety
+///
+/// As `nh3d_law`.
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_input_row(
+    state: *const Nh3dSpherical,
+    gains: *const Nh3dGains,
+    out: *mut Nh3dInputRow,
+) -> Nh3dStatus {
+    // SAFETY: forwarded contract of this function.
+    unsafe {
+        call2(state, gains, out, |s, g| {
+            law::input_row(&s.into(), &g.into()).map(|[a_v, a_q, a_r_tilde]| Nh3dInputRow {
+                a_v,
+                a_q,
+                a_r_tilde,
+            })
+        })
+    }
+}
+
+/// The closed-loop vector field under the law (defined at `rho = 0`).
+/// Statuses as `nh3d_law`.
+///
+/// # Safety
+///
+/// As `nh3d_law`.
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_closed_loop_field(
+    state: *const Nh3dSpherical,
+    gains: *const Nh3dGains,
+    out: *mut Nh3dField,
+) -> Nh3dStatus {
+    // SAFETY: forwarded contract of this function.
+    unsafe {
+        call2(state, gains, out, |s, g| {
+            law::closed_loop_field(&s.into(), &g.into()).map(
+                |[rho_dot, delta_dot, gamma_dot, zeta_dot, theta_dot]| Nh3dField {
+                    rho_dot,
+                    delta_dot,
+                    gamma_dot,
+                    zeta_dot,
+                    theta_dot,
+                },
+            )
+        })
+    }
+}
+
+/// Spherical coordinates of a Cartesian pose relative to a target. At the
+/// target itself this returns `rho = delta = zeta = 0`.
+///
+/// Returns `NH3D_OK`, `NH3D_NULL_POINTER`, `NH3D_NON_FINITE`,
+/// `NH3D_SINGULAR_AXIS` (on, or numerically too close to, the vertical line
+/// through the target) or `NH3D_NON_FINITE_OUTPUT`.
+///
+/// # Safety
+///
+/// As `nh3d_law` (`pose`, `target` read, `out` written).
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_cartesian_to_spherical(
+    pose: *const Nh3dCartesian,
+    target: *const Nh3dTarget,
+    out: *mut Nh3dSpherical,
+) -> Nh3dStatus {
+    // SAFETY: forwarded contract of this function.
+    unsafe {
+        call2(pose, target, out, |c, t| {
+            law::cartesian_to_spherical(&c.into(), &t.into()).map(Nh3dSpherical::from)
+        })
+    }
+}
+
+/// Cartesian pose of a spherical state relative to a target (the inverse of
+/// `nh3d_cartesian_to_spherical`).
+///
+/// Returns `NH3D_OK`, `NH3D_NULL_POINTER`, `NH3D_NON_FINITE`,
+/// `NH3D_NEGATIVE_RANGE`, `NH3D_OUTSIDE_DOMAIN` or `NH3D_NON_FINITE_OUTPUT`.
+///
+/// # Safety
+///
+/// As `nh3d_law` (`state`, `target` read, `out` written).
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_spherical_to_cartesian(
+    state: *const Nh3dSpherical,
+    target: *const Nh3dTarget,
+    out: *mut Nh3dCartesian,
+) -> Nh3dStatus {
+    // SAFETY: forwarded contract of this function.
+    unsafe {
+        call2(state, target, out, |s, t| {
+            law::spherical_to_cartesian(&s.into(), &t.into()).map(Nh3dCartesian::from)
+        })
+    }
+}
+
+/// Check a set of gains: `NH3D_OK`, `NH3D_NULL_POINTER` or `NH3D_INVALID_GAIN`.
+///
+/// # Safety
+///
+/// `gains` is NULL or valid for one read of an `Nh3dGains` (alignment not
+/// required).
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_check_gains(gains: *const Nh3dGains) -> Nh3dStatus {
+    if gains.is_null() {
+        return NH3D_NULL_POINTER;
+    }
+    // SAFETY: non-null and, by this function's contract, valid for one read;
+    // every bit pattern is a valid `Nh3dGains`.
+    let g = unsafe { gains.read_unaligned() };
+    match law::Gains::new(g.k1, g.k2, g.k3, g.k4, g.k5) {
+        Ok(_) => NH3D_OK,
+        Err(e) => status_of(&e),
+    }
+}
+
+/// The paper's gains `k1 = 0.6, k2 = 0.5, k3 = 0.25, k4 = 1.0, k5 = 0.5`.
+#[no_mangle]
+#[allow(unsafe_code)] // `no_mangle` only.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub extern "C" fn nh3d_gains_paper() -> Nh3dGains {
+    let g = law::Gains::PAPER;
+    Nh3dGains {
+        k1: g.k1,
+        k2: g.k2,
+        k3: g.k3,
+        k4: g.k4,
+        k5: g.k5,
+    }
+}
+
+/// A static, NUL-terminated name of a status code: `"ok"`, `"non-finite"`,
+/// `"invalid-gain"`, `"negative-range"`, `"outside-domain"`,
+/// `"singular-axis"`, `"non-finite-output"` (the Rust `LawError::kind()`
+/// names), `"null-pointer"`, or `"unknown"` for any other value. Never NULL;
+/// never free it.
+#[no_mangle]
+#[allow(unsafe_code)] // `no_mangle` only.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub extern "C" fn nh3d_status_name(status: Nh3dStatus) -> *const c_char {
+    let name: &'static core::ffi::CStr = match status {
+        NH3D_OK => c"ok",
+        NH3D_NON_FINITE => c"non-finite",
+        NH3D_INVALID_GAIN => c"invalid-gain",
+        NH3D_NEGATIVE_RANGE => c"negative-range",
+        NH3D_OUTSIDE_DOMAIN => c"outside-domain",
+        NH3D_SINGULAR_AXIS => c"singular-axis",
+        NH3D_NON_FINITE_OUTPUT => c"non-finite-output",
+        NH3D_NULL_POINTER => c"null-pointer",
+        _ => c"unknown",
+    };
+    name.as_ptr()
+}
+
+/// The crate version (for example `"0.1.0"`), a static NUL-terminated
+/// string. Never NULL; never free it.
+#[no_mangle]
+#[allow(unsafe_code)] // `no_mangle` only.
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub extern "C" fn nh3d_version() -> *const c_char {
+    concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr().cast()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn status_names_are_the_law_error_kinds() {
+        let errors = [
+            LawError::NonFinite { field: "rho" },
+            LawError::InvalidGain {
+                name: "k1",
+                value: 0.0,
+            },
+            LawError::NegativeRange { rho: -1.0 },
+            LawError::OutsideDomain { zeta: 2.0 },
+            LawError::OnSingularAxis {
+                horizontal_range: 0.0,
+            },
+            LawError::NonFiniteOutput { output: "v" },
+        ];
+        for e in errors {
+            // SAFETY: nh3d_status_name returns a static NUL-terminated string.
+            #[allow(unsafe_code)]
+            let name = unsafe { core::ffi::CStr::from_ptr(nh3d_status_name(status_of(&e))) };
+            assert_eq!(name.to_str(), Ok(e.kind()));
+        }
+    }
+}

@@ -1,0 +1,194 @@
+//! Compile `examples/c/nh3d_example.c` with the system C compiler (`$CC`,
+//! default `cc`) against the committed header and the static library cargo
+//! built for this test, run it, and check every line it prints against the
+//! Rust law (`nh3d_generated`), to 1e-15 relative (in practice bit-identical).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use nh3d_ffi::status_of;
+use nh3d_generated as law;
+
+const REL_TOL: f64 = 1e-15;
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .ancestors()
+        .nth(2)
+        .expect("crates/ffi is two levels below the workspace root")
+        .to_path_buf()
+}
+
+/// `libnh3d_ffi.a`: cargo builds every crate-type of the library (staticlib
+/// included) before linking the integration tests against its rlib, into the
+/// same `deps/` directory as this test executable, and uplifts it one level up.
+fn static_lib() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let deps = exe.parent().expect("deps dir");
+    let candidates = [
+        deps.join("libnh3d_ffi.a"),
+        deps.parent()
+            .map_or_else(PathBuf::new, |d| d.join("libnh3d_ffi.a")),
+    ];
+    for c in &candidates {
+        if c.is_file() {
+            return c.clone();
+        }
+    }
+    panic!(
+        "libnh3d_ffi.a not found next to the test executable (looked at {candidates:?}); \
+         build it with `cargo build -p nh3d-ffi`"
+    );
+}
+
+fn compile_example() -> PathBuf {
+    let root = workspace_root();
+    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("nh3d_example");
+    let cc = std::env::var_os("CC").unwrap_or_else(|| "cc".into());
+    let mut cmd = Command::new(&cc);
+    cmd.args([
+        "-std=c99",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        "-pedantic",
+        "-O2",
+    ])
+    .arg("-I")
+    .arg(root.join("crates/ffi/include"))
+    .arg(root.join("examples/c/nh3d_example.c"))
+    .arg(static_lib())
+    .args(["-lm", "-lpthread", "-ldl"])
+    .arg("-o")
+    .arg(&out);
+    let o = cmd
+        .output()
+        .unwrap_or_else(|e| panic!("could not run the C compiler {cc:?}: {e}"));
+    assert!(
+        o.status.success(),
+        "{cmd:?} failed:\n{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    out
+}
+
+fn num(s: &str) -> f64 {
+    s.parse()
+        .unwrap_or_else(|e| panic!("not a number: {s:?}: {e}"))
+}
+
+fn close(got: f64, want: f64) -> bool {
+    got == want || (got - want).abs() <= REL_TOL * want.abs()
+}
+
+fn assert_values(line: &str, got: &[&str], want: &[f64]) {
+    assert_eq!(got.len(), want.len(), "{line}: wrong number of outputs");
+    for (g, w) in got.iter().zip(want) {
+        let g = num(g);
+        assert!(close(g, *w), "{line}: C gives {g:e}, Rust {w:e}");
+    }
+}
+
+/// Check `status name values...` against a Rust result.
+fn check_result(line: &str, rest: &[&str], want: Result<Vec<f64>, law::LawError>) {
+    let status: i32 = rest[0].parse().expect("status");
+    let name = rest[1];
+    match want {
+        Ok(values) => {
+            assert_eq!(status, 0, "{line}: Rust says ok");
+            assert_eq!(name, "ok", "{line}");
+            assert_values(line, &rest[2..], &values);
+        }
+        Err(e) => {
+            assert_eq!(status, status_of(&e), "{line}: Rust says {e}");
+            assert_eq!(name, e.kind(), "{line}");
+            assert_eq!(rest.len(), 2, "{line}: outputs printed on error");
+        }
+    }
+}
+
+fn state(t: &[&str]) -> law::Spherical {
+    law::Spherical {
+        rho: num(t[0]),
+        delta: num(t[1]),
+        gamma: num(t[2]),
+        zeta: num(t[3]),
+        theta: num(t[4]),
+    }
+}
+
+#[test]
+fn c_example_matches_the_rust_law() {
+    let exe = compile_example();
+    let o = Command::new(&exe).output().expect("run the C example");
+    let stdout = String::from_utf8(o.stdout).expect("utf-8");
+    assert!(
+        o.status.success(),
+        "the C example failed ({}):\n{stdout}{}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let g = law::Gains::PAPER;
+    let mut seen = std::collections::BTreeMap::<String, usize>::new();
+    let mut law_ok = 0;
+    let mut outside_domain = 0;
+    for line in stdout.lines() {
+        let t: Vec<&str> = line.split(' ').collect();
+        let key = match t[0] {
+            "null" | "untouched" => format!("{} {}", t[0], t[1]),
+            k => k.to_owned(),
+        };
+        *seen.entry(key).or_default() += 1;
+        match t[0] {
+            "version" => assert_eq!(t[1], env!("CARGO_PKG_VERSION")),
+            "law" => {
+                let s = state(&t[1..6]);
+                let want = law::law(&s, &g).map(|u| vec![u.v, u.q, u.r_tilde, u.r]);
+                law_ok += usize::from(want.is_ok());
+                if let Err(law::LawError::OutsideDomain { zeta }) = want {
+                    assert_eq!(zeta, 2.0);
+                    outside_domain += 1;
+                }
+                check_result(line, &t[6..], want);
+            }
+            "lyapunov" => {
+                let s = state(&t[1..6]);
+                check_result(line, &t[6..], law::lyapunov(&s, &g).map(|v| vec![v]));
+            }
+            "decay" => {
+                let s = state(&t[1..6]);
+                check_result(line, &t[6..], law::decay(&s, &g).map(|w| vec![w]));
+            }
+            "c2s" => {
+                let c = law::Cartesian {
+                    x: num(t[1]),
+                    y: num(t[2]),
+                    z: num(t[3]),
+                    psi: num(t[4]),
+                    theta: num(t[5]),
+                };
+                let want = law::cartesian_to_spherical(&c, &law::Target::ORIGIN)
+                    .map(|s| s.to_array().to_vec());
+                check_result(line, &t[6..], want);
+            }
+            "null" => {
+                assert_eq!(t[2..], ["7", "null-pointer"], "{line}");
+            }
+            "untouched" => assert_eq!(t[2], "1", "{line}: output written on error"),
+            "bad_gain" => assert_eq!(t[1..], ["2", "invalid-gain"], "{line}"),
+            other => panic!("unexpected output line kind {other:?}: {line}"),
+        }
+    }
+    assert!(law_ok >= 5, "expected >= 5 successful law lines:\n{stdout}");
+    assert_eq!(outside_domain, 1, "the zeta = 2 case:\n{stdout}");
+    for key in [
+        "version",
+        "c2s",
+        "null law_out",
+        "untouched law",
+        "bad_gain",
+    ] {
+        assert!(seen.contains_key(key), "no `{key}` line:\n{stdout}");
+    }
+}
