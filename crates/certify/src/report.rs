@@ -9,7 +9,7 @@ use plotters::prelude::*;
 use serde_json::Value;
 
 use crate::config::CertifyError;
-use crate::run::{SampleRecord, Summary};
+use crate::run::{SampleRecord, Summary, SPEED_LIMIT};
 use crate::sampling::{Stratum, SAMPLING_DESIGN};
 
 /// The SVG figures referenced by `report.html`, in this order: histogram of
@@ -33,6 +33,31 @@ pub fn verdict(s: &Summary) -> String {
         "{} bound violations, {} barrier violations, {} integration failures, {} not converged over {} samples",
         s.bound_violations, s.barrier_violations, s.failures, not_conv, s.samples
     )
+}
+
+/// Registers the embedded DejaVu fonts (crate `dejavu`) for plotters'
+/// `ab_glyph` text backend under the family names the figures use
+/// (`sans-serif`, plus `serif` and `monospace`). With `ab_glyph` enabled
+/// (this crate enables it; the cli does too), drawing text in a family that
+/// was never registered fails with `FontUnavailable` even on the SVG
+/// backend, which measures text. Idempotent; [`write_report`] calls it.
+pub fn register_fonts() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let fonts: [(&str, FontStyle, &'static [u8]); 6] = [
+            ("sans-serif", FontStyle::Normal, dejavu::sans::regular()),
+            ("sans-serif", FontStyle::Bold, dejavu::sans::bold()),
+            ("sans-serif", FontStyle::Oblique, dejavu::sans::oblique()),
+            ("sans-serif", FontStyle::Italic, dejavu::sans::oblique()),
+            ("serif", FontStyle::Normal, dejavu::serif::regular()),
+            ("monospace", FontStyle::Normal, dejavu::sans_mono::regular()),
+        ];
+        for (name, style, bytes) in fonts {
+            // The embedded fonts are valid TrueType files; if registration
+            // failed anyway, drawing reports CertifyError::Plot.
+            let _ = plotters::style::register_font(name, style, bytes);
+        }
+    });
 }
 
 fn esc(s: &str) -> String {
@@ -346,7 +371,7 @@ fn obligations_html(h: &mut String, cert: Option<&str>) -> Result<(), CertifyErr
     Ok(())
 }
 
-fn html(s: &Summary, cert: Option<&str>) -> Result<String, CertifyError> {
+fn html(s: &Summary, cert: Option<&str>, extra: &[LinkedFigure]) -> Result<String, CertifyError> {
     let c = &s.config;
     let mut h = String::new();
     h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>nh3d certification report</title>\n<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;line-height:1.4}table{border-collapse:collapse;margin:0.5em 0;font-size:0.9em}td,th{border:1px solid #bbb;padding:2px 6px;text-align:left;vertical-align:top}th{background:#eee}.ok{color:#060;font-weight:bold}.bad{color:#a00;font-weight:bold}code{font-size:0.9em}.verdict{font-size:1.3em;padding:0.5em;border:2px solid}</style></head><body>\n");
@@ -395,8 +420,10 @@ fn html(s: &Summary, cert: Option<&str>) -> Result<String, CertifyError> {
     for part in SAMPLING_DESIGN.split(". ").filter(|p| !p.trim().is_empty()) {
         let _ = writeln!(h, "<li>{}.</li>", esc(part.trim().trim_end_matches('.')));
     }
-    h.push_str("</ul>\n<h2>Checks and tolerance argument</h2>\n<ul>\n");
-    let _ = writeln!(h, "<li>(a) exponential bound: V(t) &le; V(0) e<sup>-2ct</sup> (1 + bound_tol) (eq. Vdot_bound), checked at the initial state, at every accepted integrator step end and at every output sample (dense output, spacing dt_out).</li>");
+    h.push_str("</ul>\n<h2>Method: integration in rescaled time</h2>\n");
+    let _ = writeln!(h, "<p>Same ODE, reparametrised; accuracy controlled in tau. Each closed loop dTheta/dt = f(Theta) is integrated in the rescaled time tau with t carried as a sixth state: d(Theta, t)/dtau = (f(Theta), 1) / s(Theta), s(Theta) = max(1, |f(Theta)|<sub>inf</sub> / L), L = {SPEED_LIMIT}. As s &ge; 1 &gt; 0, tau &rarr; t is strictly increasing, so the solution curves are exactly those of the original system; steps follow arc length (no component moves faster than L per unit tau) rather than the fastest time scale, and where |f|<sub>inf</sub> &le; L, tau = t. The Dormand&ndash;Prince error control (rtol = {:e}, atol = 1e-3 rtol) acts on the 6-state system in tau, the carried t included. A run stops at the terminal event t = t_end or V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out in tau) using the carried t.</p>", c.rtol);
+    h.push_str("<h2>Checks and tolerance argument</h2>\n<ul>\n");
+    let _ = writeln!(h, "<li>(a) exponential bound: V(t) &le; V(0) e<sup>-2ct</sup> (1 + bound_tol) (eq. Vdot_bound), checked at the initial state, at every accepted integrator step end and at every output sample (dense output, spacing dt_out in tau), with the carried t.</li>");
     h.push_str("<li>(b) barrier: |zeta(t)| &lt; pi/2 at the same points; the law also refuses any state outside D, which would end the run as a failure.</li>\n");
     h.push_str("<li>(c) convergence: V reaches v_stop V(0) (terminal event located on the dense output), or V(t_end)/V(0) &le; e<sup>-2c t_end</sup> (1 + bound_tol).</li>\n");
     h.push_str("<li>(d) K of eq. ges_bound: max over checked t of |Theta(t)|<sub>D</sub> / (|Theta(0)|<sub>D</sub> e<sup>-ct</sup>), |Theta|<sub>D</sub> = rho + |delta| + |gamma| + |tan zeta| + |theta| (eq. metricD). This is a lower estimate of the true K over D (a sup over sampled starts and checked times).</li>\n");
@@ -453,6 +480,16 @@ fn html(s: &Summary, cert: Option<&str>) -> Result<String, CertifyError> {
         "V(t)/V(0) envelopes against exp(-2ct)",
     ]) {
         let _ = writeln!(h, "<p><img src=\"{f}\" alt=\"{alt}\"></p>");
+    }
+    if !extra.is_empty() {
+        h.push_str("<h2>Paper figures (nh3d simulate)</h2>\n");
+        for f in extra {
+            let (href, cap) = (esc(&f.href), esc(&f.caption));
+            let _ = writeln!(
+                h,
+                "<figure><a href=\"{href}\"><img src=\"{href}\" alt=\"{cap}\" style=\"max-width:100%\"></a><figcaption>{cap}</figcaption></figure>"
+            );
+        }
     }
     obligations_html(&mut h, cert)?;
     h.push_str("<p><small>Generated by nh3d-certify. Full per-sample data: <a href=\"summary.json\">summary.json</a>.</small></p>\n</body></html>\n");
@@ -520,8 +557,33 @@ pub fn write_report(
     certificate_json: Option<&str>,
     out_dir: &Path,
 ) -> Result<Vec<PathBuf>, CertifyError> {
+    write_report_with_figures(summary, certificate_json, out_dir, &[])
+}
+
+/// A figure made elsewhere (for example by `nh3d simulate`) that the report
+/// shows in its own section, by reference: `href` is relative to the report
+/// directory (or absolute), the file is not copied.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LinkedFigure {
+    /// Link target and image source, e.g. `../simulate/fig_states.svg`.
+    pub href: String,
+    /// Caption.
+    pub caption: String,
+}
+
+/// [`write_report`] plus a section showing `extra` figures (linked, not copied).
+///
+/// # Errors
+/// As [`write_report`].
+pub fn write_report_with_figures(
+    summary: &Summary,
+    certificate_json: Option<&str>,
+    out_dir: &Path,
+    extra: &[LinkedFigure],
+) -> Result<Vec<PathBuf>, CertifyError> {
     let json = serde_json::to_vec_pretty(summary).map_err(|e| CertifyError::Json(e.to_string()))?;
-    let page = html(summary, certificate_json)?;
+    let page = html(summary, certificate_json, extra)?;
+    register_fonts();
     let figs = [
         hist_svg(summary)?,
         scatter_svg(summary)?,

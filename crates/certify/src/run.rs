@@ -29,6 +29,42 @@ pub fn rate_c(g: &[f64; 5]) -> f64 {
     k1.min(k1 * k2).min(k1 * k3).min(k4).min(k5)
 }
 
+/// The speed limit `L` of the time rescaling (see [`rescaled_field`]): the
+/// integrator sees a field whose largest component is at most `L` in size.
+pub const SPEED_LIMIT: f64 = 10.0;
+
+fn theta_of(z: &[f64; 6]) -> [f64; 5] {
+    [z[0], z[1], z[2], z[3], z[4]]
+}
+
+/// The closed loop in the rescaled time `tau`: for the state
+/// `z = [rho, delta, gamma, zeta, theta, t]`,
+/// `dz/dtau = (f(Theta), 1) / s(Theta)` with
+/// `s(Theta) = max(1, |f(Theta)|_inf / speed_limit)` and
+/// `f = nh3d_generated::closed_loop_field`.
+///
+/// Since `s >= 1 > 0`, `tau -> t` is a strictly increasing change of the
+/// independent variable (`dt/dtau = 1/s`): the solution curves are those of
+/// `dTheta/dt = f(Theta)`, traversed so that no component moves faster than
+/// `speed_limit` per unit `tau` (steps follow arc length, not the fastest
+/// time scale). Where `|f|_inf <= speed_limit`, `tau` and `t` advance together.
+///
+/// # Errors
+/// The law's error (a state outside D, non-finite values).
+pub fn rescaled_field(z: &[f64; 6], g: &Gains, speed_limit: f64) -> Result<[f64; 6], LawError> {
+    let f = closed_loop_field(&Spherical::from_array(theta_of(z)), g)?;
+    let norm = f.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    let inv = 1.0 / (norm / speed_limit).max(1.0);
+    Ok([
+        f[0] * inv,
+        f[1] * inv,
+        f[2] * inv,
+        f[3] * inv,
+        f[4] * inv,
+        inv,
+    ])
+}
+
 /// The metric `|Theta|_D = rho + |delta| + |gamma| + |tan zeta| + |theta|` (eq. metricD).
 #[must_use]
 pub fn metric_d(y: &[f64; 5]) -> f64 {
@@ -298,11 +334,16 @@ struct Monitor {
     peak: [f64; 3],
     checks: u64,
     step_ends: u64,
+    /// Physical time of the last checked step end.
+    t_last: f64,
 }
 
 impl Monitor {
     fn check(&mut self, t: f64, y: &[f64; 5], g: &Gains, inputs: bool) {
         self.checks += 1;
+        if inputs {
+            self.t_last = t;
+        }
         let az = y[3].abs();
         self.max_abs_zeta = self.max_abs_zeta.max(az);
         if (az >= FRAC_PI_2 || az.is_nan()) && self.zeta_violation.is_none() {
@@ -433,17 +474,6 @@ pub fn run_sample(
         }
     };
     rec.v0 = v0;
-    let grid = match Grid::new(0.0, cfg.t_end, cfg.dt_out) {
-        Ok(gr) => gr,
-        Err(e) => {
-            rec.failure = Some(Failure {
-                t: 0.0,
-                reason: "invalid".into(),
-                message: e.to_string(),
-            });
-            return (rec, None);
-        }
-    };
     let opts = Options {
         rtol: cfg.rtol,
         atol: cfg.rtol * 1e-3,
@@ -465,87 +495,160 @@ pub fn run_sample(
         peak: [0.0; 3],
         checks: 0,
         step_ends: 0,
+        t_last: 0.0,
     });
-    let vratio =
-        |y: &[f64; 5]| lyapunov(&Spherical::from_array(*y), &g).map_or(f64::NAN, |v| v / v0);
-    let (settle, stop) = (cfg.settle_ratio, cfg.v_stop);
-    let result = {
-        // Events hold non-Send boxed closures: they are built here, inside the worker.
-        let mut events = [
-            Event::recorded(|t, y: &[f64; 5]| {
-                let mut m = mon.borrow_mut();
-                m.step_ends += 1;
-                m.check(t, y, &g, true);
-                1.0
-            }),
-            Event::recorded(move |_t, y: &[f64; 5]| vratio(y) - settle)
-                .with_direction(Direction::Falling),
-            Event::terminal(move |_t, y: &[f64; 5]| vratio(y) - stop)
-                .with_direction(Direction::Falling),
-        ];
-        solve(
-            |_t: f64, y: &[f64; 5]| closed_loop_field(&Spherical::from_array(*y), &g),
-            sample.ic,
-            grid,
-            &opts,
-            &mut events,
-        )
+    let vratio = |z: &[f64; 6]| {
+        lyapunov(&Spherical::from_array(theta_of(z)), &g).map_or(f64::NAN, |v| v / v0)
     };
-    let mut mon = mon.into_inner();
-    let mut env = None;
-    match result {
-        Ok(sol) => {
-            for &(t, y) in &sol.samples {
-                mon.check(t, &y, &g, false);
-            }
-            for hit in &sol.events {
-                match hit.index {
-                    1 if rec.t_settle.is_none() => rec.t_settle = Some(hit.t),
-                    2 => rec.t_stop = Some(hit.t),
-                    _ => {}
-                }
-            }
-            if let Some(t) = rec.t_stop {
-                // The stop level is below the settle level: settle happened no later.
-                rec.t_settle = rec.t_settle.or(Some(t));
-            }
-            let (tf, yf) = sol.last();
-            rec.t_final = tf;
-            rec.final_ratio = vratio(&yf);
-            rec.field_evals = sol.stats.field_evals;
-            rec.accepted_steps = sol.stats.accepted_steps;
-            rec.rejected_steps = sol.stats.rejected_steps;
-            if envelope {
-                env = Some(Envelope {
-                    index: sample.index,
-                    stratum: sample.stratum,
-                    c,
-                    points: sol
-                        .samples
-                        .iter()
-                        .enumerate()
-                        .filter(|(k, _)| {
-                            k % ENVELOPE_DECIMATION == 0 || *k + 1 == sol.samples.len()
-                        })
-                        .map(|(_, (t, y))| (*t, vratio(y)))
-                        .collect(),
+    let (settle, stop, t_end) = (cfg.settle_ratio, cfg.v_stop, cfg.t_end);
+    // Integration in the rescaled time tau (see `rescaled_field`), in windows
+    // of length t_end + dt_out in tau: a trajectory with s = 1 throughout
+    // (tau = t) is one window whose t_end event fires just before its end.
+    let window = cfg.t_end + cfg.dt_out;
+    let mut z = [
+        sample.ic[0],
+        sample.ic[1],
+        sample.ic[2],
+        sample.ic[3],
+        sample.ic[4],
+        0.0,
+    ];
+    let mut tau0 = 0.0_f64;
+    let mut attempted = 0u64;
+    let mut env_points: Vec<(f64, f64)> = Vec::new();
+    let mut n_out = 0usize;
+    let mut windows = 0u64;
+    let mut finished = false;
+    while !finished {
+        windows += 1;
+        let grid = match Grid::new(tau0, tau0 + window, cfg.dt_out) {
+            Ok(gr) => gr,
+            Err(e) => {
+                rec.failure = Some(Failure {
+                    t: z[5],
+                    reason: "invalid".into(),
+                    message: e.to_string(),
                 });
+                break;
             }
+        };
+        let left = cfg.max_steps.saturating_sub(attempted);
+        if left == 0 {
+            rec.failure = Some(Failure {
+                t: z[5],
+                reason: "too-many-steps".into(),
+                message: format!(
+                    "step budget of {} attempted steps exhausted at t = {} (tau = {tau0})",
+                    cfg.max_steps, z[5]
+                ),
+            });
+            break;
         }
-        Err(e) => {
-            let f = failure_of(&e);
-            if f.reason == "law:outside-domain" && mon.zeta_violation.is_none() {
-                mon.zeta_violation = Some(f.t);
+        let opts = Options {
+            max_steps: left,
+            ..opts
+        };
+        let result = {
+            // Events hold non-Send boxed closures: they are built here, inside the worker.
+            let mut events = [
+                Event::recorded(|_tau, z: &[f64; 6]| {
+                    let mut m = mon.borrow_mut();
+                    m.step_ends += 1;
+                    m.check(z[5], &theta_of(z), &g, true);
+                    1.0
+                }),
+                Event::recorded(move |_tau, z: &[f64; 6]| vratio(z) - settle)
+                    .with_direction(Direction::Falling),
+                Event::terminal(move |_tau, z: &[f64; 6]| vratio(z) - stop)
+                    .with_direction(Direction::Falling),
+                Event::terminal(move |_tau, z: &[f64; 6]| z[5] - t_end)
+                    .with_direction(Direction::Rising),
+            ];
+            solve(
+                |_tau: f64, z: &[f64; 6]| rescaled_field(z, &g, SPEED_LIMIT),
+                z,
+                grid,
+                &opts,
+                &mut events,
+            )
+        };
+        let mut m = mon.borrow_mut();
+        match result {
+            Ok(sol) => {
+                // The first sample of a later window repeats the last one of the previous.
+                let skip = usize::from(tau0 > 0.0);
+                for &(_tau, y) in sol.samples.iter().skip(skip) {
+                    m.check(y[5], &theta_of(&y), &g, false);
+                    if envelope && n_out % ENVELOPE_DECIMATION == 0 {
+                        env_points.push((y[5], vratio(&y)));
+                    }
+                    n_out += 1;
+                }
+                for hit in &sol.events {
+                    match hit.index {
+                        1 if rec.t_settle.is_none() => rec.t_settle = Some(hit.y[5]),
+                        2 => rec.t_stop = Some(hit.y[5]),
+                        _ => {}
+                    }
+                }
+                rec.field_evals += sol.stats.field_evals;
+                rec.accepted_steps += sol.stats.accepted_steps;
+                rec.rejected_steps += sol.stats.rejected_steps;
+                attempted += sol.stats.accepted_steps + sol.stats.rejected_steps;
+                let (tau_f, zf) = sol.last();
+                z = zf;
+                tau0 = tau_f;
+                finished = sol.terminal.is_some();
             }
-            rec.t_final = f.t;
-            rec.failure = Some(f);
-            // solve() returns no counters with an error: the monitor saw every
-            // accepted step end (plus the initial state); 6 evaluations per
-            // step plus 2 at the start is a lower bound (rejections uncounted).
-            rec.accepted_steps = mon.step_ends.saturating_sub(1);
-            rec.field_evals = 6 * rec.accepted_steps + 2;
+            Err(e) => {
+                let mut f = failure_of(&e);
+                // The integrator reports the rescaled time; the record keeps
+                // the physical time of the last accepted step.
+                let tau = f.t;
+                f.t = m.t_last;
+                f.message = format!(
+                    "{} (rescaled time tau = {tau}, t = {})",
+                    f.message, m.t_last
+                );
+                if f.reason == "law:outside-domain" && m.zeta_violation.is_none() {
+                    m.zeta_violation = Some(f.t);
+                }
+                rec.failure = Some(f);
+                // solve() returns no counters with an error: 6 evaluations per
+                // accepted step of the failed window plus 2 at its start is a
+                // lower bound (rejections uncounted).
+                let steps = m
+                    .step_ends
+                    .saturating_sub(windows)
+                    .saturating_sub(rec.accepted_steps);
+                rec.accepted_steps += steps;
+                rec.field_evals += 6 * steps + 2;
+                finished = true;
+            }
         }
     }
+    let mon = mon.into_inner();
+    if let Some(t) = rec.t_stop {
+        // The stop level is below the settle level: settle happened no later.
+        rec.t_settle = rec.t_settle.or(Some(t));
+    }
+    rec.t_final = if rec.failure.is_some() {
+        mon.t_last
+    } else {
+        z[5]
+    };
+    rec.final_ratio = vratio(&z);
+    let env = envelope.then(|| {
+        if env_points.last().is_none_or(|p| p.0 != z[5]) {
+            env_points.push((z[5], vratio(&z)));
+        }
+        Envelope {
+            index: sample.index,
+            stratum: sample.stratum,
+            c,
+            points: env_points,
+        }
+    });
     rec.max_bound_ratio = mon.max_ratio;
     rec.t_max_bound_ratio = mon.t_max_ratio;
     rec.bound_violation = mon.violation;

@@ -6,10 +6,16 @@
 //!   initial conditions, the paper's gains), writing one CSV per trajectory
 //!   and the figures as PNG and SVG.
 //!
+//! * `nh3d certify` runs the Monte Carlo certification of Theorem 1 and
+//!   writes `report.html`, `summary.json` and the SVG figures.
+//! * `nh3d report` = `simulate` into `DIR/simulate` + `certify` into
+//!   `DIR/certify`, the report showing the paper figures.
+//!
 //! Exit codes: 0 success, 1 a row or a trajectory failed (or an I/O error),
 //! 2 a usage error (bad option, bad header).
 
 mod args;
+mod certify;
 mod eval;
 mod fsutil;
 mod plot;
@@ -38,6 +44,12 @@ enum Command {
     /// Simulate the closed loop (default: the paper's three initial
     /// conditions and gains) and write trajectories and figures.
     Simulate(simulate::SimulateArgs),
+    /// Monte Carlo certification of Theorem 1 (default 10 000 samples):
+    /// writes DIR/report.html, DIR/summary.json and the figures.
+    Certify(certify::CertifyArgs),
+    /// `simulate` into DIR/simulate and `certify` into DIR/certify; the
+    /// certification report shows the simulation figures.
+    Report(certify::ReportArgs),
 }
 
 /// A usage error (exit code 2) or a run-time failure (exit code 1).
@@ -55,6 +67,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Eval(a) => eval::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::Certify(a) => certify::run_certify(&a),
+        Command::Report(a) => certify::run_report(&a),
     };
     match result {
         Ok(code) => code,

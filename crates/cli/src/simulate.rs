@@ -63,6 +63,24 @@ pub struct SimulateArgs {
     out: PathBuf,
 }
 
+impl SimulateArgs {
+    /// The defaults of `nh3d simulate` (the paper's three initial conditions
+    /// and gains), writing into `out`.
+    #[must_use]
+    pub fn paper(out: PathBuf) -> Self {
+        Self {
+            ics: Vec::new(),
+            gains: PAPER_GAINS.to_owned(),
+            t_end: 30.0,
+            dt_out: 0.01,
+            variant: Variant::Nominal,
+            plant: Plant::Spherical,
+            rate: None,
+            out,
+        }
+    }
+}
+
 /// Stop when V falls below this (success).
 pub const V_STOP: f64 = 1e-12;
 /// Stop when cos(zeta) falls below this (failure: the barrier was reached).

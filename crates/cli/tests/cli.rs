@@ -331,3 +331,89 @@ fn sampled_data_100hz_converges() {
     let v_end = tr.cols.last().unwrap()[13];
     assert!(v_end < 1e-6 * v0, "final V {v_end} vs V(0) {v0}");
 }
+
+#[test]
+fn certify_small_run_writes_the_report() {
+    let dir = tmp("certify");
+    let out = run(
+        &[
+            "certify",
+            "--samples",
+            "200",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    assert!(
+        stdout.contains("0 bound violations, 0 barrier violations"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("report.html"), "{stdout}");
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.contains("0 bound violations, 0 barrier violations"));
+    assert!(html.contains("Same ODE, reparametrised; accuracy controlled in tau"));
+    for f in [
+        "summary.json",
+        "bound_ratio_hist.svg",
+        "settle_vs_tanzeta.svg",
+        "v_envelopes.svg",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+}
+
+#[test]
+fn certify_bad_input_exits_2_and_writes_nothing() {
+    for args in [
+        &["--samples", "0"][..],
+        &["--samples", "x"][..],
+        &["--gains", "1,1,1,1,0"][..],
+        &["--t-end", "-1"][..],
+    ] {
+        let dir = tmp("certify-bad");
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut a = vec!["certify"];
+        a.extend_from_slice(args);
+        a.extend_from_slice(&["--out", dir.to_str().unwrap()]);
+        let out = run(&a, b"");
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            text(&out.stderr)
+        );
+        assert!(text(&out.stderr).contains("error"), "{args:?}");
+        assert!(!dir.exists(), "{args:?} created {}", dir.display());
+    }
+}
+
+#[test]
+fn report_links_the_paper_figures() {
+    let dir = tmp("report");
+    let out = run(
+        &[
+            "report",
+            "--samples",
+            "20",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let html = std::fs::read_to_string(dir.join("certify/report.html")).unwrap();
+    assert!(html.contains("Paper figures (nh3d simulate)"));
+    let linked: Vec<&str> = html
+        .match_indices("src=\"../simulate/")
+        .map(|(i, _)| &html[i + 5..i + 5 + html[i + 5..].find('"').unwrap()])
+        .collect();
+    assert!(!linked.is_empty());
+    for href in linked {
+        assert!(dir.join("certify").join(href).is_file(), "{href} missing");
+    }
+}
