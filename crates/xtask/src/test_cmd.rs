@@ -50,7 +50,7 @@ pub const STEPS: &[Step] = &[
         run: step_no_std,
     },
     Step {
-        name: "no-panic proof: probe binary, profile nopanic (fat LTO), both implementations",
+        name: "no-panic proof: probe binaries, profile nopanic (fat LTO): generated, reference, C ABI",
         run: step_no_panic,
     },
 ];
@@ -171,6 +171,21 @@ fn step_no_panic(ctx: &TestCtx) -> Result<(), Error> {
             "--features",
             "no-panic",
             "--bin",
+            "nopanic_probe",
+        ],
+    )?;
+    // The C ABI: same proof for every extern "C" function.
+    cargo(
+        &ctx.root,
+        &[
+            "run",
+            "--profile",
+            "nopanic",
+            "-p",
+            "nh3d-ffi",
+            "--features",
+            "no-panic",
+            "--example",
             "nopanic_probe",
         ],
     )

@@ -23,7 +23,7 @@ use std::process::{Command, ExitCode};
 use std::time::Instant;
 
 use nh3d_generated::{closed_loop_field, lyapunov, Gains, LawError, Spherical};
-use nh3d_sim::{fallible, solve, Grid, Options, Solution};
+use nh3d_sim::{fallible, solve, Grid, Method, Options, Solution};
 
 const THETA1: [f64; 5] = [
     1.0,
@@ -57,7 +57,10 @@ fn trajectory() -> Solution<5> {
         field,
         black_box(THETA1),
         grid,
-        &Options::with_tolerances(RTOL, ATOL),
+        &Options {
+            method: Method::Dop853,
+            ..Options::with_tolerances(RTOL, ATOL)
+        },
         &mut [],
     )
     .expect("the closed loop from Theta_1(0) integrates")
@@ -85,7 +88,10 @@ fn trajectory_states() -> Vec<[f64; 5]> {
         field,
         THETA1,
         grid,
-        &Options::with_tolerances(RTOL, ATOL),
+        &Options {
+            method: Method::Dop853,
+            ..Options::with_tolerances(RTOL, ATOL)
+        },
         &mut [],
     )
     .expect("the closed loop from Theta_1(0) integrates");
@@ -243,7 +249,7 @@ fn main() -> ExitCode {
     );
     println!(
         "{:<34} {:>12.4} {:>10} {:>14.4e}",
-        "nh3d-sim DOPRI5(4) + generated", rm, rust_nfev, v_fin
+        "nh3d-sim DOP853 + generated", rm, rust_nfev, v_fin
     );
     println!(
         "{:<34} {:>12.4} {:>10} {:>14.4e}",
