@@ -50,10 +50,22 @@ macro_rules! impl_law {
                 $krate::Spherical::from_array(s)
             }
             fn cart(c: [f64; 5]) -> $krate::Cartesian {
-                $krate::Cartesian { x: c[0], y: c[1], z: c[2], psi: c[3], theta: c[4] }
+                $krate::Cartesian {
+                    x: c[0],
+                    y: c[1],
+                    z: c[2],
+                    psi: c[3],
+                    theta: c[4],
+                }
             }
             fn target(t: [f64; 5]) -> $krate::Target {
-                $krate::Target { x: t[0], y: t[1], z: t[2], psi: t[3], theta: t[4] }
+                $krate::Target {
+                    x: t[0],
+                    y: t[1],
+                    z: t[2],
+                    psi: t[3],
+                    theta: t[4],
+                }
             }
         }
         impl LawImpl for $ty {
@@ -94,7 +106,11 @@ impl_law!(Reference, nh3d_law, "reference");
 
 /// Normwise relative error `||a - b||_inf / ||b||_inf` (absolute when `b = 0`).
 pub fn normwise_rel(a: &[f64], b: &[f64]) -> f64 {
-    let num = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    let num = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
     let den = b.iter().map(|y| y.abs()).fold(0.0, f64::max);
     if den == 0.0 {
         num
@@ -145,7 +161,11 @@ pub fn sample(n: usize, seed: u64) -> Vec<(Kind, State, GainVec)> {
                 Kind::Generic => {}
                 Kind::Shell => {
                     let margin = 10f64.powf(rng.random_range(-9.0..-1.0));
-                    zeta = if rng.random_bool(0.5) { half_pi - margin } else { margin - half_pi };
+                    zeta = if rng.random_bool(0.5) {
+                        half_pi - margin
+                    } else {
+                        margin - half_pi
+                    };
                 }
                 Kind::ESpecial => {
                     let (k2, k3) = (gains[1], gains[2]);
@@ -153,7 +173,8 @@ pub fn sample(n: usize, seed: u64) -> Vec<(Kind, State, GainVec)> {
                         delta = 0.0;
                         gamma = 0.0;
                     } else {
-                        gamma = -(k2 * delta * zeta.cos()).atan() + E_SPECIAL[rng.random_range(0..9)];
+                        gamma =
+                            -(k2 * delta * zeta.cos()).atan() + E_SPECIAL[rng.random_range(0..9)];
                     }
                     let n = (k2 * delta * zeta.cos()).hypot(1.0);
                     let eta = (k3 * zeta.sin() + zeta.tan()) / n;
@@ -193,10 +214,15 @@ pub fn load_golden(text: &str) -> Result<Vec<Golden>, String> {
     for (i, line) in lines.enumerate() {
         let f: Vec<&str> = line.split(',').collect();
         if f.len() != 18 {
-            return Err(format!("golden row {}: {} fields, expected 18", i + 1, f.len()));
+            return Err(format!(
+                "golden row {}: {} fields, expected 18",
+                i + 1,
+                f.len()
+            ));
         }
         let num = |j: usize| -> Result<f64, String> {
-            f[j].parse::<f64>().map_err(|e| format!("golden row {}, field {j}: {e}", i + 1))
+            f[j].parse::<f64>()
+                .map_err(|e| format!("golden row {}, field {j}: {e}", i + 1))
         };
         rows.push(Golden {
             kind: f[0].to_string(),

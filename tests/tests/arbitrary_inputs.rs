@@ -6,14 +6,31 @@ use proptest::prelude::*;
 fn any_f64() -> impl Strategy<Value = f64> {
     prop_oneof![
         any::<u64>().prop_map(f64::from_bits),
-        prop::sample::select(vec![0.0, -0.0, 1e-300, -1e-300, 1e300, f64::MIN_POSITIVE, f64::MAX, f64::NAN, f64::INFINITY, -f64::INFINITY, core::f64::consts::FRAC_PI_2, -core::f64::consts::FRAC_PI_2]),
+        prop::sample::select(vec![
+            0.0,
+            -0.0,
+            1e-300,
+            -1e-300,
+            1e300,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+            core::f64::consts::FRAC_PI_2,
+            -core::f64::consts::FRAC_PI_2
+        ]),
         -30.0f64..30.0,
     ]
 }
 
 fn check<I: LawImpl>(s: State, g: GainVec, c: [f64; 5], t: [f64; 5]) {
     if let Ok(u) = I::law(s, g) {
-        assert!(u.iter().all(|x| x.is_finite()), "{}: law {u:?} at {s:?} {g:?}", I::NAME);
+        assert!(
+            u.iter().all(|x| x.is_finite()),
+            "{}: law {u:?} at {s:?} {g:?}",
+            I::NAME
+        );
     }
     if let Ok(v) = I::lyapunov(s, g) {
         assert!(v.is_finite());

@@ -41,10 +41,16 @@ fn generated_and_reference_agree_on_a_million_states() {
                 let e = conditioned(plain, s[3]);
                 compared += 1;
                 if e > worst.err || e.is_nan() {
-                    worst = Worst { err: e, at: Some((kind, s, g)) };
+                    worst = Worst {
+                        err: e,
+                        at: Some((kind, s, g)),
+                    };
                 }
                 if s[3].cos() >= 1e-4 && plain > worst_plain.err {
-                    worst_plain = Worst { err: plain, at: Some((kind, s, g)) };
+                    worst_plain = Worst {
+                        err: plain,
+                        at: Some((kind, s, g)),
+                    };
                 }
             }
             (Err(x), Err(y)) => assert_eq!(x, y, "both refuse {s:?}, with different errors"),
@@ -52,10 +58,21 @@ fn generated_and_reference_agree_on_a_million_states() {
         }
     }
     println!("generated vs reference: {compared} of {n} states compared");
-    println!("  worst normwise relative error / max(1, tan^2 zeta): {:.3e} at {:?}", worst.err, worst.at);
-    println!("  worst plain normwise relative error with cos(zeta) >= 1e-4: {:.3e} at {:?}", worst_plain.err, worst_plain.at);
+    println!(
+        "  worst normwise relative error / max(1, tan^2 zeta): {:.3e} at {:?}",
+        worst.err, worst.at
+    );
+    println!(
+        "  worst plain normwise relative error with cos(zeta) >= 1e-4: {:.3e} at {:?}",
+        worst_plain.err, worst_plain.at
+    );
     assert!(compared > n * 9 / 10);
-    assert!(worst.err <= PAIR_TOL, "worst {:.3e} at {:?}", worst.err, worst.at);
+    assert!(
+        worst.err <= PAIR_TOL,
+        "worst {:.3e} at {:?}",
+        worst.err,
+        worst.at
+    );
 }
 
 #[test]
@@ -73,7 +90,8 @@ fn golden_suite<I: LawImpl>() -> (f64, f64, f64) {
     assert!(rows.len() >= 2000);
     let (mut wu, mut wv, mut we) = (0.0f64, 0.0f64, 0.0f64);
     for row in &rows {
-        let u = I::law(row.state, row.gains).unwrap_or_else(|e| panic!("{}: {e} at {:?}", I::NAME, row.state));
+        let u = I::law(row.state, row.gains)
+            .unwrap_or_else(|e| panic!("{}: {e} at {:?}", I::NAME, row.state));
         let v = I::lyapunov(row.state, row.gains).expect("V");
         let e = I::errors(row.state, row.gains).expect("errors");
         wu = wu.max(normwise_rel(&u, &row.inputs));
@@ -81,7 +99,13 @@ fn golden_suite<I: LawImpl>() -> (f64, f64, f64) {
         // e1, e2 are differences of O(|gamma|) quantities: their f64 error is
         // absolute, so it is measured against the size of the angles.
         let angle_scale = 1.0 + row.state[2].abs().max(row.state[4].abs());
-        we = we.max(normwise_rel(&e, &row.errors) * e.iter().chain(&row.errors).fold(0.0f64, |m, x| m.max(x.abs())) / angle_scale);
+        we = we.max(
+            normwise_rel(&e, &row.errors)
+                * e.iter()
+                    .chain(&row.errors)
+                    .fold(0.0f64, |m, x| m.max(x.abs()))
+                / angle_scale,
+        );
     }
     println!("{} vs 50-digit reference ({} states): law (v, q, r~, r) {wu:.3e}, V {wv:.3e}, (e1, e2) {we:.3e} (relative to 1 + max(|gamma|, |theta|))", I::NAME, rows.len());
     (wu, wv, we)
@@ -90,13 +114,19 @@ fn golden_suite<I: LawImpl>() -> (f64, f64, f64) {
 #[test]
 fn generated_matches_the_golden_vectors() {
     let (u, v, e) = golden_suite::<Generated>();
-    assert!(u <= AGREEMENT_TOL && v <= AGREEMENT_TOL && e <= AGREEMENT_TOL, "law {u:.3e}, V {v:.3e}, e {e:.3e}");
+    assert!(
+        u <= AGREEMENT_TOL && v <= AGREEMENT_TOL && e <= AGREEMENT_TOL,
+        "law {u:.3e}, V {v:.3e}, e {e:.3e}"
+    );
 }
 
 #[test]
 fn reference_matches_the_golden_vectors() {
     let (u, v, e) = golden_suite::<Reference>();
-    assert!(u <= AGREEMENT_TOL && v <= AGREEMENT_TOL && e <= AGREEMENT_TOL, "law {u:.3e}, V {v:.3e}, e {e:.3e}");
+    assert!(
+        u <= AGREEMENT_TOL && v <= AGREEMENT_TOL && e <= AGREEMENT_TOL,
+        "law {u:.3e}, V {v:.3e}, e {e:.3e}"
+    );
 }
 
 #[test]
@@ -144,8 +174,14 @@ fn generated_input_row_times_law_is_minus_w() {
             worst_shell = (rel * cz * cz, s);
         }
     }
-    println!("a(Theta).u(Theta) + W: worst relative residual {:.3e} (cos zeta >= 1e-1) at {:?}", worst.0, worst.1);
-    println!("a(Theta).u(Theta) + W near the barrier: worst rel * cos(zeta)^2 = {:.3e} at {:?}", worst_shell.0, worst_shell.1);
+    println!(
+        "a(Theta).u(Theta) + W: worst relative residual {:.3e} (cos zeta >= 1e-1) at {:?}",
+        worst.0, worst.1
+    );
+    println!(
+        "a(Theta).u(Theta) + W near the barrier: worst rel * cos(zeta)^2 = {:.3e} at {:?}",
+        worst_shell.0, worst_shell.1
+    );
     assert!(worst.0 <= 1e-12);
     assert!(worst_shell.0 <= 1e-12);
 }
@@ -159,7 +195,8 @@ fn the_decay_identity_check_detects_a_wrong_input() {
     let w = nh3d_generated::decay(&s, &g).unwrap();
     let wrong_q = u.q * (1.0 + 1e-9);
     let terms = [a[0] * u.v, a[1] * wrong_q, a[2] * u.r_tilde];
-    let rel = (terms.iter().sum::<f64>() + w).abs() / (terms.iter().map(|t| t.abs()).sum::<f64>() + w);
+    let rel =
+        (terms.iter().sum::<f64>() + w).abs() / (terms.iter().map(|t| t.abs()).sum::<f64>() + w);
     assert!(rel > 1e-12, "{rel:e}");
 }
 
@@ -171,16 +208,26 @@ fn round_trip_suite<I: LawImpl>() -> f64 {
             continue;
         }
         let target = [s[1] * 3.0, s[2] * 2.0, -s[4], 0.25 * s[1], 0.0];
-        let wrap = |a: f64| (a + core::f64::consts::PI).rem_euclid(core::f64::consts::TAU) - core::f64::consts::PI;
+        let wrap = |a: f64| {
+            (a + core::f64::consts::PI).rem_euclid(core::f64::consts::TAU) - core::f64::consts::PI
+        };
         let sph = [rho, wrap(delta), wrap(gamma), zeta, theta];
         let c = I::sph_to_cart(sph, target).unwrap();
         let back = I::cart_to_sph(c, target).unwrap();
         let c2 = I::sph_to_cart(back, target).unwrap();
         let scale = 1.0 + c.iter().map(|x| x.abs()).fold(0.0, f64::max);
-        let e = c.iter().zip(&c2).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / scale;
+        let e = c
+            .iter()
+            .zip(&c2)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+            / scale;
         worst = worst.max(e);
     }
-    println!("{}: Cartesian -> spherical -> Cartesian worst relative error {worst:.3e}", I::NAME);
+    println!(
+        "{}: Cartesian -> spherical -> Cartesian worst relative error {worst:.3e}",
+        I::NAME
+    );
     worst
 }
 
@@ -193,15 +240,42 @@ fn coordinate_round_trips() {
 fn error_kinds_suite<I: LawImpl>() {
     let g = PAPER_GAINS;
     let ok = [1.0, 0.5, 0.2, 0.3, 0.1];
-    assert_eq!(I::law([f64::NAN, 0.5, 0.2, 0.3, 0.1], g).unwrap_err(), "non-finite");
-    assert_eq!(I::law(ok, [0.6, 0.0, 0.25, 1.0, 0.5]).unwrap_err(), "invalid-gain");
-    assert_eq!(I::law(ok, [0.6, 0.5, f64::INFINITY, 1.0, 0.5]).unwrap_err(), "invalid-gain");
-    assert_eq!(I::law([-1.0, 0.5, 0.2, 0.3, 0.1], g).unwrap_err(), "negative-range");
-    assert_eq!(I::law([1.0, 0.5, 0.2, core::f64::consts::FRAC_PI_2, 0.1], g).unwrap_err(), "outside-domain");
-    assert_eq!(I::law([1.0, 0.5, 0.2, -2.0, 0.1], g).unwrap_err(), "outside-domain");
-    assert_eq!(I::cart_to_sph([0.0, 0.0, 1.0, 0.1, 0.2], [0.0; 5]).unwrap_err(), "singular-axis");
-    assert_eq!(I::cart_to_sph([2.0, 3.0, 1.0 + 1e-15, 0.1, 0.2], [2.0, 3.0, 0.0, 0.0, 0.0]).unwrap_err(), "singular-axis");
-    assert_eq!(I::law([1e200, 1e200, 0.2, 0.3, 0.1], g).unwrap_err(), "non-finite-output");
+    assert_eq!(
+        I::law([f64::NAN, 0.5, 0.2, 0.3, 0.1], g).unwrap_err(),
+        "non-finite"
+    );
+    assert_eq!(
+        I::law(ok, [0.6, 0.0, 0.25, 1.0, 0.5]).unwrap_err(),
+        "invalid-gain"
+    );
+    assert_eq!(
+        I::law(ok, [0.6, 0.5, f64::INFINITY, 1.0, 0.5]).unwrap_err(),
+        "invalid-gain"
+    );
+    assert_eq!(
+        I::law([-1.0, 0.5, 0.2, 0.3, 0.1], g).unwrap_err(),
+        "negative-range"
+    );
+    assert_eq!(
+        I::law([1.0, 0.5, 0.2, core::f64::consts::FRAC_PI_2, 0.1], g).unwrap_err(),
+        "outside-domain"
+    );
+    assert_eq!(
+        I::law([1.0, 0.5, 0.2, -2.0, 0.1], g).unwrap_err(),
+        "outside-domain"
+    );
+    assert_eq!(
+        I::cart_to_sph([0.0, 0.0, 1.0, 0.1, 0.2], [0.0; 5]).unwrap_err(),
+        "singular-axis"
+    );
+    assert_eq!(
+        I::cart_to_sph([2.0, 3.0, 1.0 + 1e-15, 0.1, 0.2], [2.0, 3.0, 0.0, 0.0, 0.0]).unwrap_err(),
+        "singular-axis"
+    );
+    assert_eq!(
+        I::law([1e200, 1e200, 0.2, 0.3, 0.1], g).unwrap_err(),
+        "non-finite-output"
+    );
     // At the target the law is continuous: zero surge, finite q and r~.
     let u = I::law([0.0, 0.5, 0.2, 0.3, 0.1], g).unwrap();
     assert_eq!(u[0], 0.0);
@@ -222,6 +296,9 @@ fn law_at_the_target_is_the_limit_of_nearby_states() {
         }
         let at = Generated::law([0.0, s[1], s[2], s[3], s[4]], g).unwrap();
         let near = Generated::law([1e-12, s[1], s[2], s[3], s[4]], g).unwrap();
-        assert!(normwise_rel(&near, &at) < 1e-10, "{s:?}: {at:?} vs {near:?}");
+        assert!(
+            normwise_rel(&near, &at) < 1e-10,
+            "{s:?}: {at:?} vs {near:?}"
+        );
     }
 }

@@ -50,7 +50,8 @@ pub const STEPS: &[Step] = &[
         run: step_no_std,
     },
     Step {
-        name: "no-panic proof: probe binaries, profile nopanic (fat LTO): generated, reference, C ABI",
+        name:
+            "no-panic proof: probe binaries, profile nopanic (fat LTO): generated, reference, C ABI",
         run: step_no_panic,
     },
 ];
@@ -189,4 +190,22 @@ fn step_no_panic(ctx: &TestCtx) -> Result<(), Error> {
             "nopanic_probe",
         ],
     )
+}
+
+fn step_clippy(ctx: &TestCtx) -> Result<(), Error> {
+    cargo(
+        &ctx.root,
+        &[
+            "clippy",
+            "--workspace",
+            "--all-targets",
+            "--",
+            "-D",
+            "warnings",
+        ],
+    )
+}
+
+fn step_fmt(ctx: &TestCtx) -> Result<(), Error> {
+    cargo(&ctx.root, &["fmt", "--all", "--check"])
 }

@@ -8,7 +8,13 @@ macro_rules! probe {
     ($k:ident) => {{
         let s = black_box($k::Spherical::from_array([1.0, 0.2, 0.3, 0.4, 0.5]));
         let g = black_box($k::Gains::PAPER);
-        let c = black_box($k::Cartesian { x: 1.0, y: 2.0, z: 3.0, psi: 0.1, theta: 0.2 });
+        let c = black_box($k::Cartesian {
+            x: 1.0,
+            y: 2.0,
+            z: 3.0,
+            psi: 0.1,
+            theta: 0.2,
+        });
         let t = black_box($k::Target::ORIGIN);
         let mut n = 0usize;
         n += usize::from($k::law(&s, &g).is_ok());
@@ -25,7 +31,9 @@ macro_rules! probe {
 
 fn main() {
     let mut n = probe!(nh3d_generated) + probe!(nh3d_law);
-    let s = black_box(nh3d_generated::Spherical::from_array([1.0, 0.2, 0.3, 0.4, 0.5]));
+    let s = black_box(nh3d_generated::Spherical::from_array([
+        1.0, 0.2, 0.3, 0.4, 0.5,
+    ]));
     let g = black_box(nh3d_generated::Gains::PAPER);
     n += usize::from(nh3d_generated::lyapunov_gradient(&s, &g).is_ok());
     n += usize::from(nh3d_generated::input_row(&s, &g).is_ok());
