@@ -50,6 +50,14 @@ pub const STEPS: &[Step] = &[
         run: step_no_std,
     },
     Step {
+        name: "cargo clippy --workspace --all-targets -- -D warnings",
+        run: step_clippy,
+    },
+    Step {
+        name: "cargo fmt --all --check",
+        run: step_fmt,
+    },
+    Step {
         name:
             "no-panic proof: probe binaries, profile nopanic (fat LTO): generated, reference, C ABI",
         run: step_no_panic,
