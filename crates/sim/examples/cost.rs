@@ -1,5 +1,5 @@
-//! Measures accuracy and cost of both integrators (DOPRI5, DOP853) on
-//! closed-form problems; the numbers in the crate README come from
+//! Measures accuracy and cost of the integrators (DOPRI5, DOP853 on
+//! closed-form problems; RODAS, Auto and DOP853 on stiff ones); the numbers in the crate README come from
 //! `cargo run --release -p nh3d-sim --example cost`.
 
 use nh3d_sim::{infallible, simulate_zoh, solve, Grid, Method, Options, Stats};
@@ -20,6 +20,8 @@ fn row(name: &str, method: Method, rtol: f64, err: f64, s: Stats, secs: f64) {
     let m = match method {
         Method::Dopri5 => "DOPRI5",
         Method::Dop853 => "DOP853",
+        Method::Rodas4 => "RODAS",
+        Method::Auto => "Auto",
     };
     println!(
         "| {name} | {m} | {rtol:.0e} | {err:.1e} | {} | {} | {} | {:.1} |",
@@ -61,6 +63,87 @@ fn main() {
     println!("|---|---|---|---|---|---|---|---|");
     for method in [Method::Dopri5, Method::Dop853] {
         run_all(method);
+    }
+    stiff();
+}
+
+fn robertson(_t: f64, y: &[f64; 3]) -> [f64; 3] {
+    let r1 = 0.04 * y[0];
+    let r2 = 1e4 * y[1] * y[2];
+    let r3 = 3e7 * y[1] * y[1];
+    [-r1 + r2, r1 - r2 - r3, r3]
+}
+
+fn vdp1000(_t: f64, y: &[f64; 2]) -> [f64; 2] {
+    [y[1], 1000.0 * (1.0 - y[0] * y[0]) * y[1] - y[0]]
+}
+
+/// Stiff problems: Robertson to t = 1e11 (max relative error against the
+/// IVP test set reference), Van der Pol mu = 1000 over one period (1614 s).
+fn stiff() {
+    let r11 = [
+        0.2083340149701255e-7,
+        0.8333360770334713e-13,
+        0.999_999_979_166_505,
+    ];
+    for method in [Method::Rodas4, Method::Auto] {
+        let opts = Options {
+            method,
+            ..Options::with_tolerances(1e-6, 1e-20)
+        };
+        let (sol, secs) = time_it(20, || {
+            solve(
+                infallible(robertson),
+                [1.0, 0.0, 0.0],
+                Grid::new(0.0, 1e11, 1e11).unwrap(),
+                &opts,
+                &mut [],
+            )
+            .unwrap()
+        });
+        let y = sol.last().1;
+        let err = (0..3)
+            .map(|i| ((y[i] - r11[i]) / r11[i]).abs())
+            .fold(0.0, f64::max);
+        row(
+            "Robertson to 1e11 (rel. error), atol 1e-20",
+            method,
+            1e-6,
+            err,
+            sol.stats,
+            secs,
+        );
+    }
+    for method in [Method::Rodas4, Method::Auto, Method::Dop853] {
+        let opts = Options {
+            method,
+            ..Options::with_tolerances(1e-6, 1e-9)
+        };
+        let reps = if method == Method::Dop853 { 2 } else { 20 };
+        let (sol, secs) = time_it(reps, || {
+            solve(
+                infallible(vdp1000),
+                [2.0, 0.0],
+                Grid::new(0.0, 1614.0, 1614.0).unwrap(),
+                &opts,
+                &mut [],
+            )
+            .unwrap()
+        });
+        row(
+            "Van der Pol mu=1000, one period, atol 1e-9",
+            method,
+            1e-6,
+            f64::NAN,
+            sol.stats,
+            secs,
+        );
+        if let Some(ts) = sol.stats.stiff_switch_t {
+            println!(
+                "(Auto switched at t = {ts:.4}; {} Jacobians, {} LUs)",
+                sol.stats.jacobian_evals, sol.stats.lu_decompositions
+            );
+        }
     }
 }
 

@@ -13,12 +13,19 @@
 //! rejection), `hinit` with exponent 1/8, and the 7th-order continuous
 //! extension whose 3 extra stages are evaluated lazily
 //! ([`Integrator::prepare_dense`]).
+//!
+//! [`Method::Rodas4`]: the Rosenbrock method of `rodas.f` (coefficients in
+//! [`crate::rodas`]) with a forward-difference Jacobian and nalgebra's LU
+//! (partial pivoting) of `I / (h gamma) - J`. [`Method::Auto`] runs DOP853
+//! and switches to RODAS once the problem looks stiff.
 
 use crate::dop853;
 use crate::error::{InvalidInput, SimError};
 use crate::field::VectorField;
 use crate::options::{Method, Options};
+use crate::rodas;
 use crate::stats::Stats;
+use nalgebra::{DMatrix, SMatrix, SVector, LU};
 
 // Butcher tableau (Dormand & Prince 1980).
 const C2: f64 = 1.0 / 5.0;
@@ -71,6 +78,21 @@ const NONFINITE_SHRINK: f64 = 0.1;
 // DOP853 step-size control (SciPy `rk.py`): `h_new = h * fac`,
 // `fac = clamp(SAFE * err^(-1/8), FAC_MIN, FAC_MAX)`.
 const EXPO_853: f64 = -1.0 / 8.0;
+/// [`Method::Auto`]: `dop853.f`'s stiffness threshold on `h * lambda`.
+const STIFF_HLAMB: f64 = 6.1;
+/// [`Method::Auto`]: positive stiffness tests that trigger the switch.
+const STIFF_COUNT: u32 = 15;
+/// [`Method::Auto`]: consecutive negative tests that reset the count.
+const NONSTIFF_RESET: u32 = 6;
+/// [`Method::Auto`]: an accepted step shorter than this times the time
+/// scale counts as "small".
+const AUTO_H_REL: f64 = 1e-8;
+/// [`Method::Auto`]: consecutive small accepted steps that trigger the switch.
+const AUTO_SMALL_STEPS: u32 = 50;
+/// Relative increment of the forward-difference Jacobian.
+const SQRT_EPS: f64 = 1.490_116_119_384_765_6e-8;
+/// Floor of `|y_j|` (and of `|t|` relative to the time scale) in the increment.
+const JAC_FLOOR: f64 = 1e-5;
 
 fn all_finite<const N: usize>(v: &[f64; N]) -> bool {
     v.iter().all(|x| x.is_finite())
@@ -90,8 +112,9 @@ fn combine<const N: usize>(y: &[f64; N], h: f64, terms: &[(f64, &[f64; N])]) -> 
     out
 }
 
-/// An adaptive Dormand–Prince integrator (5(4) or 8(5,3), chosen by
-/// [`Options::method`]) for a state `[f64; N]`.
+/// An adaptive integrator for a state `[f64; N]`: Dormand–Prince 5(4) or
+/// 8(5,3), the Rosenbrock method RODAS, or DOP853 with a switch to RODAS,
+/// chosen by [`Options::method`].
 ///
 /// Low-level, step-by-step interface; the drivers [`solve`](crate::solve)
 /// and [`simulate_zoh`](crate::simulate_zoh) are built on it. The field is
@@ -130,6 +153,28 @@ pub struct Integrator<const N: usize> {
     fcont: [[f64; N]; 7],
     /// DOP853: whether `prepare_dense` ran for the last accepted step.
     dense_prepared: bool,
+    /// The method taking the next steps (never [`Method::Auto`]).
+    active: Method,
+    /// The method that took the last accepted step (selects `dense`).
+    dense_method: Method,
+    /// RODAS: `df/dy` at `(t, y)` (valid if `jac_valid`).
+    jac: SMatrix<f64, N, N>,
+    /// RODAS: `df/dt` at `(t, y)`.
+    dfdt: [f64; N],
+    /// RODAS: whether `jac` and `dfdt` belong to the current `(t, y)` and field.
+    jac_valid: bool,
+    /// RODAS: Gustafsson controller memory (last accepted `h` and error).
+    hacc: f64,
+    erracc: f64,
+    rodas_first: bool,
+    /// Time scale `t_bound - t0` of `start` (Jacobian `t` increment, `Auto`).
+    time_scale: f64,
+    /// `Auto`: positive stiffness tests, consecutive negative ones,
+    /// consecutive small steps, and whether the switch is due.
+    iasti: u32,
+    nonsti: u32,
+    small_steps: u32,
+    switch_pending: bool,
     stats: Stats,
 }
 
@@ -164,6 +209,25 @@ impl<const N: usize> Integrator<N> {
             y_prev: y0,
             fcont: [[0.0; N]; 7],
             dense_prepared: true,
+            active: match opts.method {
+                Method::Auto => Method::Dop853,
+                m => m,
+            },
+            dense_method: match opts.method {
+                Method::Auto => Method::Dop853,
+                m => m,
+            },
+            jac: SMatrix::zeros(),
+            dfdt: [0.0; N],
+            jac_valid: false,
+            hacc: 0.0,
+            erracc: 1.0,
+            rodas_first: true,
+            time_scale: 1.0,
+            iasti: 0,
+            nonsti: 0,
+            small_steps: 0,
+            switch_pending: false,
             stats: Stats::default(),
         })
     }
@@ -196,6 +260,19 @@ impl<const N: usize> Integrator<N> {
     #[must_use]
     pub fn stats(&self) -> Stats {
         self.stats
+    }
+
+    /// The method taking the next step: [`Options::method`], except that
+    /// with [`Method::Auto`] it is [`Method::Dop853`] until the switch and
+    /// [`Method::Rodas4`] after it (the switch happens at the start of the
+    /// next [`Integrator::step`] after the test fired).
+    #[must_use]
+    pub fn active_method(&self) -> Method {
+        if self.switch_pending {
+            Method::Rodas4
+        } else {
+            self.active
+        }
     }
 
     /// The options in use.
@@ -241,6 +318,7 @@ impl<const N: usize> Integrator<N> {
         }
         self.f = f0;
         self.started = true;
+        self.time_scale = t_bound - t;
         self.h = self.hinit(field, t_bound - t)?;
         Ok(())
     }
@@ -269,6 +347,8 @@ impl<const N: usize> Integrator<N> {
         self.f = f0;
         self.facold = 1e-4;
         self.last_rejected = false;
+        self.jac_valid = false;
+        self.rodas_first = true;
         Ok(())
     }
 
@@ -318,9 +398,10 @@ impl<const N: usize> Integrator<N> {
         let h1 = if der12 <= 1e-15 {
             (h * 1e-3).max(1e-6)
         } else {
-            let order = match self.opts.method {
+            let order = match self.active {
                 Method::Dopri5 => 5.0,
-                Method::Dop853 => 8.0,
+                Method::Dop853 | Method::Auto => 8.0,
+                Method::Rodas4 => 4.0,
             };
             (0.01 / der12).powf(1.0 / order)
         };
@@ -350,6 +431,14 @@ impl<const N: usize> Integrator<N> {
         if t_bound.is_nan() || t_bound <= self.t {
             return Err(InvalidInput::new("t_bound must be greater than t").into());
         }
+        if self.switch_pending {
+            self.switch_pending = false;
+            self.active = Method::Rodas4;
+            self.jac_valid = false;
+            self.rodas_first = true;
+            self.last_rejected = false;
+            self.stats.stiff_switch_t = Some(self.t);
+        }
         loop {
             let t = self.t;
             if self.stats.accepted_steps + self.stats.rejected_steps >= self.opts.max_steps {
@@ -367,9 +456,12 @@ impl<const N: usize> Integrator<N> {
             let h = if last { t_bound - t } else { h_prop };
             let t_new = if last { t_bound } else { t + h };
 
-            let accepted = match self.opts.method {
+            let accepted = match self.active {
                 Method::Dopri5 => self.attempt_dopri5(field, h, t_new, h_prop, last)?,
-                Method::Dop853 => self.attempt_dop853(field, h, t_new, h_prop, last)?,
+                Method::Dop853 | Method::Auto => {
+                    self.attempt_dop853(field, h, t_new, h_prop, last)?
+                }
+                Method::Rodas4 => self.attempt_rodas4(field, h, t_new, h_prop, last)?,
             };
             if accepted {
                 return Ok(());
@@ -464,6 +556,7 @@ impl<const N: usize> Integrator<N> {
                             + D7 * k7[i]);
                 }
                 self.rcont = rc;
+                self.dense_method = Method::Dopri5;
                 self.t_prev = t;
                 self.h_last = h;
                 self.t = t_new;
@@ -540,7 +633,11 @@ impl<const N: usize> Integrator<N> {
                 fc[1][i] = h * f_old[i] - dy;
                 fc[2][i] = 2.0 * dy - h * (f_new[i] + f_old[i]);
             }
+            if self.opts.method == Method::Auto {
+                self.stiffness_test(&k, h, &y, &y_new);
+            }
             self.fcont = fc;
+            self.dense_method = Method::Dop853;
             self.k[..=dop853::N_STAGES].copy_from_slice(&k);
             self.dense_prepared = false;
             self.y_prev = y;
@@ -558,6 +655,236 @@ impl<const N: usize> Integrator<N> {
         self.last_rejected = true;
         self.h = h * (SAFE * err.powf(EXPO_853)).max(FAC_MIN);
         Ok(false)
+    }
+
+    /// `Auto`: `dop853.f`'s stiffness test on an accepted DOP853 step
+    /// (`k`: its stages, `k[11]` at the `c = 1` stage state, `k[12]` =
+    /// `f(t_new, y_new)`), and the small-step test; sets `switch_pending`.
+    fn stiffness_test(&mut self, k: &[[f64; N]], h: f64, y: &[f64; N], y_new: &[f64; N]) {
+        let y12 = dop853::stage_state(y, h, k, dop853::N_STAGES - 1);
+        let mut stnum = 0.0;
+        let mut stden = 0.0;
+        for i in 0..N {
+            stnum += (k[dop853::N_STAGES][i] - k[dop853::N_STAGES - 1][i]).powi(2);
+            stden += (y_new[i] - y12[i]).powi(2);
+        }
+        if stden > 0.0 && h.abs() * (stnum / stden).sqrt() > STIFF_HLAMB {
+            self.nonsti = 0;
+            self.iasti += 1;
+        } else {
+            self.nonsti += 1;
+            if self.nonsti == NONSTIFF_RESET {
+                self.iasti = 0;
+            }
+        }
+        if h < AUTO_H_REL * self.time_scale {
+            self.small_steps += 1;
+        } else {
+            self.small_steps = 0;
+        }
+        if self.iasti >= STIFF_COUNT || self.small_steps >= AUTO_SMALL_STEPS {
+            self.switch_pending = true;
+        }
+    }
+
+    /// RODAS: the floor of `|y_j|` in the Jacobian increment: `atol / rtol`
+    /// (the magnitude below which the absolute tolerance dominates), or
+    /// `1e-5` if that is 0.
+    fn jac_floor(&self) -> f64 {
+        let r = self.opts.atol / self.opts.rtol;
+        if r > 0.0 {
+            r
+        } else {
+            JAC_FLOOR
+        }
+    }
+
+    /// RODAS: forward-difference `df/dy` (column `j` with increment
+    /// `sqrt(eps) * max(|y_j|, atol / rtol)`) and `df/dt` (increment
+    /// `sqrt(eps) * max(|t|, 1e-5 * time_scale)`) at `(t, y)` from
+    /// `f(t, y)`; `N + 1` field evaluations.
+    fn jacobian<F: VectorField<N>>(&mut self, field: &mut F) -> Result<(), SimError<F::Error>> {
+        let (t, y, f0) = (self.t, self.y, self.f);
+        let floor = self.jac_floor();
+        for j in 0..N {
+            let mut yp = y;
+            yp[j] = y[j] + SQRT_EPS * y[j].abs().max(floor);
+            let d = yp[j] - y[j];
+            let fp = self.eval(field, t, &yp)?;
+            for i in 0..N {
+                self.jac[(i, j)] = (fp[i] - f0[i]) / d;
+            }
+        }
+        let tp = t + SQRT_EPS * t.abs().max(JAC_FLOOR * self.time_scale);
+        let ft = self.eval(field, tp, &y)?;
+        let dt = tp - t;
+        for i in 0..N {
+            self.dfdt[i] = (ft[i] - f0[i]) / dt;
+        }
+        self.stats.jacobian_evals += 1;
+        if !(self.jac.iter().all(|v| v.is_finite()) && all_finite(&self.dfdt)) {
+            return Err(SimError::NonFiniteState { t });
+        }
+        self.jac_valid = true;
+        Ok(())
+    }
+
+    /// One RODAS trial step of size `h` from `(t, y)` (a Jacobian if the
+    /// current one is stale, one LU, 5 field evaluations, and
+    /// `f(t_new, y_new)` on acceptance); `Ok(true)` if accepted (state
+    /// advanced), `Ok(false)` if rejected (`self.h` shrunk).
+    fn attempt_rodas4<F: VectorField<N>>(
+        &mut self,
+        field: &mut F,
+        h: f64,
+        t_new: f64,
+        h_prop: f64,
+        last: bool,
+    ) -> Result<bool, SimError<F::Error>> {
+        use rodas::*;
+        if !self.jac_valid {
+            self.jacobian(field)?;
+        }
+        let (rtol, atol) = (self.opts.rtol, self.opts.atol);
+        let (t, y, f0) = (self.t, self.y, self.f);
+        let fac = 1.0 / (h * GAMMA);
+        let w = DMatrix::from_fn(N, N, |i, j| {
+            if i == j {
+                fac - self.jac[(i, j)]
+            } else {
+                -self.jac[(i, j)]
+            }
+        });
+        let lu = LU::new(w);
+        self.stats.lu_decompositions += 1;
+        if !lu.is_invertible() {
+            self.stats.rejected_steps += 1;
+            self.last_rejected = true;
+            self.h = 0.5 * h_prop;
+            return Ok(false);
+        }
+        let solve = |rhs: [f64; N]| -> [f64; N] {
+            let mut b = SVector::<f64, N>::from(rhs);
+            // Invertibility was checked above.
+            let _ = lu.solve_mut(&mut b);
+            b.into()
+        };
+        let dt = self.dfdt;
+        let hi = 1.0 / h;
+        let stage_rhs = |fs: &[f64; N], d: f64, terms: &[(f64, &[f64; N])]| -> [f64; N] {
+            let c = lin(terms);
+            let mut r = [0.0; N];
+            for i in 0..N {
+                r[i] = fs[i] + h * d * dt[i] + hi * c[i];
+            }
+            r
+        };
+        let add = |a: &[f64; N], b: &[f64; N]| -> [f64; N] {
+            let mut r = *a;
+            for i in 0..N {
+                r[i] += b[i];
+            }
+            r
+        };
+        let k1 = solve(stage_rhs(&f0, D1, &[]));
+        let y2 = add(&y, &lin(&[(A21, &k1)]));
+        let f2 = self.eval(field, t + C2 * h, &y2)?;
+        let k2 = solve(stage_rhs(&f2, D2, &[(C21, &k1)]));
+        let y3 = add(&y, &lin(&[(A31, &k1), (A32, &k2)]));
+        let f3 = self.eval(field, t + C3 * h, &y3)?;
+        let k3 = solve(stage_rhs(&f3, D3, &[(C31, &k1), (C32, &k2)]));
+        let y4 = add(&y, &lin(&[(A41, &k1), (A42, &k2), (A43, &k3)]));
+        let f4 = self.eval(field, t + C4 * h, &y4)?;
+        let k4 = solve(stage_rhs(&f4, D4, &[(C41, &k1), (C42, &k2), (C43, &k3)]));
+        let y5 = add(&y, &lin(&[(A51, &k1), (A52, &k2), (A53, &k3), (A54, &k4)]));
+        let f5 = self.eval(field, t_new, &y5)?;
+        let k5 = solve(stage_rhs(
+            &f5,
+            0.0,
+            &[(C51, &k1), (C52, &k2), (C53, &k3), (C54, &k4)],
+        ));
+        let y_emb = add(&y5, &k5);
+        let f6 = self.eval(field, t_new, &y_emb)?;
+        let k6 = solve(stage_rhs(
+            &f6,
+            0.0,
+            &[(C61, &k1), (C62, &k2), (C63, &k3), (C64, &k4), (C65, &k5)],
+        ));
+        let y_new = add(&y_emb, &k6);
+
+        let mut err = 0.0;
+        for i in 0..N {
+            let sk = atol + rtol * y[i].abs().max(y_new[i].abs());
+            err += (k6[i] / sk).powi(2);
+        }
+        let err = if N == 0 { 0.0 } else { (err / N as f64).sqrt() };
+        if !all_finite(&y_new) || err.is_nan() {
+            self.stats.rejected_steps += 1;
+            self.last_rejected = true;
+            self.last_nonfinite = true;
+            self.h = h_prop * NONFINITE_SHRINK;
+            return Ok(false);
+        }
+        let mut fac = (err.powf(0.25) / SAFE).clamp(FAC2, FAC1);
+        if err > 1.0 {
+            self.last_nonfinite = false;
+            self.stats.rejected_steps += 1;
+            self.last_rejected = true;
+            self.h = h / fac;
+            return Ok(false);
+        }
+        let f_new = self.eval(field, t_new, &y_new)?;
+        if !all_finite(&f_new) {
+            self.stats.rejected_steps += 1;
+            self.last_rejected = true;
+            self.last_nonfinite = true;
+            self.h = h_prop * NONFINITE_SHRINK;
+            return Ok(false);
+        }
+        self.last_nonfinite = false;
+        // Gustafsson's predictive controller (`rodas.f`, `PRED`).
+        if !self.rodas_first {
+            let facgus =
+                ((self.hacc / h) * (err * err / self.erracc).powf(0.25) / SAFE).clamp(FAC2, FAC1);
+            fac = fac.max(facgus);
+        }
+        self.rodas_first = false;
+        self.hacc = h;
+        self.erracc = err.max(1e-2);
+        let mut h_new = (h / fac).min(self.opts.h_max);
+        if self.last_rejected {
+            h_new = h_new.min(h);
+        }
+        if last && h < h_prop {
+            // The step was shortened only to hit t_bound; do not let that
+            // shrink the next proposal.
+            h_new = h_new.max(h_prop.min(self.opts.h_max));
+        }
+        let ks = [&k1, &k2, &k3, &k4, &k5];
+        let mut rc = [[0.0; N]; 5];
+        rc[0] = y;
+        rc[1] = y_new;
+        for i in 0..N {
+            let (mut q2, mut q3) = (0.0, 0.0);
+            for (j, k) in ks.iter().enumerate() {
+                q2 += DENSE2[j] * k[i];
+                q3 += DENSE3[j] * k[i];
+            }
+            rc[2][i] = q2;
+            rc[3][i] = q3;
+        }
+        self.rcont = rc;
+        self.dense_method = Method::Rodas4;
+        self.jac_valid = false;
+        self.t_prev = t;
+        self.h_last = h;
+        self.t = t_new;
+        self.y = y_new;
+        self.f = f_new;
+        self.h = h_new;
+        self.last_rejected = false;
+        self.stats.accepted_steps += 1;
+        Ok(true)
     }
 
     /// Readies the full continuous extension of the last accepted step.
@@ -579,7 +906,7 @@ impl<const N: usize> Integrator<N> {
         &mut self,
         field: &mut F,
     ) -> Result<(), SimError<F::Error>> {
-        if self.dense_prepared || self.opts.method != Method::Dop853 || self.h_last == 0.0 {
+        if self.dense_prepared || self.dense_method != Method::Dop853 || self.h_last == 0.0 {
             return Ok(());
         }
         let (t0, h) = (self.t_prev, self.h_last);
@@ -597,18 +924,21 @@ impl<const N: usize> Integrator<N> {
     }
 
     /// Whether [`Integrator::dense`] currently gives the method's full-order
-    /// continuous extension: always with [`Method::Dopri5`]; with
+    /// continuous extension: always with [`Method::Dopri5`] and
+    /// [`Method::Rodas4`]; with
     /// [`Method::Dop853`] once [`Integrator::prepare_dense`] ran for the
     /// last accepted step (or before the first step).
     #[must_use]
     pub fn dense_ready(&self) -> bool {
-        self.opts.method == Method::Dopri5 || self.dense_prepared
+        self.dense_method != Method::Dop853 || self.dense_prepared
     }
 
     /// Evaluates the continuous extension of the last accepted step at `t`
     /// (meaningful for `t` in `[t_prev, t]`; extrapolates outside): 4th order
     /// with [`Method::Dopri5`], 7th order with [`Method::Dop853`] after
-    /// [`Integrator::prepare_dense`] (cubic Hermite before it). Before the
+    /// [`Integrator::prepare_dense`] (cubic Hermite before it), 3rd order
+    /// (`rodas.f`'s continuous extension) with [`Method::Rodas4`]; with
+    /// [`Method::Auto`] that of the method that took the step. Before the
     /// first step returns the initial state. Costs no field evaluation.
     #[must_use]
     pub fn dense(&self, t: f64) -> [f64; N] {
@@ -616,7 +946,16 @@ impl<const N: usize> Integrator<N> {
             return self.y;
         }
         let s = (t - self.t_prev) / self.h_last;
-        if self.opts.method == Method::Dop853 {
+        if self.dense_method == Method::Rodas4 {
+            let s1 = 1.0 - s;
+            let rc = &self.rcont;
+            let mut out = [0.0; N];
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = rc[0][i] * s1 + s * (rc[1][i] + s1 * (rc[2][i] + s * rc[3][i]));
+            }
+            return out;
+        }
+        if self.dense_method == Method::Dop853 {
             let s1 = 1.0 - s;
             let (f, y0) = (&self.fcont, &self.y_prev);
             let mut out = [0.0; N];

@@ -7,6 +7,7 @@ mod events;
 mod field;
 mod grid;
 mod options;
+mod rodas;
 mod solve;
 mod stats;
 mod tracker;

@@ -2,7 +2,8 @@
 
 use crate::error::InvalidInput;
 
-/// The Runge–Kutta pair used by the integrator.
+/// The integration method (an explicit Runge–Kutta pair, the linearly
+/// implicit Rosenbrock method RODAS, or automatic switching between them).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum Method {
     /// Dormand–Prince 5(4) (Hairer's `dopri5`): 7 stages, FSAL (6 field
@@ -18,9 +19,29 @@ pub enum Method {
     /// [`Integrator::prepare_dense`](crate::Integrator::prepare_dense)).
     /// Much cheaper than [`Method::Dopri5`] at tight tolerances.
     Dop853,
+    /// The L-stable, stiffly accurate Rosenbrock method RODAS of order 4(3)
+    /// (Hairer & Wanner, *Solving ODEs II*, §IV.7; Hairer's `rodas.f`):
+    /// 6 stages, 5 field evaluations per trial step plus `f(t_new, y_new)`
+    /// on acceptance, one finite-difference Jacobian per accepted step
+    /// (`N + 1` field evaluations, `df/dy` and `df/dt`; reused across
+    /// rejected trials) and one LU factorisation of `I / (h gamma) - J`
+    /// per trial step. Error estimate from the embedded 3rd-order solution,
+    /// `rodas.f`'s step-size control (`h_new / h` in `[0.2, 6]`, exponent
+    /// 1/4, Gustafsson's predictive controller), 3rd-order continuous
+    /// extension at no extra cost. For stiff problems.
+    Rodas4,
+    /// Stiffness-aware switching: starts with [`Method::Dop853`] and
+    /// switches to [`Method::Rodas4`] for the rest of the run when
+    /// `dop853.f`'s stiffness test fires (`h ||f(y_new) - f(Y_12)|| /
+    /// ||y_new - Y_12|| > 6.1` on 15 accepted steps, the count reset by 6
+    /// consecutive non-stiff ones; tested on every accepted step) or when
+    /// 50 consecutive accepted steps are shorter than `1e-8` times the time
+    /// scale (`t_bound - t0` given to [`Integrator::start`](crate::Integrator::start)).
+    /// The switch time is recorded in [`Stats::stiff_switch_t`](crate::Stats::stiff_switch_t).
+    Auto,
 }
 
-/// Options of the adaptive Dormand–Prince integrators.
+/// Options of the adaptive integrators.
 ///
 /// With [`Method::Dopri5`] the local error of a step is accepted when the
 /// RMS norm `sqrt(mean_i (err_i / sc_i)^2) <= 1`, with
@@ -28,6 +49,7 @@ pub enum Method {
 /// the norm is `dop853.f`'s / SciPy's combination of the 5th-order estimate
 /// `e5` and the 3rd-order estimate `e3`:
 /// `sum(e5/sc)^2 / sqrt(N * (sum(e5/sc)^2 + 0.01 sum(e3/sc)^2))`.
+/// With [`Method::Rodas4`] it is the RMS norm of `y_new - y_embedded`.
 ///
 /// Build it with struct-update syntax from [`Options::default`] (or
 /// [`Options::with_tolerances`]), e.g.
@@ -50,7 +72,7 @@ pub struct Options {
     /// Largest number of attempted (accepted plus rejected) steps per run; at
     /// least 1. Default `1_000_000`.
     pub max_steps: u64,
-    /// The Runge–Kutta pair. Default [`Method::Dopri5`].
+    /// The integration method. Default [`Method::Dopri5`].
     pub method: Method,
 }
 

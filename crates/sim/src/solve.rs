@@ -100,10 +100,7 @@ pub fn solve<const N: usize, F: VectorField<N>>(
             break;
         }
     }
-    let s = integ.stats();
-    stats.accepted_steps = s.accepted_steps;
-    stats.rejected_steps = s.rejected_steps;
-    stats.field_evals = s.field_evals;
+    stats.take_integrator(&integ.stats());
     Ok(Solution {
         samples,
         events: hits,

@@ -1,17 +1,50 @@
 //! Per-run cost counters.
 
 /// Counters of one run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+///
+/// `Eq` holds because [`Stats::stiff_switch_t`] is always a finite time.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Stats {
     /// Accepted steps.
     pub accepted_steps: u64,
-    /// Rejected trial steps (error too large or non-finite values).
+    /// Rejected trial steps (error too large, non-finite values, or with
+    /// [`Method::Rodas4`](crate::Method::Rodas4) a singular iteration matrix).
     pub rejected_steps: u64,
     /// Evaluations of the vector field (in sampled-data mode: of the
-    /// plant), including the one or two of each (re)start.
+    /// plant), including the one or two of each (re)start and the `N + 1`
+    /// of each finite-difference Jacobian.
     pub field_evals: u64,
     /// Evaluations of the sampled-data controller (0 in continuous mode).
     pub controller_evals: u64,
     /// Evaluations of event functions (including root-finding iterations).
     pub event_evals: u64,
+    /// Finite-difference Jacobians (`df/dy` and `df/dt`, `N + 1` field
+    /// evaluations each, counted in `field_evals` too); 0 for the explicit
+    /// methods.
+    pub jacobian_evals: u64,
+    /// LU factorisations of `I / (h gamma) - J` (one per Rosenbrock trial
+    /// step); 0 for the explicit methods.
+    pub lu_decompositions: u64,
+    /// With [`Method::Auto`](crate::Method::Auto): the time at which the run
+    /// switched from DOP853 to RODAS (the start of the first RODAS step);
+    /// `None` if it did not switch (always `None` for the other methods).
+    pub stiff_switch_t: Option<f64>,
+}
+
+// `stiff_switch_t` is a finite time whenever it is set, so equality is
+// reflexive.
+impl Eq for Stats {}
+
+impl Stats {
+    /// Copies the integrator's counters (steps, field evaluations,
+    /// Jacobians, LU factorisations, switch time) into `self`, keeping the
+    /// driver's own counters (controller and event evaluations).
+    pub(crate) fn take_integrator(&mut self, s: &Stats) {
+        self.accepted_steps = s.accepted_steps;
+        self.rejected_steps = s.rejected_steps;
+        self.field_evals = s.field_evals;
+        self.jacobian_evals = s.jacobian_evals;
+        self.lu_decompositions = s.lu_decompositions;
+        self.stiff_switch_t = s.stiff_switch_t;
+    }
 }

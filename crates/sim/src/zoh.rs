@@ -109,10 +109,7 @@ where
         u = control(t_next, &x, &mut stats)?;
         samples.push(ZohSample { t: t_next, x, u });
     }
-    let s = integ.stats();
-    stats.accepted_steps = s.accepted_steps;
-    stats.rejected_steps = s.rejected_steps;
-    stats.field_evals = s.field_evals;
+    stats.take_integrator(&integ.stats());
     Ok(ZohSolution {
         samples,
         events: hits,
