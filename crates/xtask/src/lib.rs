@@ -15,6 +15,7 @@ pub mod cheader;
 pub mod codegen;
 pub mod interp;
 pub mod ir;
+pub mod licenses;
 pub mod printer;
 pub mod python;
 pub mod render;

@@ -62,6 +62,10 @@ pub const STEPS: &[Step] = &[
             "no-panic proof: probe binaries, profile nopanic (fat LTO): generated, reference, C ABI",
         run: step_no_panic,
     },
+    Step {
+        name: "licence check (cargo metadata, offline)",
+        run: step_licenses,
+    },
 ];
 
 fn step_setup(ctx: &TestCtx) -> Result<(), Error> {
@@ -216,4 +220,12 @@ fn step_clippy(ctx: &TestCtx) -> Result<(), Error> {
 
 fn step_fmt(ctx: &TestCtx) -> Result<(), Error> {
     cargo(&ctx.root, &["fmt", "--all", "--check"])
+}
+
+/// Offline equivalent of `cargo deny check licenses` on the pinned lock file
+/// ([`crate::licenses`]). Advisory checks (`cargo deny check advisories`,
+/// `cargo audit`) need the RustSec advisory database, which cannot be
+/// fetched in this offline environment, so they are not run.
+fn step_licenses(ctx: &TestCtx) -> Result<(), Error> {
+    crate::licenses::check(&ctx.root)
 }

@@ -1,0 +1,234 @@
+//! Figures of the study (PNG and SVG, plotters), drawn as in
+//! `crates/cli/src/plot.rs`: text is rendered with plotters' `ab_glyph`
+//! feature from DejaVu Sans embedded in the binary (crate `dejavu`); the
+//! fonts are registered before anything is drawn.
+
+use std::error::Error;
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::report::{temp_path, write_atomic};
+
+type Res = Result<(), Box<dyn Error>>;
+
+const FONT: &str = "sans-serif";
+
+const COLORS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+fn color(i: usize) -> RGBColor {
+    COLORS[i % COLORS.len()]
+}
+
+/// Registers the embedded DejaVu fonts under `sans-serif` (needed before
+/// any text is drawn, on the SVG backend too).
+pub fn register_fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        let fonts: [(&str, FontStyle, &'static [u8]); 3] = [
+            (FONT, FontStyle::Normal, dejavu::sans::regular()),
+            (FONT, FontStyle::Bold, dejavu::sans::bold()),
+            (FONT, FontStyle::Oblique, dejavu::sans::oblique()),
+        ];
+        for (name, style, bytes) in fonts {
+            let _ = plotters::style::register_font(name, style, bytes);
+        }
+    });
+}
+
+/// A named polyline (or point set).
+#[derive(Clone, Debug)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Points.
+    pub points: Vec<(f64, f64)>,
+    /// Draw as a line (else as markers).
+    pub line: bool,
+}
+
+/// A figure: one or more panels with a shared title.
+#[derive(Clone, Debug)]
+pub struct Figure {
+    /// File stem.
+    pub name: String,
+    /// Figure title.
+    pub title: String,
+    /// `(panel title, series)`.
+    pub panels: Vec<(String, Vec<Series>)>,
+    /// x axis label.
+    pub x_desc: String,
+    /// y axis label.
+    pub y_desc: String,
+    /// Logarithmic x axis.
+    pub log_x: bool,
+}
+
+fn bounds(panels: &[(String, Vec<Series>)], log_x: bool) -> ((f64, f64), (f64, f64)) {
+    let (mut x0, mut x1, mut y0, mut y1) =
+        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, 0.0f64);
+    for (_, ss) in panels {
+        for s in ss {
+            for &(x, y) in &s.points {
+                if x.is_finite() && y.is_finite() && y > 0.0 && (!log_x || x > 0.0) {
+                    x0 = x0.min(x);
+                    x1 = x1.max(x);
+                    y0 = y0.min(y);
+                    y1 = y1.max(y);
+                }
+            }
+        }
+    }
+    if !(x0.is_finite() && x1 > x0) {
+        (x0, x1) = (if log_x { 1e-3 } else { 0.0 }, 1.0);
+    }
+    if !(y0.is_finite() && y1 > y0) {
+        (y0, y1) = (1e-12, 1.0);
+    }
+    let (x0, x1) = if log_x {
+        (x0 / 1.5, x1 * 1.5)
+    } else {
+        (x0, x1)
+    };
+    ((x0, x1), ((y0 / 3.0).max(1e-300), y1 * 3.0))
+}
+
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &Figure) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let root = root.titled(&fig.title, (FONT, 22))?;
+    let areas = root.split_evenly((fig.panels.len().max(1), 1));
+    let ((x0, x1), (y0, y1)) = bounds(&fig.panels, fig.log_x);
+    for (k, ((ptitle, series), area)) in fig.panels.iter().zip(areas.iter()).enumerate() {
+        let last = k + 1 == fig.panels.len();
+        if fig.log_x {
+            let mut chart = ChartBuilder::on(area)
+                .caption(ptitle, (FONT, 16))
+                .margin(8)
+                .margin_right(24)
+                .x_label_area_size(40)
+                .y_label_area_size(80)
+                .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
+            chart
+                .configure_mesh()
+                .x_desc(&fig.x_desc)
+                .y_desc(&fig.y_desc)
+                .x_label_formatter(&|v| format!("{v:.0e}"))
+                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .label_style((FONT, 13))
+                .axis_desc_style((FONT, 14))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()?;
+            draw_series(&mut chart, series, SeriesLabelPosition::UpperLeft)?;
+        } else {
+            let mut chart = ChartBuilder::on(area)
+                .caption(ptitle, (FONT, 16))
+                .margin(8)
+                .margin_right(24)
+                .x_label_area_size(if last { 40 } else { 28 })
+                .y_label_area_size(80)
+                .build_cartesian_2d(x0..x1, (y0..y1).log_scale())?;
+            let mut mesh = chart.configure_mesh();
+            mesh.y_desc(&fig.y_desc)
+                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .label_style((FONT, 13))
+                .axis_desc_style((FONT, 14))
+                .light_line_style(RGBColor(235, 235, 235));
+            if last {
+                mesh.x_desc(&fig.x_desc);
+            }
+            mesh.draw()?;
+            draw_series(&mut chart, series, SeriesLabelPosition::UpperRight)?;
+        }
+    }
+    Ok(())
+}
+
+fn draw_series<'a, DB, X, Y>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
+    series: &[Series],
+    legend: SeriesLabelPosition,
+) -> Res
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    X: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+    Y: plotters::coord::ranged1d::Ranged<ValueType = f64>,
+{
+    for (i, s) in series.iter().enumerate() {
+        let col = color(i);
+        let pts: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|&(x, y)| x.is_finite() && y.is_finite() && y > 0.0)
+            .collect();
+        if s.line {
+            chart
+                .draw_series(LineSeries::new(pts, col.stroke_width(2)))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2)));
+        } else {
+            chart
+                .draw_series(pts.into_iter().map(|p| Circle::new(p, 4, col.filled())))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
+        }
+    }
+    chart
+        .configure_series_labels()
+        .label_font((FONT, 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(legend)
+        .draw()?;
+    Ok(())
+}
+
+/// Renders `fig` as `DIR/<name>.png` and `DIR/<name>.svg` (each atomically);
+/// returns the SVG text (for inlining in the report).
+///
+/// # Errors
+/// A message naming the file that could not be drawn or written.
+pub fn render(dir: &Path, fig: &Figure) -> Result<String, String> {
+    register_fonts();
+    let h = 60 + 300 * u32::try_from(fig.panels.len().max(1)).unwrap_or(1);
+    let size = (900, h);
+    let png = dir.join(format!("{}.png", fig.name));
+    let tmp = temp_path(&png);
+    let res = (|| -> Res {
+        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        draw(&root, fig)?;
+        root.present()?;
+        Ok(())
+    })();
+    match res {
+        Ok(()) => std::fs::rename(&tmp, &png)
+            .map_err(|e| format!("cannot rename {}: {e}", tmp.display()))?,
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(format!("cannot draw {}: {e}", png.display()));
+        }
+    }
+    let svg = dir.join(format!("{}.svg", fig.name));
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
+        draw(&root, fig)
+            .and_then(|()| root.present().map_err(Into::into))
+            .map_err(|e| format!("cannot draw {}: {e}", svg.display()))?;
+    }
+    write_atomic(&svg, text.as_bytes())?;
+    Ok(text)
+}
