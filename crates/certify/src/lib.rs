@@ -5,15 +5,23 @@ mod config;
 mod report;
 mod run;
 mod sampling;
+mod variant;
 
 pub use config::{CertifyError, Config};
 pub use report::{
     register_fonts, verdict, write_report, write_report_with_figures, LinkedFigure, FIGURE_FILES,
 };
 pub use run::{
-    metric_d, rate_c, rescaled_field, run, run_sample, Envelope, Failure, SampleRecord,
+    metric_d, rate_c, rescaled_field, run, run_sample, run_sample_variant, run_variant, Envelope, Failure, SampleRecord,
     StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind, SPEED_LIMIT,
+    V_CONVERGED, V_MONO_TOL,
 };
 pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,
 };
+pub use variant::{
+    input_excess, ControlError, Controller, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
+    INPUT_TOL,
+};
+/// Re-exported input box and filter configuration of nh3d-saturate.
+pub use nh3d_saturate::{Bounds, BoundsError, FilterConfig};

@@ -5,13 +5,29 @@ use core::f64::consts::FRAC_PI_2;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use nh3d_generated::{closed_loop_field, law, lyapunov, Gains, LawError, Spherical};
+use nh3d_generated::{closed_loop_field, lyapunov, Gains, LawError, Spherical};
+use nh3d_saturate::Bounds;
 use nh3d_sim::{solve, Direction, Event, Grid, Options, SimError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{CertifyError, Config};
 use crate::sampling::{draw_sample, stratum_counts, Sample, Stratum, STRATA};
+use crate::variant::{input_excess, ControlError, Controller, PathCounts, Variant, VariantInfo, INPUT_TOL};
+
+/// Convergence level of the bounded variants: a trajectory of `saturated`
+/// or `clipped` converges when `V(t) <= V_CONVERGED` (absolute, the issue's
+/// criterion); the integration stops there (so `rho -> 0`, where the
+/// open-loop field has `v / rho`, is not approached further).
+pub const V_CONVERGED: f64 = 1e-6;
+
+/// Relative slack of the monotonicity check `V(t_{k+1}) <= V(t_k) (1 + V_MONO_TOL)`
+/// at consecutive accepted steps.
+pub const V_MONO_TOL: f64 = 1e-9;
+
+/// Derivative returned for a trial stage outside D in the bounded variants
+/// (forces the step to be rejected and shrunk).
+const STAGE_REJECT: f64 = 1e30;
 
 /// Number of entries kept in each worst-case list.
 const WORST_N: usize = 10;
@@ -53,16 +69,21 @@ fn theta_of(z: &[f64; 6]) -> [f64; 5] {
 /// The law's error (a state outside D, non-finite values).
 pub fn rescaled_field(z: &[f64; 6], g: &Gains, speed_limit: f64) -> Result<[f64; 6], LawError> {
     let f = closed_loop_field(&Spherical::from_array(theta_of(z)), g)?;
+    Ok(rescale(f, speed_limit))
+}
+
+/// `(f, 1) / max(1, |f|_inf / speed_limit)`.
+fn rescale(f: [f64; 5], speed_limit: f64) -> [f64; 6] {
     let norm = f.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
     let inv = 1.0 / (norm / speed_limit).max(1.0);
-    Ok([
+    [
         f[0] * inv,
         f[1] * inv,
         f[2] * inv,
         f[3] * inv,
         f[4] * inv,
         inv,
-    ])
+    ]
 }
 
 /// The metric `|Theta|_D = rho + |delta| + |gamma| + |tan zeta| + |theta|` (eq. metricD).
@@ -142,6 +163,28 @@ pub struct SampleRecord {
     pub accepted_steps: u64,
     /// Rejected steps.
     pub rejected_steps: u64,
+    /// Step ends at which an input exceeded the box by more than
+    /// [`INPUT_TOL`] (bounded variants; 0 for the nominal law, which has no box).
+    #[serde(default)]
+    pub input_violations: u64,
+    /// First time of an input violation.
+    #[serde(default)]
+    pub first_input_violation: Option<f64>,
+    /// Largest input excess over the box at the step ends (`<= 0`: inside).
+    #[serde(default)]
+    pub max_input_excess: f64,
+    /// Consecutive step-end pairs with `V(t_{k+1}) > V(t_k) (1 + V_MONO_TOL)`.
+    #[serde(default)]
+    pub v_increases: u64,
+    /// First time `V` increased.
+    #[serde(default)]
+    pub first_v_increase: Option<f64>,
+    /// Largest relative increase `V(t_{k+1}) / V(t_k) - 1` between step ends.
+    #[serde(default)]
+    pub max_v_increase: f64,
+    /// Controller paths over every evaluation (field evaluations and checks).
+    #[serde(default)]
+    pub paths: PathCounts,
 }
 
 /// A failed integration.
@@ -165,8 +208,13 @@ pub enum ViolationKind {
     Barrier,
     /// The integration failed.
     Failure,
-    /// Neither the stop level nor the decay ratio at `t_end` was reached.
+    /// Neither the stop level nor the decay ratio at `t_end` was reached
+    /// (bounded variants: `V <= V_CONVERGED` not reached by `t_end`).
     NotConverged,
+    /// An input left the box by more than [`INPUT_TOL`] (bounded variants).
+    InputBound,
+    /// `V` increased between consecutive accepted steps.
+    VIncrease,
 }
 
 /// One violation, with what is needed to replay it.
@@ -229,6 +277,15 @@ pub struct StratumStats {
     pub median_field_evals: u64,
     /// Max field evaluations per trajectory.
     pub max_field_evals: u64,
+    /// Trajectories with an input violation.
+    #[serde(default)]
+    pub input_violations: usize,
+    /// Trajectories along which `V` increased.
+    #[serde(default)]
+    pub v_increases: usize,
+    /// Controller paths summed over the stratum.
+    #[serde(default)]
+    pub paths: PathCounts,
 }
 
 /// `V(t)/V(0)` along one trajectory, decimated, for the envelope figure.
@@ -317,6 +374,27 @@ pub struct Summary {
     pub records: Vec<SampleRecord>,
     /// Wall-clock timing.
     pub timing: Timing,
+    /// The controller variant certified.
+    #[serde(default)]
+    pub variant: VariantInfo,
+    /// Trajectories with an input violation.
+    #[serde(default)]
+    pub input_violations: usize,
+    /// Step ends with an input violation, summed.
+    #[serde(default)]
+    pub input_violation_steps: u64,
+    /// Largest input excess over the box (`<= 0`: inside).
+    #[serde(default)]
+    pub max_input_excess: f64,
+    /// Trajectories along which `V` increased between accepted steps.
+    #[serde(default)]
+    pub v_increases: usize,
+    /// Largest relative increase of `V` between accepted steps.
+    #[serde(default)]
+    pub max_v_increase: f64,
+    /// Controller paths summed over all trajectories.
+    #[serde(default)]
+    pub paths: PathCounts,
 }
 
 struct Monitor {
@@ -336,12 +414,31 @@ struct Monitor {
     step_ends: u64,
     /// Physical time of the last checked step end.
     t_last: f64,
+    /// Check the exponential bound (nominal law only: the bounded variants
+    /// have no proved rate).
+    exp_bound: bool,
+    bounds: Option<Bounds>,
+    v_prev: f64,
+    v_increases: u64,
+    first_v_increase: Option<f64>,
+    max_v_increase: f64,
+    input_violations: u64,
+    first_input_violation: Option<f64>,
+    max_input_excess: f64,
 }
 
 impl Monitor {
-    fn check(&mut self, t: f64, y: &[f64; 5], g: &Gains, inputs: bool) {
+    /// `inputs` is the controller output at a step end (`None` at output samples).
+    fn check(
+        &mut self,
+        t: f64,
+        y: &[f64; 5],
+        g: &Gains,
+        inputs: Option<Result<[f64; 3], ControlError>>,
+    ) {
         self.checks += 1;
-        if inputs {
+        let step_end = inputs.is_some();
+        if step_end {
             self.t_last = t;
         }
         let az = y[3].abs();
@@ -357,8 +454,21 @@ impl Monitor {
                     self.max_ratio = ratio;
                     self.t_max_ratio = t;
                 }
-                if (ratio > self.limit || ratio.is_nan()) && self.violation.is_none() {
+                if self.exp_bound
+                    && (ratio > self.limit || ratio.is_nan())
+                    && self.violation.is_none()
+                {
                     self.violation = Some((t, ratio));
+                }
+                if step_end {
+                    if v > self.v_prev * (1.0 + V_MONO_TOL) || v.is_nan() {
+                        self.v_increases += 1;
+                        self.first_v_increase.get_or_insert(t);
+                    }
+                    if self.v_prev.is_finite() && self.v_prev > 0.0 {
+                        self.max_v_increase = self.max_v_increase.max(v / self.v_prev - 1.0);
+                    }
+                    self.v_prev = v;
                 }
             }
             Err(LawError::OutsideDomain { .. }) => {
@@ -367,7 +477,7 @@ impl Monitor {
                 }
             }
             Err(_) => {
-                if self.violation.is_none() {
+                if self.exp_bound && self.violation.is_none() {
                     self.violation = Some((t, f64::NAN));
                 }
             }
@@ -377,24 +487,30 @@ impl Monitor {
             self.max_k = k;
             self.t_max_k = t;
         }
-        if inputs {
-            if let Ok(u) = law(&s, g) {
-                self.peak[0] = self.peak[0].max(u.v.abs());
-                self.peak[1] = self.peak[1].max(u.q.abs());
-                self.peak[2] = self.peak[2].max(u.r.abs());
+        if let Some(Ok(u)) = inputs {
+            self.peak[0] = self.peak[0].max(u[0].abs());
+            self.peak[1] = self.peak[1].max(u[1].abs());
+            self.peak[2] = self.peak[2].max((u[2] * y[4].cos()).abs());
+            if let Some(b) = &self.bounds {
+                let e = input_excess(b, u, y[4]);
+                self.max_input_excess = nan_max(self.max_input_excess, e);
+                if e > INPUT_TOL || e.is_nan() {
+                    self.input_violations += 1;
+                    self.first_input_violation.get_or_insert(t);
+                }
             }
         }
     }
 }
 
-fn failure_of(e: &SimError<LawError>) -> Failure {
+fn failure_of(e: &SimError<ControlError>) -> Failure {
     let (t, reason) = match e {
         SimError::Invalid(_) => (f64::NAN, "invalid".to_owned()),
         SimError::StepSizeUnderflow { t, .. } => (*t, "step-underflow".to_owned()),
         SimError::TooManySteps { t } => (*t, "too-many-steps".to_owned()),
         SimError::NonFiniteState { t } => (*t, "non-finite-state".to_owned()),
         SimError::NonFiniteInput { t } => (*t, "non-finite-input".to_owned()),
-        SimError::Field { t, source } => (*t, format!("law:{}", source.kind())),
+        SimError::Field { t, source } => (*t, source.kind()),
     };
     Failure {
         t,
@@ -419,6 +535,25 @@ pub fn run_sample(
     sample: &Sample,
     envelope: bool,
 ) -> (SampleRecord, Option<Envelope>) {
+    run_sample_variant(cfg, &Variant::Nominal, sample, envelope)
+}
+
+/// [`run_sample`] for any [`Variant`]. For `Saturated` and `Clipped` the
+/// plant is the open-loop spherical field with the variant's input,
+/// recomputed at every field evaluation (continuous-time feedback; the
+/// safety filter is built once per trajectory and reused); the exponential
+/// bound (a) is not checked (no rate is proved for them); instead, at every
+/// accepted step end: the inputs are inside the box up to [`INPUT_TOL`] and
+/// `V(t_{k+1}) <= V(t_k) (1 + V_MONO_TOL)`; convergence means
+/// `V <= V_CONVERGED` (absolute) before `t_end`, where the run stops.
+#[must_use]
+pub fn run_sample_variant(
+    cfg: &Config,
+    variant: &Variant,
+    sample: &Sample,
+    envelope: bool,
+) -> (SampleRecord, Option<Envelope>) {
+    let nominal = matches!(variant, Variant::Nominal);
     let g = gains_of(&sample.gains);
     let c = rate_c(&sample.gains) * cfg.rate_scale;
     let s0 = Spherical::from_array(sample.ic);
@@ -453,6 +588,24 @@ pub fn run_sample(
         field_evals: 0,
         accepted_steps: 0,
         rejected_steps: 0,
+        input_violations: 0,
+        first_input_violation: None,
+        max_input_excess: f64::NEG_INFINITY,
+        v_increases: 0,
+        first_v_increase: None,
+        max_v_increase: f64::NEG_INFINITY,
+        paths: PathCounts::default(),
+    };
+    let ctl = match Controller::new(variant) {
+        Ok(c) => RefCell::new(c),
+        Err(e) => {
+            rec.failure = Some(Failure {
+                t: 0.0,
+                reason: e.kind(),
+                message: e.to_string(),
+            });
+            return (rec, None);
+        }
     };
     let v0 = match lyapunov(&s0, &g) {
         Ok(v) if v > 0.0 => v,
@@ -496,11 +649,26 @@ pub fn run_sample(
         checks: 0,
         step_ends: 0,
         t_last: 0.0,
+        exp_bound: nominal,
+        bounds: variant.bounds().copied(),
+        v_prev: f64::INFINITY,
+        v_increases: 0,
+        first_v_increase: None,
+        max_v_increase: f64::NEG_INFINITY,
+        input_violations: 0,
+        first_input_violation: None,
+        max_input_excess: f64::NEG_INFINITY,
     });
     let vratio = |z: &[f64; 6]| {
         lyapunov(&Spherical::from_array(theta_of(z)), &g).map_or(f64::NAN, |v| v / v0)
     };
-    let (settle, stop, t_end) = (cfg.settle_ratio, cfg.v_stop, cfg.t_end);
+    // Nominal: levels relative to V(0) (settle_ratio, v_stop). Bounded
+    // variants: the absolute level V_CONVERGED for both.
+    let (settle, stop, t_end) = if nominal {
+        (cfg.settle_ratio, cfg.v_stop, cfg.t_end)
+    } else {
+        (V_CONVERGED / v0, V_CONVERGED / v0, cfg.t_end)
+    };
     // Integration in the rescaled time tau (see `rescaled_field`), in windows
     // of length t_end + dt_out in tau: a trajectory with s = 1 throughout
     // (tau = t) is one window whose t_end event fires just before its end.
@@ -552,9 +720,11 @@ pub fn run_sample(
             // Events hold non-Send boxed closures: they are built here, inside the worker.
             let mut events = [
                 Event::recorded(|_tau, z: &[f64; 6]| {
+                    let y = theta_of(z);
+                    let u = ctl.borrow_mut().input(&Spherical::from_array(y), &g);
                     let mut m = mon.borrow_mut();
                     m.step_ends += 1;
-                    m.check(z[5], &theta_of(z), &g, true);
+                    m.check(z[5], &y, &g, Some(u));
                     1.0
                 }),
                 Event::recorded(move |_tau, z: &[f64; 6]| vratio(z) - settle)
@@ -565,7 +735,26 @@ pub fn run_sample(
                     .with_direction(Direction::Rising),
             ];
             solve(
-                |_tau: f64, z: &[f64; 6]| rescaled_field(z, &g, SPEED_LIMIT),
+                |_tau: f64, z: &[f64; 6]| {
+                    match ctl
+                        .borrow_mut()
+                        .field(&Spherical::from_array(theta_of(z)), &g)
+                    {
+                        Ok(f) => Ok(rescale(f, SPEED_LIMIT)),
+                        // Bounded variants: a trial stage outside D (|zeta| >=
+                        // pi/2, or rho <= 0 where the open-loop field has
+                        // v / rho) is turned into a step rejection by a large
+                        // finite derivative; a trajectory that really reaches
+                        // the boundary then ends in step-underflow (typed).
+                        Err(ControlError::Law(LawError::OutsideDomain { .. })
+                        | ControlError::RhoNotPositive { .. })
+                            if !nominal =>
+                        {
+                            Ok([STAGE_REJECT; 6])
+                        }
+                        Err(e) => Err(e),
+                    }
+                },
                 z,
                 grid,
                 &opts,
@@ -578,7 +767,7 @@ pub fn run_sample(
                 // The first sample of a later window repeats the last one of the previous.
                 let skip = usize::from(tau0 > 0.0);
                 for &(_tau, y) in sol.samples.iter().skip(skip) {
-                    m.check(y[5], &theta_of(&y), &g, false);
+                    m.check(y[5], &theta_of(&y), &g, None);
                     if envelope && n_out % ENVELOPE_DECIMATION == 0 {
                         env_points.push((y[5], vratio(&y)));
                     }
@@ -660,9 +849,17 @@ pub fn run_sample(
     rec.peak_q = mon.peak[1];
     rec.peak_r = mon.peak[2];
     rec.checks = mon.checks;
+    rec.input_violations = mon.input_violations;
+    rec.first_input_violation = mon.first_input_violation;
+    rec.max_input_excess = mon.max_input_excess;
+    rec.v_increases = mon.v_increases;
+    rec.first_v_increase = mon.first_v_increase;
+    rec.max_v_increase = mon.max_v_increase;
+    rec.paths = ctl.into_inner().counts;
     let decay_at_end = (-2.0 * c * cfg.t_end).exp() * (1.0 + cfg.bound_tol);
     rec.converged = rec.failure.is_none()
-        && (rec.t_stop.is_some() || rec.final_ratio <= decay_at_end.max(cfg.v_stop));
+        && (rec.t_stop.is_some()
+            || (nominal && rec.final_ratio <= decay_at_end.max(cfg.v_stop)));
     (rec, env)
 }
 
@@ -743,6 +940,28 @@ fn violations_of(r: &SampleRecord, out: &mut Vec<Violation>) {
             ),
         ));
     }
+    if let Some(t) = r.first_input_violation {
+        out.push(mk(
+            ViolationKind::InputBound,
+            t,
+            r.max_input_excess,
+            format!(
+                "{} step ends with an input outside the box (max excess {:e})",
+                r.input_violations, r.max_input_excess
+            ),
+        ));
+    }
+    if let Some(t) = r.first_v_increase {
+        out.push(mk(
+            ViolationKind::VIncrease,
+            t,
+            r.max_v_increase,
+            format!(
+                "V increased at {} step ends (max relative increase {:e})",
+                r.v_increases, r.max_v_increase
+            ),
+        ));
+    }
     if let Some(f) = &r.failure {
         out.push(mk(
             ViolationKind::Failure,
@@ -782,7 +1001,23 @@ fn violations_of(r: &SampleRecord, out: &mut Vec<Violation>) {
 /// [`CertifyError::Sampling`] if a sample cannot be drawn. Failed
 /// integrations are not errors: they are counted and listed.
 pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary, CertifyError> {
+    run_variant(cfg, &Variant::Nominal, progress)
+}
+
+/// [`run`] for any [`Variant`] (see [`run_sample_variant`] for what is
+/// checked for the bounded variants). The starts are those of [`run`] with
+/// the same `cfg` (same seed and sample count: same initial conditions).
+/// The tolerance study is run for the nominal law only.
+///
+/// # Errors
+/// As [`run`].
+pub fn run_variant(
+    cfg: &Config,
+    variant: &Variant,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Summary, CertifyError> {
     cfg.validate()?;
+    let nominal = matches!(variant, Variant::Nominal);
     let n = cfg.samples;
     let samples: Vec<Sample> = (0..n)
         .map(|i| draw_sample(cfg, i))
@@ -804,7 +1039,7 @@ pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary, C
     let results: Vec<(SampleRecord, Option<Envelope>)> = samples
         .par_iter()
         .map(|s| {
-            let r = run_sample(cfg, s, wants_envelope(s));
+            let r = run_sample_variant(cfg, variant, s, wants_envelope(s));
             progress(done.fetch_add(1, Ordering::Relaxed) + 1);
             r
         })
@@ -826,7 +1061,8 @@ pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary, C
         rtol: (cfg.rtol * 1e-2).max(1e-14),
         ..*cfg
     };
-    let cases: Vec<(usize, f64, f64, f64)> = worst_bound
+    let study: &[SampleRecord] = if nominal { &worst_bound } else { &[] };
+    let cases: Vec<(usize, f64, f64, f64)> = study
         .par_iter()
         .map(|r| {
             let s = samples[r.index];
@@ -855,6 +1091,8 @@ pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary, C
     let bound_violations = count(ViolationKind::Bound);
     let barrier_violations = count(ViolationKind::Barrier);
     let failures = count(ViolationKind::Failure);
+    let input_violations = count(ViolationKind::InputBound);
+    let v_increases = count(ViolationKind::VIncrease);
     violations.truncate(VIOLATIONS_LISTED);
 
     let strata = STRATA
@@ -885,6 +1123,11 @@ pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary, C
                 peak_r: rs.iter().map(|r| r.peak_r).fold(0.0, f64::max),
                 median_field_evals: median_u(rs.iter().map(|r| r.field_evals).collect()),
                 max_field_evals: rs.iter().map(|r| r.field_evals).max().unwrap_or(0),
+                input_violations: rs.iter().filter(|r| r.input_violations > 0).count(),
+                v_increases: rs.iter().filter(|r| r.v_increases > 0).count(),
+                paths: rs
+                    .iter()
+                    .fold(PathCounts::default(), |a, r| a.add(r.paths)),
             }
         })
         .collect();
@@ -896,6 +1139,18 @@ pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary, C
         None => cfg.t_end + 1.0 + r.final_ratio.max(0.0).log10().max(-300.0) + 300.0,
     });
     let k_estimate_index = worst_k.first().map_or(0, |r| r.index);
+    let input_violation_steps = records.iter().map(|r| r.input_violations).sum();
+    let max_input_excess = records
+        .iter()
+        .map(|r| r.max_input_excess)
+        .fold(f64::NEG_INFINITY, nan_max);
+    let max_v_increase = records
+        .iter()
+        .map(|r| r.max_v_increase)
+        .fold(f64::NEG_INFINITY, nan_max);
+    let paths = records
+        .iter()
+        .fold(PathCounts::default(), |a, r| a.add(r.paths));
     Ok(Summary {
         config: *cfg,
         c: rate_c(&cfg.gains) * cfg.rate_scale,
@@ -927,5 +1182,12 @@ pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary, C
             tolerance_study_s,
             threads: rayon::current_num_threads(),
         },
+        variant: variant.info(),
+        input_violations,
+        input_violation_steps,
+        max_input_excess,
+        v_increases,
+        max_v_increase,
+        paths,
     })
 }

@@ -65,3 +65,171 @@ mod tests {
         assert!(parse_gains(PAPER_GAINS).is_ok());
     }
 }
+
+/// Parses `--bounds v=VMIN:VMAX,q=QMAX,r=RMAX[,rt=RTMAX]` (keys in any
+/// order, each at most once; missing keys keep the defaults `v = 0:1`,
+/// `q = 1`, `r = 1`, no `rt`). `v=VMAX` alone means `0:VMAX`. Errors name
+/// the offending key.
+pub fn parse_bounds(text: &str) -> Result<nh3d_saturate::Bounds, String> {
+    use nh3d_saturate::{Bounds, BoundsError};
+    let d = Bounds::DEFAULT;
+    let (mut v_min, mut v_max, mut q, mut r, mut rt) = (d.v_min(), d.v_max(), d.q_max(), d.r_max(), None);
+    let mut seen: Vec<&str> = Vec::new();
+    let num = |key: &str, s: &str| -> Result<f64, String> {
+        let x: f64 = s
+            .trim()
+            .parse()
+            .map_err(|_| format!("--bounds: key `{key}`: {:?} is not a number", s.trim()))?;
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(format!("--bounds: key `{key}`: {x} is not finite"))
+        }
+    };
+    for item in text.split(',').filter(|s| !s.trim().is_empty()) {
+        let Some((key, val)) = item.split_once('=') else {
+            return Err(format!(
+                "--bounds: {item:?} is not KEY=VALUE (keys v, q, r, rt; e.g. v=0:1,q=1,r=1)"
+            ));
+        };
+        let key = key.trim();
+        if seen.contains(&key) {
+            return Err(format!("--bounds: key `{key}` given twice"));
+        }
+        match key {
+            "v" => {
+                if let Some((lo, hi)) = val.split_once(':') {
+                    v_min = num("v", lo)?;
+                    v_max = num("v", hi)?;
+                } else {
+                    v_min = 0.0;
+                    v_max = num("v", val)?;
+                }
+                seen.push("v");
+            }
+            "q" => {
+                q = num("q", val)?;
+                seen.push("q");
+            }
+            "r" => {
+                r = num("r", val)?;
+                seen.push("r");
+            }
+            "rt" => {
+                rt = Some(num("rt", val)?);
+                seen.push("rt");
+            }
+            other => {
+                return Err(format!(
+                    "--bounds: unknown key `{other}` (keys v, q, r, rt; e.g. v=0:1,q=1,r=1)"
+                ))
+            }
+        }
+    }
+    Bounds::new(v_min, v_max, q, r, rt).map_err(|e| {
+        let key = match e {
+            BoundsError::NonFinite { field } | BoundsError::NonPositive { field, .. } => {
+                match field {
+                    "v_min" | "v_max" => "v",
+                    "q_max" => "q",
+                    "r_max" => "r",
+                    _ => "rt",
+                }
+            }
+            BoundsError::Inverted { .. } | BoundsError::PositiveMinSpeed { .. } => "v",
+        };
+        format!("--bounds: key `{key}`: {e}")
+    })
+}
+
+#[cfg(test)]
+mod bounds_tests {
+    use super::parse_bounds;
+
+    #[test]
+    fn bounds() {
+        let b = parse_bounds("v=0:1,q=1,r=1").unwrap();
+        assert_eq!(b, nh3d_saturate::Bounds::DEFAULT);
+        let b = parse_bounds("q=2, v=-0.5:3").unwrap();
+        assert_eq!((b.v_min(), b.v_max(), b.q_max(), b.r_max()), (-0.5, 3.0, 2.0, 1.0));
+        assert!(parse_bounds("q=0").unwrap_err().contains("`q`"));
+        assert!(parse_bounds("v=0.5:1").unwrap_err().contains("`v`"));
+        assert!(parse_bounds("r=x").unwrap_err().contains("`r`"));
+        assert!(parse_bounds("w=1").unwrap_err().contains("`w`"));
+        assert!(parse_bounds("q=1,q=2").unwrap_err().contains("`q`"));
+    }
+}
+
+/// Controller variant selected on the command line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum VariantArg {
+    /// The nominal law of Theorem 1 (no input limits).
+    Nominal,
+    /// The CLF-QP safety filter (nh3d-saturate) within `--bounds`.
+    Saturated,
+    /// The nominal inputs clamped to `--bounds` (naive baseline).
+    Clipped,
+}
+
+/// `--variant`, `--bounds`, `--alpha`, `--hard-beta` (shared by simulate and certify).
+#[derive(clap::Args, Debug, Clone)]
+pub struct VariantOpts {
+    /// Controller variant.
+    #[arg(long, value_enum, default_value_t = VariantArg::Nominal)]
+    pub variant: VariantArg,
+    /// Input box of the saturated and clipped variants:
+    /// `v=VMIN:VMAX,q=QMAX,r=RMAX[,rt=RTILDEMAX]` (r is the physical yaw
+    /// rate `|r~ cos theta|`).
+    #[arg(long, default_value = "v=0:1,q=1,r=1", allow_hyphen_values = true)]
+    pub bounds: String,
+    /// Soft decay rate alpha of the QP (saturated; default 0.1).
+    #[arg(long, allow_hyphen_values = true)]
+    pub alpha: Option<f64>,
+    /// Hard row of the QP (saturated): `a.u <= -kappa min(d*, B V)` with
+    /// `B` a positive number (default 0.5), or `none` for the issue's
+    /// `a.u <= -kappa d*`.
+    #[arg(long, allow_hyphen_values = true)]
+    pub hard_beta: Option<String>,
+}
+
+impl VariantOpts {
+    /// The nominal variant with default options.
+    #[must_use]
+    pub fn nominal() -> Self {
+        Self {
+            variant: VariantArg::Nominal,
+            bounds: "v=0:1,q=1,r=1".to_owned(),
+            alpha: None,
+            hard_beta: None,
+        }
+    }
+
+    /// The variant these options select.
+    pub fn build(&self) -> Result<nh3d_certify::Variant, String> {
+        use nh3d_certify::Variant;
+        let bounds = parse_bounds(&self.bounds)?;
+        match self.variant {
+            VariantArg::Nominal => Ok(Variant::Nominal),
+            VariantArg::Clipped => Ok(Variant::Clipped { bounds }),
+            VariantArg::Saturated => {
+                let v = Variant::saturated(bounds, self.alpha)
+                    .map_err(|e| format!("--alpha: {e}"))?;
+                let Variant::Saturated { config, .. } = v else {
+                    return Ok(v);
+                };
+                let beta = match self.hard_beta.as_deref().map(str::trim) {
+                    None => return Ok(v),
+                    Some("none") => None,
+                    Some(t) => Some(
+                        t.parse::<f64>()
+                            .map_err(|_| format!("--hard-beta: {t:?} is not a number or `none`"))?,
+                    ),
+                };
+                let config = config
+                    .with_hard_beta(beta)
+                    .map_err(|e| format!("--hard-beta: {e}"))?;
+                Ok(Variant::Saturated { bounds, config })
+            }
+        }
+    }
+}

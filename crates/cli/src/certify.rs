@@ -6,9 +6,18 @@ use std::process::ExitCode;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use nh3d_certify::{run, verdict, write_report_with_figures, Config, LinkedFigure};
+use nh3d_certify::{run_variant, verdict, write_report_with_figures, Config, LinkedFigure, Summary, Variant};
 
-use crate::args::{parse_gains, PAPER_GAINS};
+use crate::args::{parse_gains, VariantOpts, PAPER_GAINS};
+
+/// Default sample count of the nominal law.
+pub const NOMINAL_SAMPLES: usize = 10_000;
+/// Default sample count of the saturated and clipped variants: every field
+/// evaluation of the saturated loop may solve a QP (~30 us), so the bounded
+/// certifications are kept modest by default.
+pub const BOUNDED_SAMPLES: usize = 500;
+/// Default integrator tolerance of the saturated and clipped variants.
+pub const BOUNDED_RTOL: f64 = 1e-6;
 use crate::fsutil::prepare_dir;
 use crate::CliError;
 
@@ -18,9 +27,10 @@ pub const CERTIFICATE_JSON: &str = include_str!("../../../docs/certificate.json"
 /// Options shared by `nh3d certify` and `nh3d report`.
 #[derive(Args, Debug, Clone)]
 pub struct CertifyOpts {
-    /// Number of sampled initial conditions (>= 1).
-    #[arg(long, default_value_t = 10_000)]
-    samples: usize,
+    /// Number of sampled initial conditions (>= 1; default 10 000 for the
+    /// nominal law, 500 for the saturated and clipped variants).
+    #[arg(long)]
+    samples: Option<usize>,
     /// Seed of the sampler.
     #[arg(long, default_value_t = Config::default().seed)]
     seed: u64,
@@ -30,6 +40,17 @@ pub struct CertifyOpts {
     /// Integration horizon per trajectory (s).
     #[arg(long, default_value_t = Config::default().t_end, allow_hyphen_values = true)]
     t_end: f64,
+    /// Relative tolerance of the integrator (default 1e-9 for the nominal
+    /// law, 1e-6 for the bounded variants: the QP answer is accurate to
+    /// about 1e-8, so a tighter tolerance only resolves solver noise).
+    #[arg(long)]
+    rtol: Option<f64>,
+    /// Attempted steps per trajectory (default 100 000).
+    #[arg(long)]
+    max_steps: Option<u64>,
+    /// Controller variant, input box and QP options.
+    #[command(flatten)]
+    variant: VariantOpts,
     /// Hide the progress bar.
     #[arg(long)]
     quiet: bool,
@@ -55,10 +76,22 @@ pub struct ReportArgs {
     out: PathBuf,
 }
 
-fn config_of(o: &CertifyOpts) -> Result<Config, CliError> {
+fn config_of(o: &CertifyOpts) -> Result<(Config, Variant), CliError> {
     let g = parse_gains(&o.gains).map_err(CliError::Usage)?;
+    let variant = o.variant.build().map_err(CliError::Usage)?;
+    let default_samples = if matches!(variant, Variant::Nominal) {
+        NOMINAL_SAMPLES
+    } else {
+        BOUNDED_SAMPLES
+    };
     let cfg = Config {
-        samples: o.samples,
+        samples: o.samples.unwrap_or(default_samples),
+        rtol: o.rtol.unwrap_or(if matches!(variant, Variant::Nominal) {
+            Config::default().rtol
+        } else {
+            BOUNDED_RTOL
+        }),
+        max_steps: o.max_steps.unwrap_or(Config::default().max_steps),
         seed: o.seed,
         gains: [g.k1, g.k2, g.k3, g.k4, g.k5],
         t_end: o.t_end,
@@ -69,6 +102,8 @@ fn config_of(o: &CertifyOpts) -> Result<Config, CliError> {
             nh3d_certify::CertifyError::InvalidConfig { field, .. } => match field {
                 "samples" => "--samples",
                 "t_end" | "dt_out" => "--t-end",
+                "rtol" => "--rtol",
+                "max_steps" => "--max-steps",
                 f if f.starts_with("gains") => "--gains",
                 _ => "option",
             },
@@ -76,11 +111,58 @@ fn config_of(o: &CertifyOpts) -> Result<Config, CliError> {
         };
         CliError::Usage(format!("{flag}: {e}"))
     })?;
-    Ok(cfg)
+    Ok((cfg, variant))
+}
+
+/// Whether a summary has no violation (exit code 0): no bound or barrier
+/// violation, and for the bounded variants no input outside the box and no
+/// increase of V between accepted steps. As for the nominal law,
+/// integration failures (e.g. an exhausted step budget) and trajectories
+/// that have not reached `V <= 1e-6` by `t_end` are counted and printed
+/// (and listed in the report) but do not change the exit code.
+#[must_use]
+pub fn clean(s: &Summary) -> bool {
+    s.bound_violations == 0
+        && s.barrier_violations == 0
+        && s.input_violations == 0
+        && s.v_increases == 0
+}
+
+/// One line per summary for stdout: the bounded checks.
+fn bounded_line(s: &Summary) -> String {
+    let mut per = String::new();
+    for st in &s.strata {
+        per.push_str(&format!(
+            " {}: {}/{} converged{};",
+            st.stratum.name(),
+            st.converged,
+            st.count,
+            st.max_settle
+                .map_or(String::new(), |m| format!(" (median {:.2} s, max {:.2} s)", st.median_settle.unwrap_or(f64::NAN), m))
+        ));
+    }
+    format!(
+        "variant {}: input violations {} trajectories / {} steps (max excess {:.3e}); V increases {} trajectories (max rel. {:.3e}); barrier {}; failures {}; converged (V <= 1e-6) {}/{}; paths passthrough {}, QP {}, fallback {}, clipped {}\nper stratum:{per}",
+        s.variant.name,
+        s.input_violations,
+        s.input_violation_steps,
+        s.max_input_excess,
+        s.v_increases,
+        s.max_v_increase,
+        s.barrier_violations,
+        s.failures,
+        s.converged,
+        s.samples,
+        s.paths.passthrough,
+        s.paths.qp,
+        s.paths.fallback,
+        s.paths.clipped
+    )
 }
 
 fn certify_into(
     cfg: &Config,
+    variant: &Variant,
     quiet: bool,
     out: &Path,
     extra: &[LinkedFigure],
@@ -95,12 +177,15 @@ fn certify_into(
     ) {
         bar.set_style(style);
     }
-    let summary = run(cfg, &|done| bar.set_position(done as u64))
+    let summary = run_variant(cfg, variant, &|done| bar.set_position(done as u64))
         .map_err(|e| CliError::Failure(e.to_string()))?;
     bar.finish_and_clear();
     write_report_with_figures(&summary, Some(CERTIFICATE_JSON), out, extra)
         .map_err(|e| CliError::Failure(e.to_string()))?;
-    let clean = summary.bound_violations == 0 && summary.barrier_violations == 0;
+    let clean = clean(&summary);
+    if !matches!(variant, Variant::Nominal) {
+        println!("nh3d certify: {}", bounded_line(&summary));
+    }
     println!(
         "nh3d certify: {} ({:.1} s, {} threads; K estimate {:.4}, max bound ratio {:.9})",
         verdict(&summary),
@@ -122,15 +207,15 @@ fn certify_into(
 
 /// Runs `nh3d certify`.
 pub fn run_certify(a: &CertifyArgs) -> Result<ExitCode, CliError> {
-    let cfg = config_of(&a.opts)?;
+    let (cfg, variant) = config_of(&a.opts)?;
     prepare_dir(&a.out).map_err(CliError::Failure)?;
-    certify_into(&cfg, a.opts.quiet, &a.out, &[])
+    certify_into(&cfg, &variant, a.opts.quiet, &a.out, &[])
 }
 
 /// Runs `nh3d report`: `nh3d simulate --out DIR/simulate`, then
 /// `nh3d certify --out DIR/certify` with the simulation figures shown in the report.
 pub fn run_report(a: &ReportArgs) -> Result<ExitCode, CliError> {
-    let cfg = config_of(&a.opts)?;
+    let (cfg, variant) = config_of(&a.opts)?;
     let sim_dir = a.out.join("simulate");
     let cert_dir = a.out.join("certify");
     prepare_dir(&sim_dir).map_err(CliError::Failure)?;
@@ -154,7 +239,7 @@ pub fn run_report(a: &ReportArgs) -> Result<ExitCode, CliError> {
             ),
         })
         .collect();
-    let code = certify_into(&cfg, a.opts.quiet, &cert_dir, &extra)?;
+    let code = certify_into(&cfg, &variant, a.opts.quiet, &cert_dir, &extra)?;
     Ok(if sim_code == ExitCode::SUCCESS {
         code
     } else {

@@ -10,16 +10,11 @@ use nh3d_generated as law;
 use nh3d_generated::{Cartesian, Gains, LawError, Spherical, Target};
 use nh3d_sim::{simulate_zoh, solve, Event, Grid, Options, SimError};
 
-use crate::args::{parse_gains, parse_tuple, PAPER_GAINS};
+use nh3d_certify::{ControlError, Controller, PathCounts, Variant};
+
+use crate::args::{parse_gains, parse_tuple, VariantOpts, PAPER_GAINS};
 use crate::fsutil::{prepare_dir, write_atomic};
 use crate::CliError;
-
-/// Controller variant.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum Variant {
-    /// The nominal law of Theorem 1 (no input limits).
-    Nominal,
-}
 
 /// Which model is integrated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -48,9 +43,9 @@ pub struct SimulateArgs {
     /// Output sampling period (s).
     #[arg(long, default_value_t = 0.01)]
     dt_out: f64,
-    /// Controller variant.
-    #[arg(long, value_enum, default_value_t = Variant::Nominal)]
-    variant: Variant,
+    /// Controller variant, its input box and QP options.
+    #[command(flatten)]
+    variant: VariantOpts,
     /// Integrated model.
     #[arg(long, value_enum, default_value_t = Plant::Spherical)]
     plant: Plant,
@@ -73,7 +68,7 @@ impl SimulateArgs {
             gains: PAPER_GAINS.to_owned(),
             t_end: 30.0,
             dt_out: 0.01,
-            variant: Variant::Nominal,
+            variant: VariantOpts::nominal(),
             plant: Plant::Spherical,
             rate: None,
             out,
@@ -132,6 +127,8 @@ pub struct Trajectory {
     pub rows: Vec<Row>,
     /// How it ended.
     pub outcome: Outcome,
+    /// Controller paths (every evaluation; saturated/clipped variants).
+    pub paths: PathCounts,
 }
 
 fn law_msg(e: &LawError) -> String {
@@ -332,6 +329,8 @@ pub struct Setup {
     pub plant: Plant,
     /// Sampled-data rate.
     pub rate: Option<f64>,
+    /// Controller variant.
+    pub variant: Variant,
 }
 
 fn outcome_of<const N: usize>(terminal: Option<&nh3d_sim::EventHit<N>>, v_event: usize) -> Outcome {
@@ -348,7 +347,13 @@ fn outcome_of<const N: usize>(terminal: Option<&nh3d_sim::EventHit<N>>, v_event:
 /// Simulates one initial condition.
 pub fn simulate_one(ic: &Ic, st: &Setup) -> Trajectory {
     let mut rows = Vec::new();
-    let outcome = match run_one(ic, st, &mut rows) {
+    let mut paths = PathCounts::default();
+    let res = if matches!(st.variant, Variant::Nominal) {
+        run_one(ic, st, &mut rows)
+    } else {
+        run_variant_one(ic, st, &mut rows, &mut paths)
+    };
+    let outcome = match res {
         Ok(o) => o,
         Err(msg) => Outcome::Failed(msg),
     };
@@ -356,7 +361,76 @@ pub fn simulate_one(ic: &Ic, st: &Setup) -> Trajectory {
         ic: ic.clone(),
         rows,
         outcome,
+        paths,
     }
+}
+
+fn ctl_msg(e: &SimError<ControlError>) -> String {
+    match e {
+        SimError::Field { t, source } => format!("controller failed at t = {t:e}: {source}"),
+        other => other.to_string(),
+    }
+}
+
+/// A saturated or clipped variant on the spherical plant: the open-loop
+/// field with the variant's input, recomputed at every field evaluation
+/// (continuous time), or held at `--rate` (ZOH). Rows record the applied input.
+fn run_variant_one(
+    ic: &Ic,
+    st: &Setup,
+    rows: &mut Vec<Row>,
+    paths: &mut PathCounts,
+) -> Result<Outcome, String> {
+    let g = st.gains;
+    let opts = Options {
+        rtol: RTOL,
+        ..Options::default()
+    };
+    let ctl = core::cell::RefCell::new(Controller::new(&st.variant).map_err(|e| e.to_string())?);
+    let s0 = ic.sph;
+    let mut events = [
+        Event::terminal(|_t, y: &[f64; 5]| v_or_nan(&Spherical::from_array(*y), &g) - V_STOP),
+        Event::terminal(|_t, y: &[f64; 5]| y[3].cos() - COS_ZETA_STOP),
+    ];
+    let outcome = match st.rate {
+        None => {
+            let grid = Grid::new(0.0, st.t_end, st.dt_out).map_err(|e| e.to_string())?;
+            let field = |_t: f64, y: &[f64; 5]| {
+                ctl.borrow_mut().field(&Spherical::from_array(*y), &g)
+            };
+            let res = solve(field, s0.to_array(), grid, &opts, &mut events);
+            let sol = res.as_ref().map_err(ctl_msg)?;
+            for (t, y) in &sol.samples {
+                let s = Spherical::from_array(*y);
+                let u = ctl.borrow_mut().input(&s, &g).map_err(|e| e.to_string())?;
+                rows.push(row_from(*t, &s, Some(u), &g)?);
+            }
+            outcome_of(sol.terminal.as_ref(), 0)
+        }
+        Some(rate) => {
+            let period = 1.0 / rate;
+            let grid = Grid::new(0.0, st.t_end, period).map_err(|e| e.to_string())?;
+            let every = ((st.dt_out / period).round() as usize).max(1);
+            let plant_fn = |_t: f64, y: &[f64; 5], u: &[f64; 3]| {
+                law::open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([f64::NAN; 5])
+            };
+            let controller = |_t: f64, y: &[f64; 5]| {
+                ctl.borrow_mut().input(&Spherical::from_array(*y), &g)
+            };
+            let res = simulate_zoh(plant_fn, controller, s0.to_array(), grid, &opts, &mut events);
+            let sol = res.as_ref().map_err(ctl_msg)?;
+            let n = sol.samples.len();
+            for (k, smp) in sol.samples.iter().enumerate() {
+                if k % every != 0 && k + 1 != n {
+                    continue;
+                }
+                rows.push(row_from(smp.t, &Spherical::from_array(smp.x), Some(smp.u), &g)?);
+            }
+            outcome_of(sol.terminal.as_ref(), 0)
+        }
+    };
+    *paths = ctl.borrow().counts;
+    Ok(outcome)
 }
 
 fn run_one(ic: &Ic, st: &Setup, rows: &mut Vec<Row>) -> Result<Outcome, String> {
@@ -560,7 +634,13 @@ fn traj_csv(tr: &Trajectory) -> String {
 pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
     let usage = CliError::Usage;
     let gains = parse_gains(&a.gains).map_err(usage)?;
-    let Variant::Nominal = a.variant;
+    let variant = a.variant.build().map_err(usage)?;
+    if !matches!(variant, Variant::Nominal) && a.plant == Plant::Cartesian {
+        return Err(usage(format!(
+            "--variant {}: only --plant spherical is supported for the bounded variants",
+            variant.name()
+        )));
+    }
     if !(a.t_end.is_finite() && a.t_end > 0.0) {
         return Err(usage(format!("--t-end {} must be finite and > 0", a.t_end)));
     }
@@ -601,6 +681,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
         dt_out: a.dt_out,
         plant: a.plant,
         rate: a.rate,
+        variant,
     };
     let trajs: Vec<Trajectory> = ics.iter().map(|ic| simulate_one(ic, &setup)).collect();
     let c = decay_rate(&gains);
@@ -618,7 +699,8 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
     let mut report = String::new();
     let _ = writeln!(
         report,
-        "nh3d simulate: variant nominal, plant {}, {}gains ({}, {}, {}, {}, {}), c = {c}, t_end = {}",
+        "nh3d simulate: variant {}, plant {}, {}gains ({}, {}, {}, {}, {}), c = {c}, t_end = {}",
+        describe(&variant),
         match a.plant {
             Plant::Spherical => "spherical",
             Plant::Cartesian => "cartesian",
@@ -655,6 +737,28 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
             if s.under_bound { "yes" } else { "NO" },
             s.worst_ratio
         );
+        if !matches!(variant, Variant::Nominal) {
+            let b = variant.bounds().copied().unwrap_or(nh3d_certify::Bounds::DEFAULT);
+            let excess = tr
+                .rows
+                .iter()
+                .map(|r| {
+                    let rt = if r.sph[4].cos() == 0.0 { 0.0 } else { r.u[2] / r.sph[4].cos() };
+                    nh3d_certify::input_excess(&b, [r.u[0], r.u[1], rt], r.sph[4])
+                })
+                .fold(f64::NEG_INFINITY, f64::max);
+            let increases = tr
+                .rows
+                .windows(2)
+                .filter(|w| w[1].v > w[0].v * (1.0 + nh3d_certify::V_MONO_TOL))
+                .count();
+            let _ = writeln!(
+                report,
+                "  bounded: max input excess over the box at the rows {excess:.3e} (<= 0: inside); \
+                 V increased at {increases} output rows; paths: passthrough {}, QP {}, fallback {}, clipped {}",
+                tr.paths.passthrough, tr.paths.qp, tr.paths.fallback, tr.paths.clipped
+            );
+        }
     }
     let _ = writeln!(
         report,
@@ -679,4 +783,25 @@ fn display_dir(p: &Path) -> String {
         .unwrap_or_else(|_| p.to_path_buf())
         .display()
         .to_string()
+}
+
+fn describe(v: &Variant) -> String {
+    let i = v.info();
+    match v {
+        Variant::Nominal => "nominal".to_owned(),
+        _ => format!(
+            "{} (v in [{}, {}], |q| <= {}, |r| <= {}{}{})",
+            i.name,
+            i.v_min.unwrap_or(f64::NAN),
+            i.v_max.unwrap_or(f64::NAN),
+            i.q_max.unwrap_or(f64::NAN),
+            i.r_max.unwrap_or(f64::NAN),
+            i.alpha.map_or(String::new(), |a| format!(", alpha {a}, kappa {}", i.kappa.unwrap_or(f64::NAN))),
+            match (v, i.hard_beta) {
+                (Variant::Saturated { .. }, Some(b)) => format!(", hard row -kappa min(d*, {b} V)"),
+                (Variant::Saturated { .. }, None) => ", hard row -kappa d*".to_owned(),
+                _ => String::new(),
+            }
+        ),
+    }
 }

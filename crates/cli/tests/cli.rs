@@ -417,3 +417,130 @@ fn report_links_the_paper_figures() {
         assert!(dir.join("certify").join(href).is_file(), "{href} missing");
     }
 }
+
+// ------------------------------------------------------ bounded variants ---
+
+#[test]
+fn simulate_saturated_near_singular_stays_in_bounds_and_converges() {
+    let out = tmp("sim-saturated");
+    let o = run(
+        &[
+            "simulate",
+            "--variant",
+            "saturated",
+            "--bounds",
+            "v=0:1,q=1,r=1",
+            "--ic",
+            "cart:0.1,0,1,0,0",
+            "--t-end",
+            "60",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert!(o.status.success(), "{}", text(&o.stderr));
+    let (h, rows) = csv(&std::fs::read_to_string(out.join("traj_1.csv")).unwrap());
+    let col = |n: &str| h.iter().position(|x| x == n).unwrap();
+    let (iv, iq, ir, iz, iv_) = (col("v"), col("q"), col("r"), col("zeta"), col("V"));
+    let mut v_min = f64::INFINITY;
+    for r in &rows {
+        let f = |i: usize| r[i].parse::<f64>().unwrap();
+        assert!(f(iv) >= -1e-9 && f(iv) <= 1.0 + 1e-9, "v = {}", f(iv));
+        assert!(f(iq).abs() <= 1.0 + 1e-9, "q = {}", f(iq));
+        assert!(f(ir).abs() <= 1.0 + 1e-9, "r = {}", f(ir));
+        assert!(f(iz).abs() < std::f64::consts::FRAC_PI_2);
+        v_min = v_min.min(f(iv_));
+    }
+    assert!(v_min <= 1e-6, "V reached only {v_min}");
+    let so = text(&o.stdout);
+    assert!(so.contains("variant saturated"), "{so}");
+}
+
+#[test]
+fn certify_saturated_50_samples_no_violations() {
+    let out = tmp("cert-saturated");
+    let o = run(
+        &[
+            "certify",
+            "--variant",
+            "saturated",
+            "--samples",
+            "50",
+            "--max-steps",
+            "20000",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        b"",
+    );
+    let so = text(&o.stdout);
+    assert!(o.status.success(), "{so}\n{}", text(&o.stderr));
+    assert!(so.contains("input violations 0 trajectories / 0 steps"), "{so}");
+    assert!(so.contains("V increases 0 trajectories"), "{so}");
+    assert!(so.contains("0 barrier violations"), "{so}");
+    assert!(out.join("report.html").exists());
+    let j: String = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(j.contains("\"name\": \"saturated\"") || j.contains("\"name\":\"saturated\""));
+}
+
+#[test]
+fn bad_bounds_exit_2_naming_the_key() {
+    for (arg, key) in [("v=0:1,q=0,r=1", "`q`"), ("v=0.5:1", "`v`"), ("r=abc", "`r`"), ("z=1", "`z`")] {
+        for cmd in ["simulate", "certify"] {
+            let out = tmp(&format!("bad-bounds-{cmd}"));
+            let o = run(
+                &[cmd, "--variant", "saturated", "--bounds", arg, "--out", out.to_str().unwrap()],
+                b"",
+            );
+            assert_eq!(o.status.code(), Some(2), "{cmd} {arg}");
+            let e = text(&o.stderr);
+            assert!(e.contains(key), "{cmd} {arg}: {e}");
+            assert!(!out.exists(), "nothing written on a usage error");
+        }
+    }
+}
+
+#[test]
+fn clipped_runs_and_reports() {
+    let out = tmp("sim-clipped");
+    let o = run(
+        &[
+            "simulate",
+            "--variant",
+            "clipped",
+            "--ic",
+            "cart:0.1,0,1,0,0",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        b"",
+    );
+    let so = text(&o.stdout);
+    assert!(o.status.code().is_some(), "{}", text(&o.stderr));
+    assert!(so.contains("variant clipped"), "{so}");
+    assert!(so.contains("V increased at"), "{so}");
+    let out = tmp("cert-clipped");
+    let o = run(
+        &[
+            "certify",
+            "--variant",
+            "clipped",
+            "--samples",
+            "20",
+            "--max-steps",
+            "20000",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        b"",
+    );
+    let so = text(&o.stdout);
+    // The clipped baseline is reported as measured: exit 0 or 1, never a usage error.
+    assert!(matches!(o.status.code(), Some(0 | 1)), "{so}\n{}", text(&o.stderr));
+    assert!(so.contains("variant clipped"), "{so}");
+    assert!(so.contains("V increases"), "{so}");
+    assert!(out.join("report.html").exists());
+}

@@ -268,6 +268,8 @@ pub enum ConfigError {
     SlackPenalty(f64),
     /// `max_iter` must be `> 0`.
     MaxIter,
+    /// `hard_beta` must be finite and `> 0` when set.
+    HardBeta(f64),
 }
 
 impl fmt::Display for ConfigError {
@@ -282,6 +284,7 @@ impl fmt::Display for ConfigError {
                 write!(f, "slack_penalty = {x} must be finite and > 0")
             }
             ConfigError::MaxIter => write!(f, "max_iter must be > 0"),
+            ConfigError::HardBeta(x) => write!(f, "hard_beta = {x} must be finite and > 0"),
         }
     }
 }
@@ -290,7 +293,8 @@ impl std::error::Error for ConfigError {}
 
 /// Parameters of the QP: soft decay rate `alpha`, hard fraction `kappa`,
 /// diagonal input weights `h = [h_v, h_q, h_r~]`, slack penalty, and the
-/// interior-point iteration limit.
+/// interior-point iteration limit, and the form of the hard row
+/// (`hard_beta`, see [`FilterConfig::with_hard_beta`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FilterConfig {
     alpha: f64,
@@ -298,17 +302,20 @@ pub struct FilterConfig {
     h: [f64; 3],
     slack_penalty: f64,
     max_iter: u32,
+    hard_beta: Option<f64>,
 }
 
 impl FilterConfig {
     /// `alpha = 0.1`, `kappa = 0.5`, `h = [1, 1, 1]`, `slack_penalty = 100`,
-    /// `max_iter = 50`.
+    /// `max_iter = 50`, hard row `a.u <= -kappa d*` (`hard_beta = None`,
+    /// the form).
     pub const DEFAULT: FilterConfig = FilterConfig {
         alpha: 0.1,
         kappa: 0.5,
         h: [1.0, 1.0, 1.0],
         slack_penalty: 100.0,
         max_iter: 50,
+        hard_beta: None,
     };
 
     /// Validated configuration.
@@ -346,7 +353,50 @@ impl FilterConfig {
             h,
             slack_penalty,
             max_iter,
+            hard_beta: None,
         })
+    }
+
+    /// The same configuration with the hard row
+    /// `a.u <= -kappa min(d*, beta V)` (`Some(beta)`, `beta > 0`) or the
+    /// issue's `a.u <= -kappa d*` (`None`). See the crate docs, finding 2:
+    /// the `min` form is still strictly negative at every `Theta != 0`
+    /// (`d* > 0` and `V > 0`), feasible (`kappa min(d*, beta V) <= kappa d* < d*`),
+    /// and gives `dV/dt <= -kappa beta V` (exponential decay at rate
+    /// `>= kappa beta`) where `beta V < d*`; near the origin it lets the
+    /// nominal law through when `W >= kappa beta V` (e.g. `kappa beta <= 2c`).
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError::HardBeta`] if `beta` is not finite and `> 0`.
+    pub fn with_hard_beta(self, beta: Option<f64>) -> Result<FilterConfig, ConfigError> {
+        if let Some(b) = beta {
+            if !(b.is_finite() && b > 0.0) {
+                return Err(ConfigError::HardBeta(b));
+            }
+        }
+        Ok(FilterConfig {
+            hard_beta: beta,
+            ..self
+        })
+    }
+
+    /// `beta` of the hard row `a.u <= -kappa min(d*, beta V)`; `None` for
+    /// the issue's `a.u <= -kappa d*`.
+    #[must_use]
+    pub fn hard_beta(&self) -> Option<f64> {
+        self.hard_beta
+    }
+
+    /// The level `L` of the hard row `a.u <= -kappa L`: `min(d*, beta V)`
+    /// with `hard_beta = Some(beta)`, else `d*`. `0 < L <= d*` whenever
+    /// `d* > 0` and `V > 0`.
+    #[must_use]
+    pub fn hard_level(&self, d_star: f64, v: f64) -> f64 {
+        match self.hard_beta {
+            Some(b) => d_star.min(b * v),
+            None => d_star,
+        }
     }
 
     /// Soft decay rate.
@@ -505,7 +555,7 @@ impl QpData {
     pub fn admits(&self, u: [f64; 3], cfg: &FilterConfig) -> bool {
         let in_box = (0..3).all(|i| u[i] >= self.lo[i] && u[i] <= self.hi[i]);
         let au = dot(self.a, u);
-        in_box && au <= -cfg.alpha * self.v && au <= -cfg.kappa * self.d_star
+        in_box && au <= -cfg.alpha * self.v && au <= -cfg.kappa * cfg.hard_level(self.d_star, self.v)
     }
 }
 
@@ -516,7 +566,8 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// Closed-form fallback: the point `u = c + t (w - c)` on the segment from the
 /// clipped nominal `c` to the steepest vertex `w` (where `a.w = -d*`) with the
 /// smallest `t` in `[0, 1]` such that `a.u <= tau`, where
-/// `tau = min(-kappa d*, max(-alpha V, -d*))`. It is in the box (convexity),
+/// `tau = min(-kappa L, max(-alpha V, -d*))` (`L` the hard level,
+/// [`FilterConfig::hard_level`]). It is in the box (convexity),
 /// meets the hard decrease and, when the box allows it, the soft decay.
 /// If rounding makes the check fail, the vertex itself (`t = 1`) is returned.
 #[must_use]
@@ -525,7 +576,8 @@ pub fn fallback(data: &QpData, cfg: &FilterConfig, bounds: &Bounds, theta: f64) 
     let w = steepest_vertex(data.a, bounds, theta);
     let ac = dot(data.a, c);
     let aw = dot(data.a, w);
-    let tau = (-cfg.kappa * data.d_star).min((-cfg.alpha * data.v).max(-data.d_star));
+    let level = cfg.hard_level(data.d_star, data.v);
+    let tau = (-cfg.kappa * level).min((-cfg.alpha * data.v).max(-data.d_star));
     let t = if ac <= tau {
         0.0
     } else if ac > aw {
@@ -537,15 +589,17 @@ pub fn fallback(data: &QpData, cfg: &FilterConfig, bounds: &Bounds, theta: f64) 
     for i in 0..3 {
         u[i] = (c[i] + t * (w[i] - c[i])).clamp(data.lo[i], data.hi[i]);
     }
-    if u.iter().all(|x| x.is_finite()) && hard_ok(dot(data.a, u), data.d_star, cfg) {
+    if u.iter().all(|x| x.is_finite()) && hard_ok(dot(data.a, u), level, cfg) {
         u
     } else {
         w
     }
 }
 
-fn hard_ok(au: f64, d_star: f64, cfg: &FilterConfig) -> bool {
-    au <= -cfg.kappa * (1.0 - HARD_REL_TOL) * d_star
+/// `a.u <= -kappa (1 - HARD_REL_TOL) L` with `L` the hard level
+/// ([`FilterConfig::hard_level`]).
+fn hard_ok(au: f64, level: f64, cfg: &FilterConfig) -> bool {
+    au <= -cfg.kappa * (1.0 - HARD_REL_TOL) * level
 }
 
 // ---------------------------------------------------------------- filter ---
@@ -773,6 +827,7 @@ impl SafetyFilter {
         // like tan^2 zeta, d* only like |a|), and the shift keeps every entry
         // of b of order one.
         let beta = self.cfg.alpha * data.v / ds;
+        let hard_level = self.cfg.hard_level(ds, data.v);
         let beta_excess = (beta - 1.0).max(0.0);
         let q_raw = [
             -self.cfg.h[0] * t[0] * data.u_nom[0],
@@ -803,7 +858,7 @@ impl SafetyFilter {
             -data.lo[2] / t[2],
             -beta.min(1.0),
             0.0,
-            -self.cfg.kappa,
+            -self.cfg.kappa * hard_level / ds,
         ]);
         if !(self
             .p_buf
@@ -832,7 +887,7 @@ impl SafetyFilter {
         for i in 0..3 {
             u[i] = (x[i] * t[i]).clamp(data.lo[i], data.hi[i]);
         }
-        if u.iter().all(|x| x.is_finite()) && hard_ok(dot(data.a, u), data.d_star, &self.cfg) {
+        if u.iter().all(|x| x.is_finite()) && hard_ok(dot(data.a, u), hard_level, &self.cfg) {
             Ok((u, status))
         } else {
             Err(FallbackReason::Verification)

@@ -1,0 +1,317 @@
+//! Controller variants shared by `nh3d simulate` and the certification:
+//! the nominal law, the bounded CLF-QP redesign (`nh3d-saturate`) and the
+//! naive clipped baseline.
+
+use core::fmt;
+
+use nh3d_generated::{closed_loop_field, law, open_loop_field, Gains, LawError, Spherical};
+use nh3d_saturate::{clipped, Bounds, FilterConfig, FilterError, Path, SafetyFilter};
+use serde::{Deserialize, Serialize};
+
+/// `beta` of the hard row `a.u <= -kappa min(d*, beta V)` used by
+/// [`Variant::saturated`] (finding 2 of nh3d-saturate). With `kappa = 0.5`,
+/// `kappa beta = 0.25 <= 2c = 0.3` for the paper gains, so near the origin
+/// the nominal law passes through. Measured against the form
+/// (`hard_beta = None`) in the crate README.
+pub const DEFAULT_HARD_BETA: f64 = 0.5;
+
+/// Absolute tolerance of the input-bound check (`u` may exceed a bound by at
+/// most this much).
+pub const INPUT_TOL: f64 = 1e-9;
+
+/// A controller variant: how `u = (v, q, r~)` is computed from the spherical state.
+///
+/// The plant of `Saturated` and `Clipped` is the open-loop spherical field
+/// (`nh3d_generated::open_loop_field`) with that `u`, evaluated in
+/// continuous time (the input is recomputed at every field evaluation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Variant {
+    /// The law of Theorem 1, unbounded (`closed_loop_field`).
+    Nominal,
+    /// The CLF-QP safety filter of nh3d-saturate around the nominal law.
+    Saturated {
+        /// Input box.
+        bounds: Bounds,
+        /// QP parameters.
+        config: FilterConfig,
+    },
+    /// The nominal inputs clamped componentwise to the box (naive baseline).
+    Clipped {
+        /// Input box.
+        bounds: Bounds,
+    },
+}
+
+impl Variant {
+    /// The saturated variant with the default filter (`FilterConfig::DEFAULT`
+    /// with `alpha` replaced if given, hard row with [`DEFAULT_HARD_BETA`]).
+    ///
+    /// # Errors
+    /// The filter's configuration error (an invalid `alpha`).
+    pub fn saturated(
+        bounds: Bounds,
+        alpha: Option<f64>,
+    ) -> Result<Variant, nh3d_saturate::ConfigError> {
+        let d = FilterConfig::DEFAULT;
+        let config = FilterConfig::new(
+            alpha.unwrap_or(d.alpha()),
+            d.kappa(),
+            d.h(),
+            d.slack_penalty(),
+            d.max_iter(),
+        )?
+        .with_hard_beta(Some(DEFAULT_HARD_BETA))?;
+        Ok(Variant::Saturated { bounds, config })
+    }
+
+    /// `"nominal"`, `"saturated"` or `"clipped"`.
+    #[must_use]
+    pub fn name(&self) -> &'static str {
+        match self {
+            Variant::Nominal => "nominal",
+            Variant::Saturated { .. } => "saturated",
+            Variant::Clipped { .. } => "clipped",
+        }
+    }
+
+    /// The input box (`None` for the nominal law).
+    #[must_use]
+    pub fn bounds(&self) -> Option<&Bounds> {
+        match self {
+            Variant::Nominal => None,
+            Variant::Saturated { bounds, .. } | Variant::Clipped { bounds } => Some(bounds),
+        }
+    }
+
+    /// A serialisable description.
+    #[must_use]
+    pub fn info(&self) -> VariantInfo {
+        let b = self.bounds();
+        let cfg = match self {
+            Variant::Saturated { config, .. } => Some(config),
+            _ => None,
+        };
+        VariantInfo {
+            name: self.name().to_owned(),
+            v_min: b.map(Bounds::v_min),
+            v_max: b.map(Bounds::v_max),
+            q_max: b.map(Bounds::q_max),
+            r_max: b.map(Bounds::r_max),
+            r_tilde_max: b.and_then(Bounds::r_tilde_max),
+            alpha: cfg.map(FilterConfig::alpha),
+            kappa: cfg.map(FilterConfig::kappa),
+            hard_beta: cfg.and_then(FilterConfig::hard_beta),
+        }
+    }
+}
+
+/// Serialisable description of a [`Variant`].
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct VariantInfo {
+    /// `"nominal"`, `"saturated"` or `"clipped"`.
+    pub name: String,
+    /// Minimum surge speed.
+    pub v_min: Option<f64>,
+    /// Maximum surge speed.
+    pub v_max: Option<f64>,
+    /// Pitch-rate limit.
+    pub q_max: Option<f64>,
+    /// Physical yaw-rate limit (`|r~ cos theta|`).
+    pub r_max: Option<f64>,
+    /// Optional limit on `r~`.
+    pub r_tilde_max: Option<f64>,
+    /// Soft decay rate of the QP.
+    pub alpha: Option<f64>,
+    /// Hard fraction of the QP.
+    pub kappa: Option<f64>,
+    /// `beta` of the hard row `-kappa min(d*, beta V)` (`None`: `-kappa d*`).
+    pub hard_beta: Option<f64>,
+}
+
+/// How often each code path produced the input (over every controller
+/// evaluation: field evaluations and step-end checks).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PathCounts {
+    /// Nominal law returned unchanged (nominal variant, or filter passthrough).
+    pub passthrough: u64,
+    /// Clarabel QP answer.
+    pub qp: u64,
+    /// Closed-form fallback of the filter.
+    pub fallback: u64,
+    /// Clipped nominal inputs (clipped variant).
+    pub clipped: u64,
+}
+
+impl PathCounts {
+    /// Componentwise sum.
+    #[must_use]
+    pub fn add(self, o: PathCounts) -> PathCounts {
+        PathCounts {
+            passthrough: self.passthrough + o.passthrough,
+            qp: self.qp + o.qp,
+            fallback: self.fallback + o.fallback,
+            clipped: self.clipped + o.clipped,
+        }
+    }
+}
+
+/// Why a controller evaluation failed (a typed failure, never a NaN).
+#[derive(Clone, Debug, PartialEq)]
+pub enum ControlError {
+    /// The generated law refused the state (outside D, non-finite output, ...).
+    Law(LawError),
+    /// `rho <= 0` for a bounded variant: the open-loop field has `v / rho`.
+    RhoNotPositive {
+        /// The rejected distance.
+        rho: f64,
+    },
+    /// The safety filter failed (solver setup, non-finite nominal input).
+    Filter(String),
+}
+
+impl ControlError {
+    /// Stable reason: `law:<kind>`, `rho-not-positive` or `filter`.
+    #[must_use]
+    pub fn kind(&self) -> String {
+        match self {
+            ControlError::Law(e) => format!("law:{}", e.kind()),
+            ControlError::RhoNotPositive { .. } => "rho-not-positive".to_owned(),
+            ControlError::Filter(_) => "filter".to_owned(),
+        }
+    }
+}
+
+impl fmt::Display for ControlError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ControlError::Law(e) => write!(f, "law: {e}"),
+            ControlError::RhoNotPositive { rho } => write!(
+                f,
+                "rho = {rho} <= 0: the open-loop field (v / rho) is undefined at the target"
+            ),
+            ControlError::Filter(m) => write!(f, "safety filter: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for ControlError {}
+
+impl From<LawError> for ControlError {
+    fn from(e: LawError) -> Self {
+        ControlError::Law(e)
+    }
+}
+
+impl From<FilterError> for ControlError {
+    fn from(e: FilterError) -> Self {
+        match e {
+            FilterError::Law(l) => ControlError::Law(l),
+            other => ControlError::Filter(other.to_string()),
+        }
+    }
+}
+
+/// A [`Variant`] ready to run: owns the safety filter (built once, reused
+/// for every evaluation along a trajectory) and counts the paths.
+pub struct Controller {
+    variant: Variant,
+    filter: Option<SafetyFilter>,
+    /// Path counts so far.
+    pub counts: PathCounts,
+}
+
+impl fmt::Debug for Controller {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Controller")
+            .field("variant", &self.variant)
+            .field("counts", &self.counts)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Controller {
+    /// Builds the controller (and the Clarabel solver for `Saturated`).
+    ///
+    /// # Errors
+    /// [`ControlError::Filter`] if the solver cannot be built.
+    pub fn new(variant: &Variant) -> Result<Controller, ControlError> {
+        let filter = match variant {
+            Variant::Saturated { bounds, config } => Some(SafetyFilter::new(*bounds, *config)?),
+            _ => None,
+        };
+        Ok(Controller {
+            variant: *variant,
+            filter,
+            counts: PathCounts::default(),
+        })
+    }
+
+    /// The variant.
+    #[must_use]
+    pub fn variant(&self) -> &Variant {
+        &self.variant
+    }
+
+    /// `u = [v, q, r~]` at `state`.
+    ///
+    /// # Errors
+    /// The law's error; [`ControlError::RhoNotPositive`] for a bounded
+    /// variant at `rho <= 0`; the filter's error.
+    pub fn input(&mut self, state: &Spherical, g: &Gains) -> Result<[f64; 3], ControlError> {
+        if !matches!(self.variant, Variant::Nominal) && !(state.rho > 0.0) {
+            return Err(ControlError::RhoNotPositive { rho: state.rho });
+        }
+        match (&self.variant, &mut self.filter) {
+            (Variant::Saturated { .. }, Some(f)) => {
+                let out = f.filter(state, g)?;
+                match out.path {
+                    Path::Passthrough => self.counts.passthrough += 1,
+                    Path::Qp(_) => self.counts.qp += 1,
+                    Path::Fallback(_) => self.counts.fallback += 1,
+                }
+                Ok(out.u)
+            }
+            (Variant::Clipped { bounds }, _) => {
+                let n = law(state, g)?;
+                self.counts.clipped += 1;
+                Ok(clipped([n.v, n.q, n.r_tilde], bounds, state.theta))
+            }
+            _ => {
+                let n = law(state, g)?;
+                self.counts.passthrough += 1;
+                Ok([n.v, n.q, n.r_tilde])
+            }
+        }
+    }
+
+    /// The closed-loop field at `state`: `closed_loop_field` for the
+    /// nominal law, `open_loop_field(state, input(state))` otherwise.
+    ///
+    /// # Errors
+    /// As [`Controller::input`]; the open-loop field's error.
+    pub fn field(&mut self, state: &Spherical, g: &Gains) -> Result<[f64; 5], ControlError> {
+        if matches!(self.variant, Variant::Nominal) {
+            return Ok(closed_loop_field(state, g)?);
+        }
+        let u = self.input(state, g)?;
+        Ok(open_loop_field(state, u)?)
+    }
+}
+
+/// Largest excess of `u = [v, q, r~]` over the box at pitch `theta`
+/// (`v_min <= v <= v_max`, `|q| <= q_max`, `|r~ cos theta| <= r_max`,
+/// `|r~| <= r_tilde_max`); `<= 0` when inside. NaN for a non-finite `u`.
+#[must_use]
+pub fn input_excess(bounds: &Bounds, u: [f64; 3], theta: f64) -> f64 {
+    if !u.iter().all(|x| x.is_finite()) {
+        return f64::NAN;
+    }
+    let mut e = (bounds.v_min() - u[0])
+        .max(u[0] - bounds.v_max())
+        .max(u[1].abs() - bounds.q_max())
+        .max((u[2] * theta.cos()).abs() - bounds.r_max());
+    if let Some(rt) = bounds.r_tilde_max() {
+        e = e.max(u[2].abs() - rt);
+    }
+    e
+}
