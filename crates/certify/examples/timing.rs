@@ -34,6 +34,13 @@ fn main() {
                 "max bound ratio {:.9}, K estimate {:.4} (sample {}), tolerance study max |dratio| {:e}, max |dK| {:e}",
                 s.max_bound_ratio, s.k_estimate, s.k_estimate_index, s.tolerance_study.max_abs_diff, s.tolerance_study.max_k_diff
             );
+            let mut reasons = std::collections::BTreeMap::<String, usize>::new();
+            for r in &s.records {
+                if let Some(f) = &r.failure {
+                    *reasons.entry(f.reason.clone()).or_default() += 1;
+                }
+            }
+            println!("failure reasons: {reasons:?}");
             for st in &s.strata {
                 println!(
                     "  {:<15} n={:<5} fail={} bv={} conv={} stop={} settled={} med_settle={:?} max_ratio={:.6} K={:.3} peak v={:.3e} q={:.3e} r={:.3e} med_evals={} max_evals={}",

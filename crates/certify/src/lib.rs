@@ -8,13 +8,15 @@ mod sampling;
 mod variant;
 
 pub use config::{CertifyError, Config};
+/// Re-exported input box and filter configuration of nh3d-saturate.
+pub use nh3d_saturate::{Bounds, BoundsError, FilterConfig};
 pub use report::{
     register_fonts, verdict, write_report, write_report_with_figures, LinkedFigure, FIGURE_FILES,
 };
 pub use run::{
-    metric_d, rate_c, rescaled_field, run, run_sample, run_sample_variant, run_variant, Envelope, Failure, SampleRecord,
-    StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind, SPEED_LIMIT,
-    V_CONVERGED, V_MONO_TOL,
+    metric_d, rate_c, rescaled_field, run, run_sample, run_sample_variant, run_variant, Envelope,
+    Failure, SampleRecord, StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind,
+    SPEED_LIMIT, V_CONVERGED, V_MONO_TOL,
 };
 pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,
@@ -23,5 +25,3 @@ pub use variant::{
     input_excess, ControlError, Controller, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
     INPUT_TOL,
 };
-/// Re-exported input box and filter configuration of nh3d-saturate.
-pub use nh3d_saturate::{Bounds, BoundsError, FilterConfig};

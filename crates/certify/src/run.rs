@@ -7,13 +7,15 @@ use std::time::Instant;
 
 use nh3d_generated::{closed_loop_field, lyapunov, Gains, LawError, Spherical};
 use nh3d_saturate::Bounds;
-use nh3d_sim::{solve, Direction, Event, Grid, Options, SimError};
+use nh3d_sim::{solve, Direction, Event, Grid, Method, Options, SimError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{CertifyError, Config};
 use crate::sampling::{draw_sample, stratum_counts, Sample, Stratum, STRATA};
-use crate::variant::{input_excess, ControlError, Controller, PathCounts, Variant, VariantInfo, INPUT_TOL};
+use crate::variant::{
+    input_excess, ControlError, Controller, PathCounts, Variant, VariantInfo, INPUT_TOL,
+};
 
 /// Convergence level of the bounded variants: a trajectory of `saturated`
 /// or `clipped` converges when `V(t) <= V_CONVERGED` (absolute, the issue's
@@ -21,8 +23,11 @@ use crate::variant::{input_excess, ControlError, Controller, PathCounts, Variant
 /// open-loop field has `v / rho`, is not approached further).
 pub const V_CONVERGED: f64 = 1e-6;
 
-/// Relative slack of the monotonicity check `V(t_{k+1}) <= V(t_k) (1 + V_MONO_TOL)`
-/// at consecutive accepted steps.
+/// Smallest relative slack of the monotonicity check
+/// `V(t_{k+1}) <= V(t_k) (1 + tol)` at consecutive accepted steps; the slack
+/// used is `max(V_MONO_TOL, 10 rtol)`, because an increase below the
+/// integrator's own relative accuracy is integration noise, not an increase of
+/// the true V.
 pub const V_MONO_TOL: f64 = 1e-9;
 
 /// Derivative returned for a trial stage outside D in the bounded variants
@@ -47,7 +52,14 @@ pub fn rate_c(g: &[f64; 5]) -> f64 {
 
 /// The speed limit `L` of the time rescaling (see [`rescaled_field`]): the
 /// integrator sees a field whose largest component is at most `L` in size.
-pub const SPEED_LIMIT: f64 = 10.0;
+///
+/// Infinite, i.e. rescaling off (tau = t): measured, rescaling did not help the
+/// near-singular starts, which are stiff rather than merely fast; the
+/// DOP853 -> Rodas4 switch (`Method::Auto`) does (10,000 samples: 0 failures,
+/// against 965 step-budget failures with L = 10 and DOPRI5). The machinery is
+/// kept, tested (`tests/rescaled.rs`) and reported, so a finite `L` can be
+/// tried again.
+pub const SPEED_LIMIT: f64 = f64::INFINITY;
 
 fn theta_of(z: &[f64; 6]) -> [f64; 5] {
     [z[0], z[1], z[2], z[3], z[4]]
@@ -173,7 +185,7 @@ pub struct SampleRecord {
     /// Largest input excess over the box at the step ends (`<= 0`: inside).
     #[serde(default)]
     pub max_input_excess: f64,
-    /// Consecutive step-end pairs with `V(t_{k+1}) > V(t_k) (1 + V_MONO_TOL)`.
+    /// Consecutive step-end pairs with `V(t_{k+1}) > V(t_k) (1 + v_mono_tol)`.
     #[serde(default)]
     pub v_increases: u64,
     /// First time `V` increased.
@@ -419,6 +431,8 @@ struct Monitor {
     exp_bound: bool,
     bounds: Option<Bounds>,
     v_prev: f64,
+    /// Relative slack of the V monotonicity check: max(V_MONO_TOL, 10 rtol).
+    v_mono_tol: f64,
     v_increases: u64,
     first_v_increase: Option<f64>,
     max_v_increase: f64,
@@ -461,7 +475,7 @@ impl Monitor {
                     self.violation = Some((t, ratio));
                 }
                 if step_end {
-                    if v > self.v_prev * (1.0 + V_MONO_TOL) || v.is_nan() {
+                    if v > self.v_prev * (1.0 + self.v_mono_tol) || v.is_nan() {
                         self.v_increases += 1;
                         self.first_v_increase.get_or_insert(t);
                     }
@@ -627,10 +641,22 @@ pub fn run_sample_variant(
         }
     };
     rec.v0 = v0;
+    // The nominal closed loop is smooth but stiff from near-singular starts
+    // (Jacobian entries up to ~1e14 at tan zeta0 = 1000): DOP853, switching to
+    // the L-stable Rodas4 when stiffness is detected (crates/bench/examples/
+    // near_singular.rs: 19 ms instead of an exhausted step budget). The bounded
+    // variants' inputs are only piecewise smooth (QP active-set changes), where
+    // the low-order DOPRI5 is the better fit.
+    let method = if nominal {
+        Method::Auto
+    } else {
+        Method::Dopri5
+    };
     let opts = Options {
         rtol: cfg.rtol,
         atol: cfg.rtol * 1e-3,
         max_steps: cfg.max_steps,
+        method,
         ..Options::default()
     };
     let mon = RefCell::new(Monitor {
@@ -652,6 +678,7 @@ pub fn run_sample_variant(
         exp_bound: nominal,
         bounds: variant.bounds().copied(),
         v_prev: f64::INFINITY,
+        v_mono_tol: V_MONO_TOL.max(10.0 * cfg.rtol),
         v_increases: 0,
         first_v_increase: None,
         max_v_increase: f64::NEG_INFINITY,
@@ -741,17 +768,19 @@ pub fn run_sample_variant(
                         .field(&Spherical::from_array(theta_of(z)), &g)
                     {
                         Ok(f) => Ok(rescale(f, SPEED_LIMIT)),
-                        // Bounded variants: a trial stage outside D (|zeta| >=
-                        // pi/2, or rho <= 0 where the open-loop field has
-                        // v / rho) is turned into a step rejection by a large
-                        // finite derivative; a trajectory that really reaches
-                        // the boundary then ends in step-underflow (typed).
-                        Err(ControlError::Law(LawError::OutsideDomain { .. })
-                        | ControlError::RhoNotPositive { .. })
-                            if !nominal =>
-                        {
-                            Ok([STAGE_REJECT; 6])
-                        }
+                        // A trial stage outside D (|zeta| >= pi/2; rho < 0, which
+                        // the exact nominal flow never reaches since rho' is a
+                        // multiple of rho; rho <= 0 where the bounded variants'
+                        // open-loop field has v / rho) is an overshoot of the
+                        // trial step: it is turned into a step rejection by a
+                        // large finite derivative. A trajectory that really
+                        // reaches the boundary then ends in step-underflow (typed).
+                        Err(
+                            ControlError::Law(
+                                LawError::OutsideDomain { .. } | LawError::NegativeRange { .. },
+                            )
+                            | ControlError::RhoNotPositive { .. },
+                        ) => Ok([STAGE_REJECT; 6]),
                         Err(e) => Err(e),
                     }
                 },
@@ -858,8 +887,7 @@ pub fn run_sample_variant(
     rec.paths = ctl.into_inner().counts;
     let decay_at_end = (-2.0 * c * cfg.t_end).exp() * (1.0 + cfg.bound_tol);
     rec.converged = rec.failure.is_none()
-        && (rec.t_stop.is_some()
-            || (nominal && rec.final_ratio <= decay_at_end.max(cfg.v_stop)));
+        && (rec.t_stop.is_some() || (nominal && rec.final_ratio <= decay_at_end.max(cfg.v_stop)));
     (rec, env)
 }
 
@@ -1125,9 +1153,7 @@ pub fn run_variant(
                 max_field_evals: rs.iter().map(|r| r.field_evals).max().unwrap_or(0),
                 input_violations: rs.iter().filter(|r| r.input_violations > 0).count(),
                 v_increases: rs.iter().filter(|r| r.v_increases > 0).count(),
-                paths: rs
-                    .iter()
-                    .fold(PathCounts::default(), |a, r| a.add(r.paths)),
+                paths: rs.iter().fold(PathCounts::default(), |a, r| a.add(r.paths)),
             }
         })
         .collect();

@@ -3,7 +3,11 @@
 //! `tau != t`), the state at fixed physical times agrees with the unscaled
 //! integration to the integration tolerance.
 
-use nh3d_certify::{rescaled_field, SPEED_LIMIT};
+use nh3d_certify::rescaled_field;
+
+/// The rescaling is off by default (`SPEED_LIMIT` is infinite); its machinery is
+/// tested with a finite limit.
+const SPEED_LIMIT: f64 = 10.0;
 use nh3d_generated::{closed_loop_field, Gains, Spherical};
 use nh3d_sim::{solve, Direction, Event, Grid, Options};
 

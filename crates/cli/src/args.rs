@@ -73,7 +73,8 @@ mod tests {
 pub fn parse_bounds(text: &str) -> Result<nh3d_saturate::Bounds, String> {
     use nh3d_saturate::{Bounds, BoundsError};
     let d = Bounds::DEFAULT;
-    let (mut v_min, mut v_max, mut q, mut r, mut rt) = (d.v_min(), d.v_max(), d.q_max(), d.r_max(), None);
+    let (mut v_min, mut v_max, mut q, mut r, mut rt) =
+        (d.v_min(), d.v_max(), d.q_max(), d.r_max(), None);
     let mut seen: Vec<&str> = Vec::new();
     let num = |key: &str, s: &str| -> Result<f64, String> {
         let x: f64 = s
@@ -151,7 +152,10 @@ mod bounds_tests {
         let b = parse_bounds("v=0:1,q=1,r=1").unwrap();
         assert_eq!(b, nh3d_saturate::Bounds::DEFAULT);
         let b = parse_bounds("q=2, v=-0.5:3").unwrap();
-        assert_eq!((b.v_min(), b.v_max(), b.q_max(), b.r_max()), (-0.5, 3.0, 2.0, 1.0));
+        assert_eq!(
+            (b.v_min(), b.v_max(), b.q_max(), b.r_max()),
+            (-0.5, 3.0, 2.0, 1.0)
+        );
         assert!(parse_bounds("q=0").unwrap_err().contains("`q`"));
         assert!(parse_bounds("v=0.5:1").unwrap_err().contains("`v`"));
         assert!(parse_bounds("r=x").unwrap_err().contains("`r`"));
@@ -212,8 +216,8 @@ impl VariantOpts {
             VariantArg::Nominal => Ok(Variant::Nominal),
             VariantArg::Clipped => Ok(Variant::Clipped { bounds }),
             VariantArg::Saturated => {
-                let v = Variant::saturated(bounds, self.alpha)
-                    .map_err(|e| format!("--alpha: {e}"))?;
+                let v =
+                    Variant::saturated(bounds, self.alpha).map_err(|e| format!("--alpha: {e}"))?;
                 let Variant::Saturated { config, .. } = v else {
                     return Ok(v);
                 };

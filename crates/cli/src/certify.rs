@@ -6,7 +6,9 @@ use std::process::ExitCode;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use nh3d_certify::{run_variant, verdict, write_report_with_figures, Config, LinkedFigure, Summary, Variant};
+use nh3d_certify::{
+    run_variant, verdict, write_report_with_figures, Config, LinkedFigure, Summary, Variant,
+};
 
 use crate::args::{parse_gains, VariantOpts, PAPER_GAINS};
 
@@ -137,8 +139,11 @@ fn bounded_line(s: &Summary) -> String {
             st.stratum.name(),
             st.converged,
             st.count,
-            st.max_settle
-                .map_or(String::new(), |m| format!(" (median {:.2} s, max {:.2} s)", st.median_settle.unwrap_or(f64::NAN), m))
+            st.max_settle.map_or(String::new(), |m| format!(
+                " (median {:.2} s, max {:.2} s)",
+                st.median_settle.unwrap_or(f64::NAN),
+                m
+            ))
         ));
     }
     format!(

@@ -395,9 +395,8 @@ fn run_variant_one(
     let outcome = match st.rate {
         None => {
             let grid = Grid::new(0.0, st.t_end, st.dt_out).map_err(|e| e.to_string())?;
-            let field = |_t: f64, y: &[f64; 5]| {
-                ctl.borrow_mut().field(&Spherical::from_array(*y), &g)
-            };
+            let field =
+                |_t: f64, y: &[f64; 5]| ctl.borrow_mut().field(&Spherical::from_array(*y), &g);
             let res = solve(field, s0.to_array(), grid, &opts, &mut events);
             let sol = res.as_ref().map_err(ctl_msg)?;
             for (t, y) in &sol.samples {
@@ -414,17 +413,28 @@ fn run_variant_one(
             let plant_fn = |_t: f64, y: &[f64; 5], u: &[f64; 3]| {
                 law::open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([f64::NAN; 5])
             };
-            let controller = |_t: f64, y: &[f64; 5]| {
-                ctl.borrow_mut().input(&Spherical::from_array(*y), &g)
-            };
-            let res = simulate_zoh(plant_fn, controller, s0.to_array(), grid, &opts, &mut events);
+            let controller =
+                |_t: f64, y: &[f64; 5]| ctl.borrow_mut().input(&Spherical::from_array(*y), &g);
+            let res = simulate_zoh(
+                plant_fn,
+                controller,
+                s0.to_array(),
+                grid,
+                &opts,
+                &mut events,
+            );
             let sol = res.as_ref().map_err(ctl_msg)?;
             let n = sol.samples.len();
             for (k, smp) in sol.samples.iter().enumerate() {
                 if k % every != 0 && k + 1 != n {
                     continue;
                 }
-                rows.push(row_from(smp.t, &Spherical::from_array(smp.x), Some(smp.u), &g)?);
+                rows.push(row_from(
+                    smp.t,
+                    &Spherical::from_array(smp.x),
+                    Some(smp.u),
+                    &g,
+                )?);
             }
             outcome_of(sol.terminal.as_ref(), 0)
         }
@@ -738,12 +748,19 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
             s.worst_ratio
         );
         if !matches!(variant, Variant::Nominal) {
-            let b = variant.bounds().copied().unwrap_or(nh3d_certify::Bounds::DEFAULT);
+            let b = variant
+                .bounds()
+                .copied()
+                .unwrap_or(nh3d_certify::Bounds::DEFAULT);
             let excess = tr
                 .rows
                 .iter()
                 .map(|r| {
-                    let rt = if r.sph[4].cos() == 0.0 { 0.0 } else { r.u[2] / r.sph[4].cos() };
+                    let rt = if r.sph[4].cos() == 0.0 {
+                        0.0
+                    } else {
+                        r.u[2] / r.sph[4].cos()
+                    };
                     nh3d_certify::input_excess(&b, [r.u[0], r.u[1], rt], r.sph[4])
                 })
                 .fold(f64::NEG_INFINITY, f64::max);
@@ -796,7 +813,10 @@ fn describe(v: &Variant) -> String {
             i.v_max.unwrap_or(f64::NAN),
             i.q_max.unwrap_or(f64::NAN),
             i.r_max.unwrap_or(f64::NAN),
-            i.alpha.map_or(String::new(), |a| format!(", alpha {a}, kappa {}", i.kappa.unwrap_or(f64::NAN))),
+            i.alpha.map_or(String::new(), |a| format!(
+                ", alpha {a}, kappa {}",
+                i.kappa.unwrap_or(f64::NAN)
+            )),
             match (v, i.hard_beta) {
                 (Variant::Saturated { .. }, Some(b)) => format!(", hard row -kappa min(d*, {b} V)"),
                 (Variant::Saturated { .. }, None) => ", hard row -kappa d*".to_owned(),

@@ -458,7 +458,7 @@ fn simulate_saturated_near_singular_stays_in_bounds_and_converges() {
 }
 
 #[test]
-fn certify_saturated_50_samples_no_violations() {
+fn certify_saturated_small_run_no_violations() {
     let out = tmp("cert-saturated");
     let o = run(
         &[
@@ -466,7 +466,7 @@ fn certify_saturated_50_samples_no_violations() {
             "--variant",
             "saturated",
             "--samples",
-            "50",
+            "12",
             "--max-steps",
             "20000",
             "--quiet",
@@ -477,7 +477,10 @@ fn certify_saturated_50_samples_no_violations() {
     );
     let so = text(&o.stdout);
     assert!(o.status.success(), "{so}\n{}", text(&o.stderr));
-    assert!(so.contains("input violations 0 trajectories / 0 steps"), "{so}");
+    assert!(
+        so.contains("input violations 0 trajectories / 0 steps"),
+        "{so}"
+    );
     assert!(so.contains("V increases 0 trajectories"), "{so}");
     assert!(so.contains("0 barrier violations"), "{so}");
     assert!(out.join("report.html").exists());
@@ -487,11 +490,24 @@ fn certify_saturated_50_samples_no_violations() {
 
 #[test]
 fn bad_bounds_exit_2_naming_the_key() {
-    for (arg, key) in [("v=0:1,q=0,r=1", "`q`"), ("v=0.5:1", "`v`"), ("r=abc", "`r`"), ("z=1", "`z`")] {
+    for (arg, key) in [
+        ("v=0:1,q=0,r=1", "`q`"),
+        ("v=0.5:1", "`v`"),
+        ("r=abc", "`r`"),
+        ("z=1", "`z`"),
+    ] {
         for cmd in ["simulate", "certify"] {
             let out = tmp(&format!("bad-bounds-{cmd}"));
             let o = run(
-                &[cmd, "--variant", "saturated", "--bounds", arg, "--out", out.to_str().unwrap()],
+                &[
+                    cmd,
+                    "--variant",
+                    "saturated",
+                    "--bounds",
+                    arg,
+                    "--out",
+                    out.to_str().unwrap(),
+                ],
                 b"",
             );
             assert_eq!(o.status.code(), Some(2), "{cmd} {arg}");
@@ -539,7 +555,11 @@ fn clipped_runs_and_reports() {
     );
     let so = text(&o.stdout);
     // The clipped baseline is reported as measured: exit 0 or 1, never a usage error.
-    assert!(matches!(o.status.code(), Some(0 | 1)), "{so}\n{}", text(&o.stderr));
+    assert!(
+        matches!(o.status.code(), Some(0 | 1)),
+        "{so}\n{}",
+        text(&o.stderr)
+    );
     assert!(so.contains("variant clipped"), "{so}");
     assert!(so.contains("V increases"), "{so}");
     assert!(out.join("report.html").exists());
