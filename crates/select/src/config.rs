@@ -1,0 +1,630 @@
+//! The configuration file (TOML): schema, parsing and validation.
+//!
+//! Every table uses `deny_unknown_fields`: a misspelt key is an error that
+//! names the key and its line.
+
+use core::f64::consts::PI;
+
+use nh3d_certify::{Bounds, FilterConfig, Variant, DEFAULT_HARD_BETA};
+use nh3d_generated::Gains;
+use serde::{Deserialize, Serialize};
+
+use crate::SelectError;
+
+/// The whole configuration file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SelectConfig {
+    /// Actuator limits.
+    pub limits: Limits,
+    /// Region of initial conditions.
+    pub region: Region,
+    /// Requirements every start must meet.
+    pub requirements: Requirements,
+    /// Integrator settings (optional table).
+    #[serde(default)]
+    pub sim: SimSettings,
+    /// Gain search settings (optional table; used by `--search-gains`).
+    #[serde(default)]
+    pub search: SearchSettings,
+    /// The candidates (`[[candidate]]`, at least one).
+    pub candidate: Vec<CandidateSpec>,
+}
+
+/// `[limits]`: the actuator box.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    /// Minimum surge speed (m/s, `<= 0`).
+    pub v_min: f64,
+    /// Maximum surge speed (m/s, `> 0`).
+    pub v_max: f64,
+    /// Pitch-rate limit `|q|` (rad/s).
+    pub q_max: f64,
+    /// Physical yaw-rate limit `|r~ cos theta|` (rad/s).
+    pub r_max: f64,
+    /// Optional limit on the virtual yaw input `|r~|`.
+    #[serde(default)]
+    pub r_tilde_max: Option<f64>,
+}
+
+/// A closed interval `[lo, hi]`.
+pub type Range = [f64; 2];
+
+const FULL: Range = [-PI, PI];
+
+fn full() -> Range {
+    FULL
+}
+
+/// `[region]`: where the starts are drawn.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    /// Number of starts (1 ..= 100 000).
+    pub samples: usize,
+    /// Seed (ChaCha8, one stream per start).
+    pub seed: u64,
+    /// Boxes in spherical coordinates (`[[region.spherical]]`).
+    #[serde(default)]
+    pub spherical: Vec<SphericalBox>,
+    /// Boxes in Cartesian coordinates (`[[region.cartesian]]`).
+    #[serde(default)]
+    pub cartesian: Vec<CartesianBox>,
+    /// Near-singular shells `|tan zeta0| = T` (`[[region.shell]]`).
+    #[serde(default)]
+    pub shell: Vec<Shell>,
+}
+
+/// A box in spherical coordinates; `zeta` is given either directly or as
+/// `tan_zeta` (sampled uniformly in `zeta` between the arctangents).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphericalBox {
+    /// Relative share of the sample budget (> 0). Default 1.
+    #[serde(default = "one")]
+    pub weight: f64,
+    /// Range `rho` (m, `lo > 0`), sampled log-uniformly.
+    pub rho: Range,
+    /// `delta` (rad). Default `[-pi, pi]`.
+    #[serde(default = "full")]
+    pub delta: Range,
+    /// `gamma` (rad). Default `[-pi, pi]`.
+    #[serde(default = "full")]
+    pub gamma: Range,
+    /// `zeta` (rad, inside `(-pi/2, pi/2)`).
+    #[serde(default)]
+    pub zeta: Option<Range>,
+    /// `tan zeta` (alternative to `zeta`).
+    #[serde(default)]
+    pub tan_zeta: Option<Range>,
+    /// `theta` (rad). Default `[-pi, pi]`.
+    #[serde(default = "full")]
+    pub theta: Range,
+}
+
+/// A box in Cartesian coordinates (target at the origin, level); mapped
+/// with `nh3d_generated::cartesian_to_spherical` (draws on the singular
+/// axis are redrawn).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CartesianBox {
+    /// Relative share of the sample budget (> 0). Default 1.
+    #[serde(default = "one")]
+    pub weight: f64,
+    /// `x` (m).
+    pub x: Range,
+    /// `y` (m).
+    pub y: Range,
+    /// `z` (m).
+    pub z: Range,
+    /// Yaw `psi` (rad). Default `[-pi, pi]`.
+    #[serde(default = "full")]
+    pub psi: Range,
+    /// Pitch `theta` (rad). Default `[-pi, pi]`.
+    #[serde(default = "full")]
+    pub theta: Range,
+}
+
+/// Near-singular shells: `tan zeta0 = +-T` for each `T` in `tan_zeta`
+/// (round robin, random sign).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shell {
+    /// Relative share of the sample budget (> 0). Default 1.
+    #[serde(default = "one")]
+    pub weight: f64,
+    /// The values `T = |tan zeta0|` (each > 0).
+    pub tan_zeta: Vec<f64>,
+    /// Range `rho` (m, `lo > 0`), sampled log-uniformly.
+    pub rho: Range,
+    /// `delta` (rad). Default `[-pi, pi]`.
+    #[serde(default = "full")]
+    pub delta: Range,
+    /// `gamma` (rad). Default `[-pi, pi]`.
+    #[serde(default = "full")]
+    pub gamma: Range,
+    /// `theta` (rad). Default `[-pi, pi]`.
+    #[serde(default = "full")]
+    pub theta: Range,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// `[requirements]`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Requirements {
+    /// Level `eps` of the settle criterion `V(t) <= eps` (> 0).
+    pub eps: f64,
+    /// Largest admissible settle time (s, > 0): first `t` with `V <= eps`.
+    pub settle_time: f64,
+    /// Optional minimum margin from the singular set, in radians:
+    /// `pi/2 - max_t |zeta(t)|` must be at least this.
+    #[serde(default)]
+    pub min_singular_margin: Option<f64>,
+    /// Absolute tolerance of the input-limit check. Default 1e-6.
+    #[serde(default = "input_tol")]
+    pub input_tol: f64,
+    /// A candidate qualifies when at least this fraction of the starts
+    /// meets every requirement (in (0, 1]). Default 1.
+    #[serde(default = "one")]
+    pub min_fraction: f64,
+}
+
+fn input_tol() -> f64 {
+    1e-6
+}
+
+/// `[sim]`: integrator settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimSettings {
+    /// Integration horizon as a multiple of `requirements.settle_time`
+    /// (>= 1). Default 1.5.
+    #[serde(default = "t_end_factor")]
+    pub t_end_factor: f64,
+    /// Relative tolerance (in [1e-12, 1e-3]). Default 1e-6.
+    #[serde(default = "rtol")]
+    pub rtol: f64,
+    /// Attempted-step budget per trajectory (>= 100). Default 5 000.
+    #[serde(default = "max_steps")]
+    pub max_steps: u64,
+}
+
+fn t_end_factor() -> f64 {
+    1.5
+}
+fn rtol() -> f64 {
+    1e-6
+}
+fn max_steps() -> u64 {
+    5_000
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        Self {
+            t_end_factor: t_end_factor(),
+            rtol: rtol(),
+            max_steps: max_steps(),
+        }
+    }
+}
+
+/// `[search]`: settings of `--search-gains`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SearchSettings {
+    /// Smallest and largest rate `c` searched. Default `[1e-3, 10]`.
+    #[serde(default = "c_range")]
+    pub c: Range,
+    /// Bisection steps on `log c` per gain shape (1 ..= 40). Default 10.
+    #[serde(default = "bisections")]
+    pub bisections: u32,
+}
+
+fn c_range() -> Range {
+    [1e-3, 10.0]
+}
+fn bisections() -> u32 {
+    10
+}
+
+impl Default for SearchSettings {
+    fn default() -> Self {
+        Self {
+            c: c_range(),
+            bisections: bisections(),
+        }
+    }
+}
+
+/// Kind of a candidate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// The law of Theorem 1, unbounded.
+    Nominal,
+    /// The CLF-QP safety filter (nh3d-saturate) inside `[limits]`.
+    Saturated,
+    /// The nominal inputs clamped to `[limits]`.
+    Clipped,
+}
+
+/// `[[candidate]]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CandidateSpec {
+    /// Unique name (default: the kind, numbered if repeated).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// `"nominal"`, `"saturated"` or `"clipped"`.
+    pub kind: Kind,
+    /// Gains `[k1, k2, k3, k4, k5]` (each > 0). Default the paper's.
+    #[serde(default)]
+    pub gains: Option<[f64; 5]>,
+    /// Saturated only: soft decay rate `alpha` (>= 0). Default 0.1.
+    #[serde(default)]
+    pub alpha: Option<f64>,
+    /// Saturated only: hard fraction `kappa` in (0, 1). Default 0.5.
+    #[serde(default)]
+    pub kappa: Option<f64>,
+    /// Saturated only: input weights `H = [h_v, h_q, h_r]`. Default `[1, 1, 1]`.
+    #[serde(default)]
+    pub h: Option<[f64; 3]>,
+    /// Saturated only: `beta` of the hard row `-kappa min(d*, beta V)`.
+    /// Default 0.5 (nh3d_certify::DEFAULT_HARD_BETA).
+    #[serde(default)]
+    pub hard_beta: Option<f64>,
+}
+
+/// A validated candidate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Candidate {
+    /// Unique name.
+    pub name: String,
+    /// The variant (input computation).
+    pub variant: Variant,
+    /// Gains of the (underlying) nominal law.
+    pub gains: Gains,
+}
+
+impl Candidate {
+    /// `"nominal"`, `"saturated"` or `"clipped"`.
+    #[must_use]
+    pub fn kind(&self) -> &'static str {
+        self.variant.name()
+    }
+
+    /// A one-line description of its parameters.
+    #[must_use]
+    pub fn describe(&self) -> String {
+        let g = &self.gains;
+        let gs = format!("k = ({}, {}, {}, {}, {})", g.k1, g.k2, g.k3, g.k4, g.k5);
+        match &self.variant {
+            Variant::Saturated { config, .. } => format!(
+                "CLF-QP alpha {}, kappa {}, H {:?}, hard beta {}, {gs}",
+                config.alpha(),
+                config.kappa(),
+                config.h(),
+                config
+                    .hard_beta()
+                    .map_or_else(|| "none".to_owned(), |b| b.to_string())
+            ),
+            Variant::Clipped { .. } => format!("nominal clamped to the box, {gs}"),
+            Variant::Nominal => format!("law of Theorem 1, {gs}"),
+        }
+    }
+}
+
+/// 1-based line of byte `offset` in `text`.
+#[must_use]
+pub fn line_of(text: &str, offset: usize) -> usize {
+    text.as_bytes()[..offset.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+/// Best-effort line of a key `key = ...` (first occurrence at the start
+/// of a line, after the table header `table` if given).
+fn line_of_key(text: &str, table: Option<&str>, key: &str) -> Option<usize> {
+    let mut in_table = table.is_none();
+    for (i, line) in text.lines().enumerate() {
+        let l = line.trim_start();
+        if let Some(t) = table {
+            if l.starts_with('[') {
+                let h = l.trim_matches(|c| c == '[' || c == ']' || c == ' ');
+                in_table = h == t || h.starts_with(&format!("{t}."));
+                continue;
+            }
+        }
+        if in_table {
+            if let Some(rest) = l.strip_prefix(key) {
+                if rest.trim_start().starts_with('=') {
+                    return Some(i + 1);
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Parses a configuration (TOML text) and validates it.
+///
+/// # Errors
+/// [`SelectError::Config`] with the 1-based line and the parser's message
+/// (an unknown key is named: "unknown field `x`, expected one of ...");
+/// [`SelectError::Invalid`] for a value outside its documented range.
+pub fn parse(text: &str) -> Result<SelectConfig, SelectError> {
+    let cfg: SelectConfig = toml::from_str(text).map_err(|e| SelectError::Config {
+        line: e.span().map(|s| line_of(text, s.start)),
+        message: e.message().trim().to_owned(),
+    })?;
+    cfg.validate(text)?;
+    Ok(cfg)
+}
+
+fn invalid(text: &str, table: Option<&str>, key: &str, message: String) -> SelectError {
+    SelectError::Invalid {
+        line: line_of_key(text, table, key.rsplit('.').next().unwrap_or(key)),
+        key: key.to_owned(),
+        message,
+    }
+}
+
+fn range_ok(r: Range) -> bool {
+    r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]
+}
+
+impl SelectConfig {
+    /// Checks every value; `text` (the file) is used only to find lines.
+    ///
+    /// # Errors
+    /// [`SelectError::Invalid`] naming the key.
+    pub fn validate(&self, text: &str) -> Result<(), SelectError> {
+        self.bounds().map_err(|e| {
+            invalid(text, Some("limits"), "limits", format!("{e}"))
+        })?;
+        let r = &self.region;
+        let reg = Some("region");
+        if r.samples == 0 || r.samples > 100_000 {
+            return Err(invalid(text, reg, "region.samples", "must be in 1 ..= 100000".into()));
+        }
+        if r.spherical.is_empty() && r.cartesian.is_empty() && r.shell.is_empty() {
+            return Err(invalid(
+                text,
+                reg,
+                "region",
+                "needs at least one [[region.spherical]], [[region.cartesian]] or [[region.shell]]"
+                    .into(),
+            ));
+        }
+        let bad_range = |key: &str, rr: Range| -> Result<(), SelectError> {
+            if range_ok(rr) {
+                Ok(())
+            } else {
+                Err(invalid(text, reg, key, format!("{rr:?} must be finite with lo <= hi")))
+            }
+        };
+        let weight = |key: &str, w: f64| -> Result<(), SelectError> {
+            if w.is_finite() && w > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(text, reg, key, format!("{w} must be finite and > 0")))
+            }
+        };
+        let rho = |key: &str, rr: Range| -> Result<(), SelectError> {
+            bad_range(key, rr)?;
+            if rr[0] > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(text, reg, key, format!("{rr:?}: rho must be > 0")))
+            }
+        };
+        for b in &r.spherical {
+            weight("region.spherical.weight", b.weight)?;
+            rho("region.spherical.rho", b.rho)?;
+            bad_range("region.spherical.delta", b.delta)?;
+            bad_range("region.spherical.gamma", b.gamma)?;
+            bad_range("region.spherical.theta", b.theta)?;
+            match (b.zeta, b.tan_zeta) {
+                (Some(z), None) => {
+                    bad_range("region.spherical.zeta", z)?;
+                    if z[0] <= -PI / 2.0 || z[1] >= PI / 2.0 {
+                        return Err(invalid(
+                            text,
+                            reg,
+                            "region.spherical.zeta",
+                            format!("{z:?} must lie inside (-pi/2, pi/2)"),
+                        ));
+                    }
+                }
+                (None, Some(t)) => bad_range("region.spherical.tan_zeta", t)?,
+                _ => {
+                    return Err(invalid(
+                        text,
+                        reg,
+                        "region.spherical",
+                        "give exactly one of `zeta` and `tan_zeta`".into(),
+                    ))
+                }
+            }
+        }
+        for b in &r.cartesian {
+            weight("region.cartesian.weight", b.weight)?;
+            for (k, rr) in [("x", b.x), ("y", b.y), ("z", b.z), ("psi", b.psi), ("theta", b.theta)] {
+                bad_range(&format!("region.cartesian.{k}"), rr)?;
+            }
+            if b.x[0] == 0.0 && b.x[1] == 0.0 && b.y[0] == 0.0 && b.y[1] == 0.0 {
+                return Err(invalid(
+                    text,
+                    reg,
+                    "region.cartesian",
+                    "x = y = 0 is the singular vertical axis through the target".into(),
+                ));
+            }
+        }
+        for s in &r.shell {
+            weight("region.shell.weight", s.weight)?;
+            rho("region.shell.rho", s.rho)?;
+            bad_range("region.shell.delta", s.delta)?;
+            bad_range("region.shell.gamma", s.gamma)?;
+            bad_range("region.shell.theta", s.theta)?;
+            if s.tan_zeta.is_empty() || !s.tan_zeta.iter().all(|t| t.is_finite() && *t > 0.0) {
+                return Err(invalid(
+                    text,
+                    reg,
+                    "region.shell.tan_zeta",
+                    "needs at least one value, each finite and > 0".into(),
+                ));
+            }
+        }
+        let q = &self.requirements;
+        let req = Some("requirements");
+        if !(q.eps.is_finite() && q.eps > 0.0) {
+            return Err(invalid(text, req, "requirements.eps", "must be finite and > 0".into()));
+        }
+        if !(q.settle_time.is_finite() && q.settle_time > 0.0 && q.settle_time <= 1e5) {
+            return Err(invalid(
+                text,
+                req,
+                "requirements.settle_time",
+                "must be finite, > 0 and <= 1e5".into(),
+            ));
+        }
+        if let Some(m) = q.min_singular_margin {
+            if !(m.is_finite() && (0.0..PI / 2.0).contains(&m)) {
+                return Err(invalid(
+                    text,
+                    req,
+                    "requirements.min_singular_margin",
+                    "must be in [0, pi/2) (radians)".into(),
+                ));
+            }
+        }
+        if !(q.input_tol.is_finite() && q.input_tol >= 0.0) {
+            return Err(invalid(text, req, "requirements.input_tol", "must be finite and >= 0".into()));
+        }
+        if !(q.min_fraction > 0.0 && q.min_fraction <= 1.0) {
+            return Err(invalid(text, req, "requirements.min_fraction", "must be in (0, 1]".into()));
+        }
+        let s = &self.sim;
+        let sim = Some("sim");
+        if !(s.t_end_factor.is_finite() && s.t_end_factor >= 1.0) {
+            return Err(invalid(text, sim, "sim.t_end_factor", "must be finite and >= 1".into()));
+        }
+        if !(1e-12..=1e-3).contains(&s.rtol) {
+            return Err(invalid(text, sim, "sim.rtol", "must be in [1e-12, 1e-3]".into()));
+        }
+        if s.max_steps < 100 {
+            return Err(invalid(text, sim, "sim.max_steps", "must be at least 100".into()));
+        }
+        let se = &self.search;
+        if !(range_ok(se.c) && se.c[0] > 0.0) {
+            return Err(invalid(text, Some("search"), "search.c", "must be finite with 0 < lo <= hi".into()));
+        }
+        if !(1..=40).contains(&se.bisections) {
+            return Err(invalid(text, Some("search"), "search.bisections", "must be in 1 ..= 40".into()));
+        }
+        if self.candidate.is_empty() {
+            return Err(invalid(text, None, "candidate", "at least one [[candidate]] is needed".into()));
+        }
+        self.candidates(text).map(|_| ())
+    }
+
+    /// The validated input box.
+    ///
+    /// # Errors
+    /// The box's error.
+    pub fn bounds(&self) -> Result<Bounds, nh3d_certify::BoundsError> {
+        let l = &self.limits;
+        Bounds::new(l.v_min, l.v_max, l.q_max, l.r_max, l.r_tilde_max)
+    }
+
+    /// The candidates, validated and uniquely named.
+    ///
+    /// # Errors
+    /// [`SelectError::Invalid`] naming the key.
+    pub fn candidates(&self, text: &str) -> Result<Vec<Candidate>, SelectError> {
+        let bounds = self.bounds().map_err(|e| invalid(text, Some("limits"), "limits", format!("{e}")))?;
+        let cand = Some("candidate");
+        let mut out: Vec<Candidate> = Vec::new();
+        for (i, c) in self.candidate.iter().enumerate() {
+            let key = |k: &str| format!("candidate[{i}].{k}");
+            let g = c.gains.unwrap_or([0.6, 0.5, 0.25, 1.0, 0.5]);
+            let gains = Gains::new(g[0], g[1], g[2], g[3], g[4])
+                .map_err(|e| invalid(text, cand, &key("gains"), e.to_string()))?;
+            let variant = match c.kind {
+                Kind::Saturated => {
+                    let d = FilterConfig::DEFAULT;
+                    let cfg = FilterConfig::new(
+                        c.alpha.unwrap_or(d.alpha()),
+                        c.kappa.unwrap_or(d.kappa()),
+                        c.h.unwrap_or(d.h()),
+                        d.slack_penalty(),
+                        d.max_iter(),
+                    )
+                    .and_then(|f| f.with_hard_beta(Some(c.hard_beta.unwrap_or(DEFAULT_HARD_BETA))))
+                    .map_err(|e| invalid(text, cand, &key("alpha"), e.to_string()))?;
+                    Variant::Saturated { bounds, config: cfg }
+                }
+                Kind::Nominal | Kind::Clipped => {
+                    for (k, set) in [
+                        ("alpha", c.alpha.is_some()),
+                        ("kappa", c.kappa.is_some()),
+                        ("h", c.h.is_some()),
+                        ("hard_beta", c.hard_beta.is_some()),
+                    ] {
+                        if set {
+                            return Err(invalid(
+                                text,
+                                cand,
+                                k,
+                                format!(
+                                    "`{}` applies only to kind = \"saturated\" (candidate {i} is {:?})",
+                                    k, c.kind
+                                ),
+                            ));
+                        }
+                    }
+                    if c.kind == Kind::Nominal {
+                        Variant::Nominal
+                    } else {
+                        Variant::Clipped { bounds }
+                    }
+                }
+            };
+            let name = c.name.clone().unwrap_or_else(|| {
+                let base = variant.name();
+                let n = self.candidate[..i]
+                    .iter()
+                    .filter(|o| o.name.is_none() && o.kind == c.kind)
+                    .count();
+                if n == 0 {
+                    base.to_owned()
+                } else {
+                    format!("{base}-{}", n + 1)
+                }
+            });
+            if name.is_empty() || name.len() > 64 {
+                return Err(invalid(text, cand, "name", "must be 1 to 64 characters".into()));
+            }
+            if out.iter().any(|o| o.name == name) {
+                return Err(invalid(text, cand, "name", format!("duplicate candidate name {name:?}")));
+            }
+            out.push(Candidate { name, variant, gains });
+        }
+        Ok(out)
+    }
+
+    /// Integration horizon `settle_time * t_end_factor`.
+    #[must_use]
+    pub fn t_end(&self) -> f64 {
+        self.requirements.settle_time * self.sim.t_end_factor
+    }
+}

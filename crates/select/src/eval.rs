@@ -1,0 +1,389 @@
+//! One candidate on one start: integration and the measured quantities.
+
+use core::cell::RefCell;
+use core::f64::consts::FRAC_PI_2;
+
+use nh3d_certify::{Bounds, ControlError, Controller};
+use nh3d_generated::{lyapunov, Gains, LawError, Spherical};
+use nh3d_sim::{Integrator, Method, Options, SimError};
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Candidate, Limits, SelectConfig};
+use crate::scenario::Start;
+
+/// A requirement a start can fail.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Requirement {
+    /// The trajectory could not be integrated (a typed error: outside D,
+    /// singular axis, step budget, step-size underflow, ...).
+    Integration,
+    /// `V <= eps` not reached by `settle_time`.
+    SettleTime,
+    /// An input outside the limits at some step end.
+    InputLimits,
+    /// `pi/2 - max |zeta|` below `min_singular_margin`.
+    SingularMargin,
+}
+
+impl Requirement {
+    /// All, in report order.
+    pub const ALL: [Requirement; 4] = [
+        Requirement::Integration,
+        Requirement::SettleTime,
+        Requirement::InputLimits,
+        Requirement::SingularMargin,
+    ];
+
+    /// Kebab-case name.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Requirement::Integration => "integration",
+            Requirement::SettleTime => "settle-time",
+            Requirement::InputLimits => "input-limits",
+            Requirement::SingularMargin => "singular-margin",
+        }
+    }
+}
+
+/// What one trajectory measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Trajectory {
+    /// Start index.
+    pub index: usize,
+    /// Initial state.
+    pub ic: [f64; 5],
+    /// `V(0)`.
+    pub v0: f64,
+    /// First `t` with `V(t) <= eps` (`None`: not reached before the end).
+    pub settle: Option<f64>,
+    /// Last time reached.
+    pub t_final: f64,
+    /// Smallest and largest surge speed `v` seen.
+    pub v_range: [f64; 2],
+    /// Peak `|q|`.
+    pub peak_q: f64,
+    /// Peak physical yaw rate `|r~ cos theta|`.
+    pub peak_r: f64,
+    /// Peak `|r~|`.
+    pub peak_r_tilde: f64,
+    /// Largest input excess over the limits, each component relative to
+    /// its limit (`> 0`: outside; `<= 0`: inside, the margin).
+    pub max_excess: f64,
+    /// Step ends with an input outside the limits (beyond `input_tol`).
+    pub bound_violations: u64,
+    /// Largest relative increase `(V_{k+1} - V_k) / V_k` between
+    /// consecutive step ends (negative if V always decreased).
+    pub max_v_increase: f64,
+    /// `pi/2 - max_t |zeta(t)|` (radians).
+    pub singular_margin: f64,
+    /// Integration failure: `(reason, message)`.
+    pub failure: Option<(String, String)>,
+    /// Field evaluations.
+    pub field_evals: u64,
+    /// Failed requirements.
+    pub failed: Vec<Requirement>,
+}
+
+/// Relative input excess of `u = [v, q, r~]` at pitch `theta`.
+#[must_use]
+pub fn excess(l: &Limits, u: [f64; 3], theta: f64) -> f64 {
+    let span = (l.v_max - l.v_min).max(f64::MIN_POSITIVE);
+    let mut e = ((u[0] - l.v_max) / span)
+        .max((l.v_min - u[0]) / span)
+        .max((u[1].abs() - l.q_max) / l.q_max)
+        .max(((u[2] * theta.cos()).abs() - l.r_max) / l.r_max);
+    if let Some(rt) = l.r_tilde_max {
+        e = e.max((u[2].abs() - rt) / rt);
+    }
+    if e.is_nan() {
+        f64::INFINITY
+    } else {
+        e
+    }
+}
+
+fn abs_excess(l: &Limits, u: [f64; 3], theta: f64) -> f64 {
+    let mut e = (u[0] - l.v_max)
+        .max(l.v_min - u[0])
+        .max(u[1].abs() - l.q_max)
+        .max((u[2] * theta.cos()).abs() - l.r_max);
+    if let Some(rt) = l.r_tilde_max {
+        e = e.max(u[2].abs() - rt);
+    }
+    e
+}
+
+fn sim_reason<E>(e: &SimError<E>) -> &'static str {
+    match e {
+        SimError::Invalid(_) => "invalid",
+        SimError::StepSizeUnderflow { .. } => "step-size-underflow",
+        SimError::TooManySteps { .. } => "too-many-steps",
+        SimError::NonFiniteState { .. } => "non-finite-state",
+        SimError::NonFiniteInput { .. } => "non-finite-input",
+        SimError::Field { .. } => "field",
+    }
+}
+
+/// Settings of one evaluation.
+#[derive(Debug, Clone, Copy)]
+pub struct EvalSettings {
+    /// `V` level.
+    pub eps: f64,
+    /// Settle-time requirement.
+    pub settle_time: f64,
+    /// Integration horizon.
+    pub t_end: f64,
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Step budget.
+    pub max_steps: u64,
+    /// Input tolerance.
+    pub input_tol: f64,
+    /// Singular-margin requirement.
+    pub min_margin: Option<f64>,
+    /// Stop at the first input-limit violation (gain search).
+    pub stop_on_violation: bool,
+    /// Method of the nominal law (default `Method::Auto`).
+    pub method_nominal: Method,
+    /// Method of the bounded candidates (default `Method::Dopri5`).
+    pub method_bounded: Method,
+}
+
+impl EvalSettings {
+    /// From the configuration.
+    #[must_use]
+    pub fn of(cfg: &SelectConfig) -> Self {
+        Self {
+            eps: cfg.requirements.eps,
+            settle_time: cfg.requirements.settle_time,
+            t_end: cfg.t_end(),
+            rtol: cfg.sim.rtol,
+            max_steps: cfg.sim.max_steps,
+            input_tol: cfg.requirements.input_tol,
+            min_margin: cfg.requirements.min_singular_margin,
+            stop_on_violation: false,
+            method_nominal: Method::Auto,
+            method_bounded: Method::Dopri5,
+        }
+    }
+}
+
+struct Monitor<'a> {
+    limits: &'a Limits,
+    tol: f64,
+    v_range: [f64; 2],
+    peak_q: f64,
+    peak_r: f64,
+    peak_rt: f64,
+    max_excess: f64,
+    violations: u64,
+    max_abs_zeta: f64,
+}
+
+impl Monitor<'_> {
+    fn input(&mut self, u: [f64; 3], theta: f64) {
+        self.v_range[0] = self.v_range[0].min(u[0]);
+        self.v_range[1] = self.v_range[1].max(u[0]);
+        self.peak_q = self.peak_q.max(u[1].abs());
+        self.peak_r = self.peak_r.max((u[2] * theta.cos()).abs());
+        self.peak_rt = self.peak_rt.max(u[2].abs());
+        self.max_excess = self.max_excess.max(excess(self.limits, u, theta));
+        let a = abs_excess(self.limits, u, theta);
+        if a.is_nan() || a > self.tol {
+            self.violations += 1;
+        }
+    }
+}
+
+/// Integrates `cand` from `start` and measures everything.
+///
+/// The nominal law runs on `closed_loop_field`, the bounded candidates on
+/// `open_loop_field` with their input recomputed at every field evaluation
+/// (nh3d_certify::Controller), all with `Method::Auto` (DOP853, switching
+/// to RODAS when stiff). A trial stage outside D (`|zeta| >= pi/2`, or
+/// `rho <= 0` for the open-loop field) is rejected (non-finite derivative)
+/// so that the step is shrunk; a trajectory that really reaches the
+/// boundary ends in a typed integrator error. Inputs, `V` and `zeta` are
+/// checked at every accepted step end (and at `t = 0`); the run stops at
+/// the first `V <= eps` (located by bisection on the dense output) or at
+/// `t_end`.
+#[must_use]
+pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettings) -> Trajectory {
+    let g: Gains = cand.gains;
+    let mut tr = Trajectory {
+        index: start.index,
+        ic: start.ic,
+        v0: f64::NAN,
+        settle: None,
+        t_final: 0.0,
+        v_range: [f64::INFINITY, f64::NEG_INFINITY],
+        peak_q: 0.0,
+        peak_r: 0.0,
+        peak_r_tilde: 0.0,
+        max_excess: f64::NEG_INFINITY,
+        bound_violations: 0,
+        max_v_increase: f64::NEG_INFINITY,
+        singular_margin: FRAC_PI_2 - start.ic[3].abs(),
+        failure: None,
+        field_evals: 0,
+        failed: Vec::new(),
+    };
+    let mut mon = Monitor {
+        limits,
+        tol: s.input_tol,
+        v_range: tr.v_range,
+        peak_q: 0.0,
+        peak_r: 0.0,
+        peak_rt: 0.0,
+        max_excess: f64::NEG_INFINITY,
+        violations: 0,
+        max_abs_zeta: start.ic[3].abs(),
+    };
+    let result = integrate(cand, &g, start, s, &mut mon, &mut tr);
+    if let Err((reason, message)) = result {
+        tr.failure = Some((reason, message));
+    }
+    tr.v_range = mon.v_range;
+    tr.peak_q = mon.peak_q;
+    tr.peak_r = mon.peak_r;
+    tr.peak_r_tilde = mon.peak_rt;
+    tr.max_excess = mon.max_excess;
+    tr.bound_violations = mon.violations;
+    tr.singular_margin = FRAC_PI_2 - mon.max_abs_zeta;
+    if tr.failure.is_some() {
+        tr.failed.push(Requirement::Integration);
+    }
+    if tr.settle.is_none_or(|t| t > s.settle_time) {
+        tr.failed.push(Requirement::SettleTime);
+    }
+    if tr.bound_violations > 0 {
+        tr.failed.push(Requirement::InputLimits);
+    }
+    if let Some(m) = s.min_margin {
+        if tr.singular_margin < m {
+            tr.failed.push(Requirement::SingularMargin);
+        }
+    }
+    tr
+}
+
+fn integrate(
+    cand: &Candidate,
+    g: &Gains,
+    start: &Start,
+    s: &EvalSettings,
+    mon: &mut Monitor<'_>,
+    tr: &mut Trajectory,
+) -> Result<(), (String, String)> {
+    let ctl = RefCell::new(
+        Controller::new(&cand.variant).map_err(|e| (e.kind(), e.to_string()))?,
+    );
+    let s0 = Spherical::from_array(start.ic);
+    let v0 = lyapunov(&s0, g).map_err(|e| (format!("law:{}", e.kind()), e.to_string()))?;
+    tr.v0 = v0;
+    let u0 = ctl
+        .borrow_mut()
+        .input(&s0, g)
+        .map_err(|e| (e.kind(), e.to_string()))?;
+    mon.input(u0, s0.theta);
+    if v0 <= s.eps {
+        tr.settle = Some(0.0);
+        return Ok(());
+    }
+    if s.stop_on_violation && mon.violations > 0 {
+        return Err(("input-limits".into(), "input outside the limits at t = 0".into()));
+    }
+    let opts = Options {
+        rtol: s.rtol,
+        atol: s.rtol * 1e-3,
+        max_steps: s.max_steps,
+        method: if matches!(cand.variant, nh3d_certify::Variant::Nominal) {
+            s.method_nominal
+        } else {
+            s.method_bounded
+        },
+        ..Options::default()
+    };
+    let mut field = |_t: f64, y: &[f64; 5]| -> Result<[f64; 5], ControlError> {
+        match ctl.borrow_mut().field(&Spherical::from_array(*y), g) {
+            Ok(f) => Ok(f),
+            // A trial stage outside D: force a rejection (non-finite).
+            Err(
+                ControlError::Law(
+                    LawError::OutsideDomain { .. }
+                    | LawError::NonFinite { .. }
+                    | LawError::NegativeRange { .. }
+                    | LawError::NonFiniteOutput { .. },
+                )
+                | ControlError::RhoNotPositive { .. },
+            ) => Ok([f64::NAN; 5]),
+            Err(e) => Err(e),
+        }
+    };
+    let fail = |e: SimError<ControlError>| (sim_reason(&e).to_owned(), e.to_string());
+    let mut integ = Integrator::new(0.0, start.ic, &opts).map_err(fail)?;
+    integ.start(&mut field, s.t_end).map_err(fail)?;
+    let mut v_prev = v0;
+    let res = loop {
+        if integ.t() >= s.t_end {
+            break Ok(());
+        }
+        if let Err(e) = integ.step(&mut field, s.t_end) {
+            break Err(fail(e));
+        }
+        let (t, y) = (integ.t(), *integ.y());
+        tr.t_final = t;
+        let st = Spherical::from_array(y);
+        mon.max_abs_zeta = mon.max_abs_zeta.max(y[3].abs());
+        match ctl.borrow_mut().input(&st, g) {
+            Ok(u) => mon.input(u, st.theta),
+            Err(e) => break Err((e.kind(), format!("{e} at t = {t:e}"))),
+        }
+        if s.stop_on_violation && mon.violations > 0 {
+            break Err(("input-limits".into(), format!("input outside the limits at t = {t:e}")));
+        }
+        let v = match lyapunov(&st, g) {
+            Ok(v) => v,
+            Err(e) => break Err((format!("law:{}", e.kind()), format!("{e} at t = {t:e}"))),
+        };
+        if v_prev > 0.0 {
+            tr.max_v_increase = tr.max_v_increase.max((v - v_prev) / v_prev);
+        }
+        if v <= s.eps {
+            // Locate the crossing on the dense output.
+            if let Err(e) = integ.prepare_dense(&mut field) {
+                break Err(fail(e));
+            }
+            let (mut a, mut b) = (integ.t_prev(), t);
+            for _ in 0..60 {
+                let m = 0.5 * (a + b);
+                let vm = lyapunov(&Spherical::from_array(integ.dense(m)), g).unwrap_or(f64::NAN);
+                if vm <= s.eps {
+                    b = m;
+                } else {
+                    a = m;
+                }
+                if b - a <= 1e-12 * b.max(1.0) {
+                    break;
+                }
+            }
+            tr.settle = Some(b);
+            break Ok(());
+        }
+        v_prev = v;
+    };
+    tr.field_evals = integ.stats().field_evals;
+    res
+}
+
+/// `Bounds` of the limits (for the replay command).
+#[must_use]
+pub fn bounds_arg(b: &Bounds) -> String {
+    let mut s = format!("v={}:{},q={},r={}", b.v_min(), b.v_max(), b.q_max(), b.r_max());
+    if let Some(rt) = b.r_tilde_max() {
+        s.push_str(&format!(",rt={rt}"));
+    }
+    s
+}

@@ -1,0 +1,636 @@
+//! Aggregation per candidate, ranking, recommendation, tables and the Pareto plot.
+
+use core::fmt::Write as _;
+
+use nh3d_certify::{rate_c, Variant};
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{Candidate, Limits, Requirements, SelectConfig};
+use crate::eval::{bounds_arg, Requirement, Trajectory};
+use crate::search::SearchResult;
+use crate::SelectError;
+
+/// The worst start for one failed requirement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct WorstCase {
+    /// Start index.
+    pub index: usize,
+    /// Initial spherical state `[rho, delta, gamma, zeta, theta]`.
+    pub ic: [f64; 5],
+    /// The measured value (settle time, relative input excess, margin; NaN
+    /// serialised as null).
+    pub value: Option<f64>,
+    /// What happened.
+    pub detail: String,
+    /// `nh3d simulate ...` that replays it.
+    pub replay: String,
+}
+
+/// One requirement a candidate failed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RequirementFailure {
+    /// The requirement.
+    pub requirement: Requirement,
+    /// Starts that failed it.
+    pub starts: usize,
+    /// The worst of them.
+    pub worst: WorstCase,
+}
+
+/// Per-candidate statistics over the scenario set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CandidateResult {
+    /// Rank (1 = best), set by [`rank`].
+    pub rank: usize,
+    /// Name.
+    pub name: String,
+    /// `"nominal"`, `"saturated"` or `"clipped"`.
+    pub kind: String,
+    /// Parameters.
+    pub description: String,
+    /// Gains of the (underlying) nominal law.
+    pub gains: [f64; 5],
+    /// Proved decay rate `c = min{k1, k1 k2, k1 k3, k4, k5}` of the nominal law.
+    pub rate_c: f64,
+    /// Meets the requirements on at least `min_fraction` of the starts.
+    pub qualifies: bool,
+    /// Starts meeting every requirement.
+    pub passed: usize,
+    /// Starts.
+    pub total: usize,
+    /// `passed / total`.
+    pub fraction: f64,
+    /// Starts that reached `V <= eps` (at any time before `t_end`).
+    pub settled: usize,
+    /// Largest settle time; `None` if some start did not settle before `t_end`.
+    pub worst_settle: Option<f64>,
+    /// Largest settle time among the starts that settled.
+    pub worst_settle_reached: Option<f64>,
+    /// Median settle time over all starts (unsettled count as infinite;
+    /// `None` if the median is one of them).
+    pub median_settle: Option<f64>,
+    /// Smallest and largest surge speed `v`.
+    pub v_range: [f64; 2],
+    /// Peak `|q|`.
+    pub peak_q: f64,
+    /// Peak `|r~ cos theta|`.
+    pub peak_r: f64,
+    /// Peak input relative to the limits: the largest of `v / v_max`,
+    /// `v / v_min` (if `v_min < 0`), `|q| / q_max`, `|r| / r_max` (1 = at a limit).
+    pub peak_usage: f64,
+    /// Largest relative input excess over the limits (`<= 0`: inside).
+    pub max_excess: f64,
+    /// Step ends with an input outside the limits (all starts).
+    pub bound_violations: u64,
+    /// Starts with at least one.
+    pub starts_with_violations: usize,
+    /// Largest relative `V` increase between step ends (`<= 0`: monotone).
+    pub worst_v_increase: f64,
+    /// Smallest `pi/2 - max |zeta|` (radians).
+    pub min_singular_margin: f64,
+    /// Trajectories that failed to integrate.
+    pub integration_failures: usize,
+    /// Field evaluations (all starts).
+    pub field_evals: u64,
+    /// Not dominated in (worst settle time, peak usage).
+    pub pareto: bool,
+    /// The requirements failed, with the worst start for each.
+    pub failures: Vec<RequirementFailure>,
+}
+
+/// The selection result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Ranking {
+    /// Starts.
+    pub samples: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Limits.
+    pub limits: Limits,
+    /// Requirements.
+    pub requirements: Requirements,
+    /// Integration horizon.
+    pub t_end: f64,
+    /// Candidates, best first.
+    pub candidates: Vec<CandidateResult>,
+    /// The recommendation.
+    pub recommendation: Recommendation,
+}
+
+/// The recommendation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Recommendation {
+    /// The winner (`None`: no candidate qualifies).
+    pub winner: Option<String>,
+    /// Why it won, and why each other candidate lost (with replays).
+    pub text: String,
+}
+
+fn finite(x: f64) -> Option<f64> {
+    x.is_finite().then_some(x)
+}
+
+fn fmt_ic(ic: &[f64; 5]) -> String {
+    format!("sph:{},{},{},{},{}", ic[0], ic[1], ic[2], ic[3], ic[4])
+}
+
+/// `nh3d simulate` command replaying `ic` with candidate `cand`.
+fn replay(cand: &Candidate, ic: &[f64; 5], t_end: f64) -> String {
+    let g = &cand.gains;
+    let mut s = format!(
+        "nh3d simulate --ic {} --gains {},{},{},{},{} --t-end {}",
+        fmt_ic(ic),
+        g.k1,
+        g.k2,
+        g.k3,
+        g.k4,
+        g.k5,
+        t_end
+    );
+    match &cand.variant {
+        Variant::Nominal => {}
+        Variant::Clipped { bounds } => {
+            let _ = write!(s, " --variant clipped --bounds {}", bounds_arg(bounds));
+        }
+        Variant::Saturated { bounds, config } => {
+            let _ = write!(
+                s,
+                " --variant saturated --bounds {} --alpha {} --hard-beta {}",
+                bounds_arg(bounds),
+                config.alpha(),
+                config
+                    .hard_beta()
+                    .map_or_else(|| "none".to_owned(), |b| b.to_string())
+            );
+            let d = nh3d_certify::FilterConfig::DEFAULT;
+            if config.kappa() != d.kappa() || config.h() != d.h() {
+                let _ = write!(
+                    s,
+                    "  # note: kappa {} / H {:?} are not options of nh3d simulate",
+                    config.kappa(),
+                    config.h()
+                );
+            }
+        }
+    }
+    s
+}
+
+fn usage(l: &Limits, t: &Trajectory) -> f64 {
+    let mut u = (t.v_range[1] / l.v_max).max(t.peak_q / l.q_max).max(t.peak_r / l.r_max);
+    if l.v_min < 0.0 {
+        u = u.max(t.v_range[0] / l.v_min);
+    } else if t.v_range[0] < 0.0 {
+        // Reversing with v_min = 0: relative to the speed range.
+        u = u.max(1.0 + (-t.v_range[0]) / l.v_max);
+    }
+    u
+}
+
+/// Aggregates the trajectories of one candidate (in start order).
+#[must_use]
+pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> CandidateResult {
+    let l = &cfg.limits;
+    let total = trajs.len();
+    let passed = trajs.iter().filter(|t| t.failed.is_empty()).count();
+    let fraction = passed as f64 / total.max(1) as f64;
+    let mut settles: Vec<f64> = trajs
+        .iter()
+        .map(|t| t.settle.unwrap_or(f64::INFINITY))
+        .collect();
+    settles.sort_by(f64::total_cmp);
+    let settled = settles.iter().filter(|x| x.is_finite()).count();
+    let worst_settle = settles.last().copied().and_then(finite);
+    let worst_settle_reached = settles.iter().rev().copied().find(|x| x.is_finite());
+    let median_settle = if total == 0 {
+        None
+    } else if total % 2 == 1 {
+        finite(settles[total / 2])
+    } else {
+        finite(0.5 * (settles[total / 2 - 1] + settles[total / 2]))
+    };
+    let fold = |f: &dyn Fn(&Trajectory) -> f64| trajs.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+    let v_range = [
+        trajs.iter().map(|t| t.v_range[0]).fold(f64::INFINITY, f64::min),
+        fold(&|t| t.v_range[1]),
+    ];
+    let g = cand.gains;
+    let gains = [g.k1, g.k2, g.k3, g.k4, g.k5];
+    let mut failures = Vec::new();
+    for req in Requirement::ALL {
+        let failing: Vec<&Trajectory> = trajs.iter().filter(|t| t.failed.contains(&req)).collect();
+        if failing.is_empty() {
+            continue;
+        }
+        let key = |t: &Trajectory| -> f64 {
+            match req {
+                Requirement::Integration => -(t.index as f64),
+                Requirement::SettleTime => t.settle.unwrap_or(f64::INFINITY),
+                Requirement::InputLimits => t.max_excess,
+                Requirement::SingularMargin => -t.singular_margin,
+            }
+        };
+        // Worst first; ties by index (deterministic).
+        let w = failing
+            .iter()
+            .copied()
+            .reduce(|a, b| if key(b) > key(a) { b } else { a })
+            .unwrap_or(failing[0]);
+        let (value, detail) = match req {
+            Requirement::Integration => {
+                let (r, m) = w.failure.clone().unwrap_or_default();
+                (None, format!("{r}: {m}"))
+            }
+            Requirement::SettleTime => (
+                w.settle,
+                match w.settle {
+                    Some(t) => format!(
+                        "V <= {} reached at t = {t:.3} s > {} s",
+                        cfg.requirements.eps, cfg.requirements.settle_time
+                    ),
+                    None => format!(
+                        "V <= {} not reached (V(0) = {:.3e}, stopped at t = {:.3} s)",
+                        cfg.requirements.eps, w.v0, w.t_final
+                    ),
+                },
+            ),
+            Requirement::InputLimits => (
+                finite(w.max_excess),
+                format!(
+                    "v in [{:.3}, {:.3}], peak |q| {:.3}, peak |r| {:.3} against v in [{}, {}], q {}, r {} ({} step ends outside)",
+                    w.v_range[0], w.v_range[1], w.peak_q, w.peak_r, l.v_min, l.v_max, l.q_max, l.r_max, w.bound_violations
+                ),
+            ),
+            Requirement::SingularMargin => (
+                Some(w.singular_margin),
+                format!(
+                    "pi/2 - max|zeta| = {:.3e} rad < {} rad",
+                    w.singular_margin,
+                    cfg.requirements.min_singular_margin.unwrap_or(0.0)
+                ),
+            ),
+        };
+        failures.push(RequirementFailure {
+            requirement: req,
+            starts: failing.len(),
+            worst: WorstCase {
+                index: w.index,
+                ic: w.ic,
+                value,
+                detail,
+                replay: replay(cand, &w.ic, cfg.t_end()),
+            },
+        });
+    }
+    CandidateResult {
+        rank: 0,
+        name: cand.name.clone(),
+        kind: cand.kind().to_owned(),
+        description: cand.describe(),
+        gains,
+        rate_c: rate_c(&gains),
+        qualifies: fraction >= cfg.requirements.min_fraction,
+        passed,
+        total,
+        fraction,
+        settled,
+        worst_settle,
+        worst_settle_reached,
+        median_settle,
+        v_range,
+        peak_q: fold(&|t| t.peak_q),
+        peak_r: fold(&|t| t.peak_r),
+        peak_usage: fold(&|t| usage(l, t)),
+        max_excess: fold(&|t| t.max_excess),
+        bound_violations: trajs.iter().map(|t| t.bound_violations).sum(),
+        starts_with_violations: trajs.iter().filter(|t| t.bound_violations > 0).count(),
+        worst_v_increase: fold(&|t| t.max_v_increase),
+        min_singular_margin: trajs.iter().map(|t| t.singular_margin).fold(f64::INFINITY, f64::min),
+        integration_failures: trajs.iter().filter(|t| t.failure.is_some()).count(),
+        field_evals: trajs.iter().map(|t| t.field_evals).sum(),
+        pareto: false,
+        failures,
+    }
+}
+
+fn settle_key(r: &CandidateResult) -> f64 {
+    r.worst_settle.unwrap_or(f64::INFINITY)
+}
+
+/// Sorts best first and sets `rank` and `pareto`: qualifying candidates
+/// first, then by fraction of starts meeting every requirement
+/// (descending), worst settle time, peak input usage, median settle time
+/// (ascending), name.
+pub fn rank(results: &mut [CandidateResult]) {
+    let nan_last = |x: f64| if x.is_nan() { f64::INFINITY } else { x };
+    results.sort_by(|a, b| {
+        b.qualifies
+            .cmp(&a.qualifies)
+            .then(b.fraction.total_cmp(&a.fraction))
+            .then(settle_key(a).total_cmp(&settle_key(b)))
+            .then(nan_last(a.peak_usage).total_cmp(&nan_last(b.peak_usage)))
+            .then(
+                a.median_settle
+                    .unwrap_or(f64::INFINITY)
+                    .total_cmp(&b.median_settle.unwrap_or(f64::INFINITY)),
+            )
+            .then(a.name.cmp(&b.name))
+    });
+    let pts: Vec<(f64, f64)> = results
+        .iter()
+        .map(|r| (settle_key(r), nan_last(r.peak_usage)))
+        .collect();
+    for (i, r) in results.iter_mut().enumerate() {
+        r.rank = i + 1;
+        let (x, y) = pts[i];
+        r.pareto = !pts
+            .iter()
+            .enumerate()
+            .any(|(j, &(a, b))| j != i && a <= x && b <= y && (a < x || b < y));
+    }
+}
+
+fn fmt_opt(x: Option<f64>) -> String {
+    x.map_or_else(|| "never".to_owned(), |t| format!("{t:.2}"))
+}
+
+/// The recommendation: the best-ranked qualifying candidate, why it won,
+/// and for every other candidate which requirement it failed (worst start
+/// and its replay) or why it ranked lower.
+#[must_use]
+pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendation {
+    let q = &cfg.requirements;
+    let mut text = String::new();
+    let winner = results.first().filter(|r| r.qualifies);
+    match winner {
+        Some(w) => {
+            let _ = writeln!(
+                text,
+                "Recommended: {} ({}). It meets every requirement on {}/{} starts (required fraction {}): V <= {} by {} s (worst {} s, median {} s), inputs within the limits (peak usage {:.3} of the limits), worst relative V increase {:.2e}, closest approach to the singular set {:.3e} rad.",
+                w.name, w.description, w.passed, w.total, q.min_fraction, q.eps, q.settle_time,
+                fmt_opt(w.worst_settle), fmt_opt(w.median_settle), w.peak_usage, w.worst_v_increase, w.min_singular_margin
+            );
+            let others_q: Vec<&CandidateResult> = results[1..].iter().filter(|r| r.qualifies).collect();
+            if !others_q.is_empty() {
+                let _ = writeln!(
+                    text,
+                    "It ranks above the other qualifying candidates by (fraction passing, worst settle time, peak input usage):"
+                );
+                for o in others_q {
+                    let _ = writeln!(
+                        text,
+                        "- {}: {}/{} pass, worst settle {} s, peak usage {:.3}",
+                        o.name, o.passed, o.total, fmt_opt(o.worst_settle), o.peak_usage
+                    );
+                }
+            }
+        }
+        None => {
+            let _ = writeln!(
+                text,
+                "No candidate qualifies: none meets every requirement on at least {:.0}% of the {} starts.",
+                q.min_fraction * 100.0,
+                cfg.region.samples
+            );
+        }
+    }
+    let with_failures: Vec<&CandidateResult> =
+        results.iter().filter(|r| !r.failures.is_empty()).collect();
+    if !with_failures.is_empty() {
+        let _ = writeln!(text, "Failed requirements:");
+    }
+    for r in with_failures {
+        let _ = writeln!(
+            text,
+            "- {} ({}/{} starts pass{}):",
+            r.name,
+            r.passed,
+            r.total,
+            if r.qualifies { ", qualifies" } else { ", does not qualify" }
+        );
+        for f in &r.failures {
+            let _ = writeln!(
+                text,
+                "  - {} failed on {} starts; worst: start #{} {}: {}\n    replay: {}",
+                f.requirement.name(),
+                f.starts,
+                f.worst.index,
+                fmt_ic(&f.worst.ic),
+                f.worst.detail,
+                f.worst.replay
+            );
+        }
+    }
+    Recommendation {
+        winner: winner.map(|w| w.name.clone()),
+        text,
+    }
+}
+
+const HEAD: [&str; 14] = [
+    "rank", "candidate", "kind", "ok", "pass", "worst settle [s]", "median settle [s]", "v range",
+    "peak |q|", "peak |r|", "usage", "viol. starts", "max dV/V", "min margin [rad]",
+];
+
+fn rows(rk: &Ranking) -> Vec<[String; 14]> {
+    rk.candidates
+        .iter()
+        .map(|r| {
+            [
+                format!("{}{}", r.rank, if r.pareto { "*" } else { "" }),
+                r.name.clone(),
+                r.kind.clone(),
+                if r.qualifies { "yes" } else { "no" }.to_owned(),
+                format!("{}/{}", r.passed, r.total),
+                r.worst_settle.map_or_else(
+                    || format!("> {:.1} ({} unsettled)", rk.t_end, r.total - r.settled),
+                    |t| format!("{t:.2}"),
+                ),
+                fmt_opt(r.median_settle),
+                format!("[{:.3}, {:.3}]", r.v_range[0], r.v_range[1]),
+                format!("{:.3}", r.peak_q),
+                format!("{:.3}", r.peak_r),
+                format!("{:.3}", r.peak_usage),
+                format!("{}", r.starts_with_violations),
+                format!("{:.1e}", r.worst_v_increase),
+                format!("{:.2e}", r.min_singular_margin),
+            ]
+        })
+        .collect()
+}
+
+fn limits_line(rk: &Ranking) -> String {
+    let l = &rk.limits;
+    let q = &rk.requirements;
+    format!(
+        "limits: v in [{}, {}] m/s, |q| <= {} rad/s, |r| <= {} rad/s; requirements: V <= {} by {} s{}, inputs within limits (tol {}); {} starts, seed {}, horizon {} s",
+        l.v_min, l.v_max, l.q_max, l.r_max, q.eps, q.settle_time,
+        q.min_singular_margin.map_or_else(String::new, |m| format!(", singular margin >= {m} rad")),
+        q.input_tol, rk.samples, rk.seed, rk.t_end
+    )
+}
+
+fn search_text(s: &SearchResult) -> String {
+    let mut t = String::new();
+    match &s.best {
+        Some(b) => {
+            let _ = writeln!(
+                t,
+                "Gain search: best k = ({}, {}, {}, {}, {}), c = {:.4}, input margin {:.3} (min over starts of the relative slack to the limits); paper gains: c = {:.4}, margin {:.3}.",
+                b.gains[0], b.gains[1], b.gains[2], b.gains[3], b.gains[4], b.c, b.margin,
+                s.paper.c, s.paper.margin
+            );
+        }
+        None => {
+            let _ = writeln!(
+                t,
+                "Gain search: no gains in the searched family keep the nominal law within the limits over the region (c searched in [{}, {}]); {}",
+                s.c_range[0], s.c_range[1], s.reason
+            );
+        }
+    }
+    t
+}
+
+/// The ranked table and recommendation for a terminal (fixed-width columns).
+#[must_use]
+pub fn render_terminal(rk: &Ranking, search: Option<&SearchResult>) -> String {
+    let rows = rows(rk);
+    let mut w: Vec<usize> = HEAD.iter().map(|h| h.len()).collect();
+    for r in &rows {
+        for (i, c) in r.iter().enumerate() {
+            w[i] = w[i].max(c.len());
+        }
+    }
+    let mut out = String::new();
+    let _ = writeln!(out, "{}", limits_line(rk));
+    let line = |cells: &[String]| -> String {
+        cells
+            .iter()
+            .enumerate()
+            .map(|(i, c)| format!("{c:<width$}", width = w[i]))
+            .collect::<Vec<_>>()
+            .join("  ")
+            .trim_end()
+            .to_owned()
+    };
+    let head: Vec<String> = HEAD.iter().map(|s| (*s).to_owned()).collect();
+    let _ = writeln!(out, "{}", line(&head));
+    let _ = writeln!(out, "{}", "-".repeat(w.iter().sum::<usize>() + 2 * (w.len() - 1)));
+    for r in &rows {
+        let _ = writeln!(out, "{}", line(r));
+    }
+    let _ = writeln!(out, "(* = Pareto-optimal in worst settle time vs peak input usage)\n");
+    if let Some(s) = search {
+        out.push_str(&search_text(s));
+        out.push('\n');
+    }
+    out.push_str(&rk.recommendation.text);
+    out
+}
+
+/// The ranked table and recommendation as Markdown.
+#[must_use]
+pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
+    let mut out = String::from("# nh3d select\n\n");
+    let _ = writeln!(out, "{}\n", limits_line(rk));
+    let _ = writeln!(out, "| {} |", HEAD.join(" | "));
+    let _ = writeln!(out, "|{}", "---|".repeat(HEAD.len()));
+    for r in rows(rk) {
+        let _ = writeln!(out, "| {} |", r.join(" | "));
+    }
+    let _ = writeln!(
+        out,
+        "\n`*` Pareto-optimal (worst settle time vs peak input usage; see `pareto.svg`).\n"
+    );
+    out.push_str("## Candidates\n\n");
+    for r in &rk.candidates {
+        let _ = writeln!(out, "- **{}**: {} (c = {:.4})", r.name, r.description, r.rate_c);
+    }
+    if let Some(s) = search {
+        out.push_str("\n## Gain search\n\n");
+        out.push_str(&search_text(s));
+    }
+    out.push_str("\n## Recommendation\n\n");
+    for l in rk.recommendation.text.lines() {
+        if l.trim_start().starts_with("replay:") {
+            let _ = writeln!(out, "    `{}`", l.trim_start().trim_start_matches("replay: "));
+        } else {
+            let _ = writeln!(out, "{l}");
+        }
+    }
+    out
+}
+
+/// The Pareto plot (peak input usage against worst settle time) as SVG text.
+///
+/// # Errors
+/// [`SelectError::Plot`].
+pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
+    nh3d_certify::register_fonts();
+    let perr = |e: &dyn core::fmt::Display| SelectError::Plot(e.to_string());
+    let pts: Vec<(f64, f64, &CandidateResult)> = rk
+        .candidates
+        .iter()
+        .map(|r| {
+            let x = r.worst_settle.unwrap_or(rk.t_end);
+            let y = if r.peak_usage.is_finite() { r.peak_usage.max(1e-3) } else { 1e6 };
+            (x, y, r)
+        })
+        .collect();
+    let ymin = pts.iter().map(|p| p.1).fold(1.0_f64, f64::min) / 2.0;
+    let ymax = pts.iter().map(|p| p.1).fold(1.0_f64, f64::max) * 3.0;
+    let xmax = rk.t_end.max(rk.requirements.settle_time) * 1.08;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| perr(&e))?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption("nh3d select: peak input vs worst settle time", ("sans-serif", 20))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..xmax, (ymin..ymax).log_scale())
+            .map_err(|e| perr(&e))?;
+        chart
+            .configure_mesh()
+            .x_desc("worst settle time [s] (not settled: plotted at the horizon)")
+            .y_desc("peak input / limit")
+            .draw()
+            .map_err(|e| perr(&e))?;
+        let red = RGBColor(200, 30, 30);
+        let green = RGBColor(20, 140, 40);
+        chart
+            .draw_series(LineSeries::new(vec![(0.0, 1.0), (xmax, 1.0)], BLACK.mix(0.4)))
+            .map_err(|e| perr(&e))?
+            .label("limit");
+        let st = rk.requirements.settle_time;
+        chart
+            .draw_series(LineSeries::new(vec![(st, ymin), (st, ymax)], BLUE.mix(0.4)))
+            .map_err(|e| perr(&e))?
+            .label("settle-time requirement");
+        for (x, y, r) in &pts {
+            let c = if r.qualifies { green } else { red };
+            let style = if r.pareto { c.filled() } else { c.stroke_width(2) };
+            chart
+                .draw_series(std::iter::once(Circle::new((*x, *y), 6, style)))
+                .map_err(|e| perr(&e))?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{} ({})", r.name, r.rank),
+                    (*x, *y),
+                    ("sans-serif", 13).into_font().color(&BLACK),
+                )))
+                .map_err(|e| perr(&e))?;
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(|e| perr(&e))?;
+        root.present().map_err(|e| perr(&e))?;
+    }
+    Ok(svg)
+}
