@@ -11,7 +11,8 @@ pub use config::{CertifyError, Config};
 /// Re-exported input box and filter configuration of nh3d-saturate.
 pub use nh3d_saturate::{Bounds, BoundsError, FilterConfig};
 pub use report::{
-    register_fonts, verdict, write_report, write_report_with_figures, LinkedFigure, FIGURE_FILES,
+    register_fonts, verdict, write_report, write_report_with_figures, write_report_with_sections,
+    HtmlSection, LinkedFigure, FIGURE_FILES,
 };
 pub use run::{
     metric_d, rate_c, rescaled_field, run, run_sample, run_sample_variant, run_variant, Envelope,

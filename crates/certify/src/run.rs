@@ -1153,7 +1153,7 @@ pub fn run_variant(
                 max_field_evals: rs.iter().map(|r| r.field_evals).max().unwrap_or(0),
                 input_violations: rs.iter().filter(|r| r.input_violations > 0).count(),
                 v_increases: rs.iter().filter(|r| r.v_increases > 0).count(),
-                paths: rs.iter().fold(PathCounts::default(), |a, r| a.add(r.paths)),
+                paths: rs.iter().fold(PathCounts::default(), |a, r| a + r.paths),
             }
         })
         .collect();
@@ -1176,7 +1176,7 @@ pub fn run_variant(
         .fold(f64::NEG_INFINITY, nan_max);
     let paths = records
         .iter()
-        .fold(PathCounts::default(), |a, r| a.add(r.paths));
+        .fold(PathCounts::default(), |a, r| a + r.paths);
     Ok(Summary {
         config: *cfg,
         c: rate_c(&cfg.gains) * cfg.rate_scale,

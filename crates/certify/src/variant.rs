@@ -142,10 +142,11 @@ pub struct PathCounts {
     pub clipped: u64,
 }
 
-impl PathCounts {
+impl core::ops::Add for PathCounts {
+    type Output = PathCounts;
+
     /// Componentwise sum.
-    #[must_use]
-    pub fn add(self, o: PathCounts) -> PathCounts {
+    fn add(self, o: PathCounts) -> PathCounts {
         PathCounts {
             passthrough: self.passthrough + o.passthrough,
             qp: self.qp + o.qp,
@@ -258,7 +259,9 @@ impl Controller {
     /// The law's error; [`ControlError::RhoNotPositive`] for a bounded
     /// variant at `rho <= 0`; the filter's error.
     pub fn input(&mut self, state: &Spherical, g: &Gains) -> Result<[f64; 3], ControlError> {
-        if !matches!(self.variant, Variant::Nominal) && !(state.rho > 0.0) {
+        if !matches!(self.variant, Variant::Nominal)
+            && state.rho.partial_cmp(&0.0) != Some(core::cmp::Ordering::Greater)
+        {
             return Err(ControlError::RhoNotPositive { rho: state.rho });
         }
         match (&self.variant, &mut self.filter) {

@@ -1,5 +1,6 @@
 //! `nh3d certify` (Monte Carlo certification of Theorem 1, HTML report) and
-//! `nh3d report` (the paper's figures plus the certification).
+//! `nh3d report` (the paper's figures, the bounded-redesign comparison and
+//! the certification).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -7,7 +8,8 @@ use std::process::ExitCode;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use nh3d_certify::{
-    run_variant, verdict, write_report_with_figures, Config, LinkedFigure, Summary, Variant,
+    run_variant, verdict, write_report_with_sections, Config, HtmlSection, LinkedFigure, Summary,
+    Variant,
 };
 
 use crate::args::{parse_gains, VariantOpts, PAPER_GAINS};
@@ -171,6 +173,7 @@ fn certify_into(
     quiet: bool,
     out: &Path,
     extra: &[LinkedFigure],
+    sections: &[HtmlSection],
 ) -> Result<ExitCode, CliError> {
     let bar = if quiet {
         ProgressBar::hidden()
@@ -185,7 +188,7 @@ fn certify_into(
     let summary = run_variant(cfg, variant, &|done| bar.set_position(done as u64))
         .map_err(|e| CliError::Failure(e.to_string()))?;
     bar.finish_and_clear();
-    write_report_with_figures(&summary, Some(CERTIFICATE_JSON), out, extra)
+    write_report_with_sections(&summary, Some(CERTIFICATE_JSON), out, extra, sections)
         .map_err(|e| CliError::Failure(e.to_string()))?;
     let clean = clean(&summary);
     if !matches!(variant, Variant::Nominal) {
@@ -214,7 +217,7 @@ fn certify_into(
 pub fn run_certify(a: &CertifyArgs) -> Result<ExitCode, CliError> {
     let (cfg, variant) = config_of(&a.opts)?;
     prepare_dir(&a.out).map_err(CliError::Failure)?;
-    certify_into(&cfg, &variant, a.opts.quiet, &a.out, &[])
+    certify_into(&cfg, &variant, a.opts.quiet, &a.out, &[], &[])
 }
 
 /// Runs `nh3d report`: `nh3d simulate --out DIR/simulate`, then
@@ -244,7 +247,15 @@ pub fn run_report(a: &ReportArgs) -> Result<ExitCode, CliError> {
             ),
         })
         .collect();
-    let code = certify_into(&cfg, &variant, a.opts.quiet, &cert_dir, &extra)?;
+    let t0 = std::time::Instant::now();
+    let bounded = crate::bounded::run(&a.out.join("bounded"), &cfg)?;
+    println!(
+        "nh3d report: bounded redesign ({:.1} s): {}",
+        t0.elapsed().as_secs_f64(),
+        crate::bounded::summary_line(&bounded)
+    );
+    let sections = [crate::bounded::section(&bounded)];
+    let code = certify_into(&cfg, &variant, a.opts.quiet, &cert_dir, &extra, &sections)?;
     Ok(if sim_code == ExitCode::SUCCESS {
         code
     } else {

@@ -15,6 +15,7 @@
 //! 2 a usage error (bad option, bad header).
 
 mod args;
+mod bounded;
 mod certify;
 mod eval;
 mod fsutil;

@@ -418,6 +418,54 @@ fn report_links_the_paper_figures() {
     }
 }
 
+#[test]
+fn report_has_the_bounded_redesign_section() {
+    let dir = tmp("report-bounded");
+    let out = run(
+        &[
+            "report",
+            "--samples",
+            "20",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let so = text(&out.stdout);
+    assert!(so.contains("bounded redesign"), "{so}");
+    for f in ["inputs", "lyapunov"] {
+        for ext in ["svg", "png"] {
+            let p = dir.join(format!("bounded/{f}.{ext}"));
+            assert!(
+                std::fs::metadata(&p).unwrap().len() > 1000,
+                "{}",
+                p.display()
+            );
+        }
+    }
+    let svg = std::fs::read_to_string(dir.join("bounded/inputs.svg")).unwrap();
+    for v in ["nominal", "saturated", "clipped"] {
+        assert!(svg.contains(v), "legend {v} missing");
+    }
+    let html = std::fs::read_to_string(dir.join("certify/report.html")).unwrap();
+    assert!(html.contains("id=\"bounded-redesign\">Bounded redesign</h2>"));
+    assert!(html.contains("Side-by-side certification"));
+    assert!(html.contains("Findings"));
+    for href in ["../bounded/inputs.svg", "../bounded/lyapunov.svg"] {
+        assert!(html.contains(&format!("src=\"{href}\"")), "{href}");
+        assert!(dir.join("certify").join(href).is_file(), "{href} missing");
+    }
+    // One table row per variant in the near-singular table and in the
+    // side-by-side certification table.
+    for v in ["nominal", "saturated", "clipped"] {
+        assert_eq!(html.matches(&format!("<tr><td>{v}</td>")).count(), 2, "{v}");
+    }
+    let page = std::fs::read_to_string(dir.join("bounded/report.html")).unwrap();
+    assert!(page.contains("src=\"inputs.svg\""));
+}
+
 // ------------------------------------------------------ bounded variants ---
 
 #[test]

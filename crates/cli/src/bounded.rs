@@ -1,0 +1,625 @@
+//! The "Bounded redesign" section of `nh3d report`: the nominal law, the
+//! saturated CLF-QP filter and the clipped baseline side by side, from one
+//! near-singular start (figures and a table from the simulated rows) and on
+//! the same seeded certification starts (a small `run_variant` per variant).
+//!
+//! Every number printed comes from the runs; nothing is hard-coded.
+
+use std::error::Error;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use nh3d_certify::{run_variant, Bounds, Config, HtmlSection, Summary, Variant, V_MONO_TOL};
+use nh3d_generated::Gains;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::fsutil::{finish, prepare_dir, temp_path, write_atomic};
+use crate::plot::{color, register_fonts, FONT};
+use crate::simulate::{parse_ic, simulate_one, Outcome, Plant, Row, Setup, Trajectory};
+use crate::CliError;
+
+/// The near-singular start: 0.1 m off the vertical through the target at
+/// 1 m height (`tan zeta0 = 10`).
+pub const NEAR_SINGULAR_IC: &str = "cart:0.1,0,1,0,0";
+/// Horizon of the near-singular runs (s).
+pub const T_END: f64 = 60.0;
+/// Output period of the near-singular runs (s).
+pub const DT_OUT: f64 = 0.01;
+/// Convergence level of the table.
+pub const V_CONV: f64 = 1e-6;
+/// Samples of the side-by-side certification.
+pub const CERT_SAMPLES: usize = 12;
+/// Step budget per trajectory of the side-by-side certification.
+pub const CERT_MAX_STEPS: u64 = 20_000;
+
+/// One variant from the near-singular start.
+pub struct VariantRun {
+    /// The variant.
+    pub variant: Variant,
+    /// The simulated trajectory.
+    pub traj: Trajectory,
+    /// First output time with `V <= V_CONV`.
+    pub t_conv: Option<f64>,
+    /// Peak `|v|, |q|, |r|` over the output rows.
+    pub peak: [f64; 3],
+    /// Output rows outside the box (for the nominal law: the same box it ignores).
+    pub violations: usize,
+    /// Largest excess over the box.
+    pub max_excess: f64,
+    /// Consecutive rows with `V(t_{k+1}) > V(t_k) (1 + V_MONO_TOL)`.
+    pub v_increases: usize,
+    /// Final V.
+    pub final_v: f64,
+}
+
+/// Everything the section shows.
+pub struct Bounded {
+    /// The box of the bounded variants.
+    pub bounds: Bounds,
+    /// `|tan zeta0|` of the near-singular start.
+    pub tan_zeta0: f64,
+    /// Nominal, saturated, clipped from the near-singular start.
+    pub runs: Vec<VariantRun>,
+    /// Nominal, saturated, clipped certification summaries (same starts).
+    pub cert: Vec<Summary>,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+}
+
+fn excess(b: &Bounds, u: [f64; 3]) -> f64 {
+    if !u.iter().all(|x| x.is_finite()) {
+        return f64::INFINITY;
+    }
+    (b.v_min() - u[0])
+        .max(u[0] - b.v_max())
+        .max(u[1].abs() - b.q_max())
+        .max(u[2].abs() - b.r_max())
+}
+
+fn measure(variant: Variant, traj: Trajectory, b: &Bounds) -> VariantRun {
+    let mut peak = [0.0f64; 3];
+    let mut violations = 0;
+    let mut max_excess = f64::NEG_INFINITY;
+    let mut t_conv = None;
+    for r in &traj.rows {
+        for (p, u) in peak.iter_mut().zip(r.u) {
+            *p = p.max(u.abs());
+        }
+        let e = excess(b, r.u);
+        max_excess = max_excess.max(e);
+        if e > nh3d_certify::INPUT_TOL {
+            violations += 1;
+        }
+        if t_conv.is_none() && r.v <= V_CONV {
+            t_conv = Some(r.t);
+        }
+    }
+    let v_increases = traj
+        .rows
+        .windows(2)
+        .filter(|w| w[1].v > w[0].v * (1.0 + V_MONO_TOL))
+        .count();
+    let final_v = traj.rows.last().map_or(f64::NAN, |r| r.v);
+    VariantRun {
+        variant,
+        traj,
+        t_conv,
+        peak,
+        violations,
+        max_excess,
+        v_increases,
+        final_v,
+    }
+}
+
+/// The three variants with the default box and filter.
+fn variants() -> Result<[Variant; 3], CliError> {
+    let b = Bounds::DEFAULT;
+    let sat = Variant::saturated(b, None).map_err(|e| CliError::Failure(e.to_string()))?;
+    Ok([Variant::Nominal, sat, Variant::Clipped { bounds: b }])
+}
+
+/// Runs the comparison and writes `dir/{inputs,lyapunov}.{svg,png}` and
+/// `dir/report.html`. `base` provides seed, gains and horizon of the
+/// side-by-side certification.
+pub fn run(dir: &Path, base: &Config) -> Result<Bounded, CliError> {
+    prepare_dir(dir).map_err(CliError::Failure)?;
+    let bounds = Bounds::DEFAULT;
+    let g = base.gains;
+    let gains = Gains::new(g[0], g[1], g[2], g[3], g[4])
+        .map_err(|e| CliError::Failure(format!("gains: {e:?}")))?;
+    let ic = parse_ic(NEAR_SINGULAR_IC).map_err(CliError::Failure)?;
+    let tan_zeta0 = ic.sph.zeta.tan().abs();
+    let vs = variants()?;
+    let runs: Vec<VariantRun> = vs
+        .iter()
+        .map(|v| {
+            let setup = Setup {
+                gains,
+                t_end: T_END,
+                dt_out: DT_OUT,
+                plant: Plant::Spherical,
+                rate: None,
+                variant: *v,
+            };
+            measure(*v, simulate_one(&ic, &setup), &bounds)
+        })
+        .collect();
+    let mut cert = Vec::new();
+    for v in &vs {
+        let cfg = Config {
+            samples: CERT_SAMPLES,
+            max_steps: CERT_MAX_STEPS,
+            rtol: if matches!(v, Variant::Nominal) {
+                Config::default().rtol
+            } else {
+                crate::certify::BOUNDED_RTOL
+            },
+            ..*base
+        };
+        cert.push(run_variant(&cfg, v, &|_| {}).map_err(|e| CliError::Failure(e.to_string()))?);
+    }
+    let mut files = render(dir, &runs, &bounds)?;
+    let mut out = Bounded {
+        bounds,
+        tan_zeta0,
+        runs,
+        cert,
+        files: Vec::new(),
+    };
+    let page = format!(
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>nh3d: bounded redesign</title>\n<style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;line-height:1.4}}table{{border-collapse:collapse;margin:0.5em 0;font-size:0.9em}}td,th{{border:1px solid #bbb;padding:2px 6px;text-align:left}}th{{background:#eee}}</style></head><body>\n<h1>Bounded redesign</h1>\n{}<p><a href=\"../certify/report.html\">certification report</a></p>\n</body></html>\n",
+        section_html(&out, "")
+    );
+    let html_path = dir.join("report.html");
+    write_atomic(&html_path, page.as_bytes()).map_err(CliError::Failure)?;
+    files.push(html_path);
+    out.files = files;
+    Ok(out)
+}
+
+/// The section for the certification report (figures under `../bounded/`).
+#[must_use]
+pub fn section(b: &Bounded) -> HtmlSection {
+    HtmlSection {
+        id: "bounded-redesign".to_owned(),
+        title: "Bounded redesign".to_owned(),
+        html: format!(
+            "{}<p>Standalone page: <a href=\"../bounded/report.html\">../bounded/report.html</a>.</p>\n",
+            section_html(b, "../bounded/")
+        ),
+    }
+}
+
+fn fmt_t(t: Option<f64>) -> String {
+    t.map_or_else(|| "not reached".to_owned(), |t| format!("{t:.2} s"))
+}
+
+fn outcome(tr: &Trajectory) -> String {
+    match &tr.outcome {
+        Outcome::End => format!("reached t = {T_END} s"),
+        Outcome::Converged(t) => format!("V &lt; 1e-12 at t = {t:.2} s"),
+        Outcome::Failed(m) => format!("failed: {}", m.replace('<', "&lt;")),
+    }
+}
+
+fn box_text(b: &Bounds) -> String {
+    format!(
+        "v &isin; [{}, {}], |q| &le; {}, |r| &le; {}",
+        b.v_min(),
+        b.v_max(),
+        b.q_max(),
+        b.r_max()
+    )
+}
+
+#[allow(clippy::too_many_lines)]
+fn section_html(b: &Bounded, prefix: &str) -> String {
+    let mut h = String::new();
+    let bx = box_text(&b.bounds);
+    let _ = writeln!(
+        h,
+        "<p>Nominal law of Theorem 1 (unbounded), the saturated CLF-QP filter (nh3d-saturate) and the clipped baseline (nominal inputs clamped), \
+         all with the box {bx}. Start <code>{NEAR_SINGULAR_IC}</code> (0.1 m off the vertical through the target at 1 m height, |tan &zeta;<sub>0</sub>| = {:.3}), \
+         spherical plant, continuous-time feedback, t<sub>end</sub> = {T_END} s, rows every {DT_OUT} s. \
+         Table columns are measured on those rows: bound violations count the rows with an input outside the box (the nominal law is measured against the same box, which it ignores); \
+         V increases count consecutive rows with V(t<sub>k+1</sub>) &gt; V(t<sub>k</sub>)(1 + {V_MONO_TOL:e}).</p>",
+        b.tan_zeta0
+    );
+    h.push_str("<table><tr><th>variant</th><th>time to V &le; 1e-6</th><th>peak |v| [m/s]</th><th>peak |q| [rad/s]</th><th>peak |r| [rad/s]</th><th>bound violations (rows)</th><th>max excess over box</th><th>V increases (rows)</th><th>final V</th><th>end</th></tr>\n");
+    for r in &b.runs {
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{:.4}</td><td>{:.4}</td><td>{:.4}</td><td>{} / {}</td><td>{:.3e}</td><td>{}</td><td>{:.3e}</td><td>{}</td></tr>",
+            r.variant.name(),
+            fmt_t(r.t_conv),
+            r.peak[0],
+            r.peak[1],
+            r.peak[2],
+            r.violations,
+            r.traj.rows.len(),
+            r.max_excess,
+            r.v_increases,
+            r.final_v,
+            outcome(&r.traj)
+        );
+    }
+    h.push_str("</table>\n");
+    let _ = writeln!(
+        h,
+        "<figure><a href=\"{prefix}inputs.svg\"><img src=\"{prefix}inputs.svg\" alt=\"inputs of the three variants\" style=\"max-width:100%\"></a>\
+         <figcaption>Inputs v, q, r of the three variants from {NEAR_SINGULAR_IC} on a log |value| axis (one axis for all variants per panel, so the nominal peaks and the bounded inputs are both visible; \
+         values more than 12 decades below the panel's peak are not drawn; dashed: the bound). PNG: <a href=\"{prefix}inputs.png\">inputs.png</a>.</figcaption></figure>\n\
+         <figure><a href=\"{prefix}lyapunov.svg\"><img src=\"{prefix}lyapunov.svg\" alt=\"V(t) of the three variants\" style=\"max-width:100%\"></a>\
+         <figcaption>V(t) of the three variants, log axis (dashed: V = 1e-6; each run stops at V &lt; 1e-12 and values more than 12 decades below the peak are not drawn). PNG: <a href=\"{prefix}lyapunov.png\">lyapunov.png</a>.</figcaption></figure>"
+    );
+    // Side-by-side certification.
+    let c0 = b.cert.first().map(|s| &s.config);
+    let _ = writeln!(
+        h,
+        "<h3>Side-by-side certification</h3>\n<p>The same {} seeded starts (seed {}, every stratum including the near-singular shells) for each variant, \
+         t<sub>end</sub> = {} s, at most {CERT_MAX_STEPS} attempted steps per trajectory (nh3d-certify <code>run_variant</code>). \
+         Input violations and V increases are checked at every accepted step end (bounded variants only: the nominal law has no box). \
+         &ldquo;Peak outside box&rdquo; counts the trajectories whose peak |v|, |q| or |r| exceeds the box limit (all variants).</p>",
+        c0.map_or(0, |c| c.samples),
+        c0.map_or(0, |c| c.seed),
+        c0.map_or(f64::NAN, |c| c.t_end)
+    );
+    h.push_str("<table><tr><th>variant</th><th>converged</th><th>failures</th><th>barrier violations</th><th>input-violating trajectories (steps)</th><th>V-increase trajectories</th><th>peak outside box</th><th>max peak |v|, |q|, |r|</th><th>median / max time to V &le; 1e-6 (converged)</th><th>wall [s]</th></tr>\n");
+    for s in &b.cert {
+        let nominal = s.variant.name == "nominal";
+        let outside = s
+            .records
+            .iter()
+            .filter(|r| {
+                r.peak_v > b.bounds.v_max() + nh3d_certify::INPUT_TOL
+                    || r.peak_q > b.bounds.q_max() + nh3d_certify::INPUT_TOL
+                    || r.peak_r > b.bounds.r_max() + nh3d_certify::INPUT_TOL
+            })
+            .count();
+        let mx = |f: fn(&nh3d_certify::SampleRecord) -> f64| {
+            s.records
+                .iter()
+                .map(f)
+                .fold(0.0f64, |a, x| if x.is_nan() { a } else { a.max(x) })
+        };
+        let mut stops: Vec<f64> = s.records.iter().filter_map(|r| r.t_stop).collect();
+        stops.sort_by(f64::total_cmp);
+        let stop_txt = if stops.is_empty() {
+            "&ndash;".to_owned()
+        } else {
+            format!(
+                "{:.2} / {:.2} s",
+                stops[stops.len() / 2],
+                stops[stops.len() - 1]
+            )
+        };
+        let mut reasons: Vec<String> = s
+            .records
+            .iter()
+            .filter_map(|r| r.failure.as_ref().map(|f| f.reason.clone()))
+            .collect();
+        reasons.sort();
+        reasons.dedup();
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{} / {}</td><td>{}{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} / {}</td><td>{:.4}, {:.4}, {:.4}</td><td>{}</td><td>{:.2}</td></tr>",
+            s.variant.name,
+            s.converged,
+            s.samples,
+            s.failures,
+            if reasons.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", reasons.join(", "))
+            },
+            s.barrier_violations,
+            if nominal {
+                "n/a".to_owned()
+            } else {
+                format!("{} ({})", s.input_violations, s.input_violation_steps)
+            },
+            if nominal {
+                "n/a".to_owned()
+            } else {
+                s.v_increases.to_string()
+            },
+            outside,
+            s.samples,
+            mx(|r| r.peak_v),
+            mx(|r| r.peak_q),
+            mx(|r| r.peak_r),
+            if nominal {
+                "stop level relative to V(0)".to_owned()
+            } else {
+                stop_txt
+            },
+            s.timing.wall_s
+        );
+    }
+    h.push_str("</table>\n");
+    let _ = writeln!(h, "<h3>Findings</h3>\n<p>{}</p>", findings(b));
+    h
+}
+
+fn by_name<'a>(b: &'a Bounded, name: &str) -> Option<&'a VariantRun> {
+    b.runs.iter().find(|r| r.variant.name() == name)
+}
+
+/// The findings paragraph, stated from the measured numbers.
+fn findings(b: &Bounded) -> String {
+    let mut f = String::new();
+    let bx = b.bounds;
+    if let Some(n) = by_name(b, "nominal") {
+        let _ = write!(
+            f,
+            "From |tan &zeta;<sub>0</sub>| = {:.3} the nominal law peaks at |v| = {:.4} m/s, |q| = {:.4} rad/s, |r| = {:.4} rad/s \
+             ({:.1}, {:.1} and {:.1} times the limits {}, {}, {}); {} of {} rows are outside the box; V &le; 1e-6 {}. ",
+            b.tan_zeta0,
+            n.peak[0],
+            n.peak[1],
+            n.peak[2],
+            n.peak[0] / bx.v_max(),
+            n.peak[1] / bx.q_max(),
+            n.peak[2] / bx.r_max(),
+            bx.v_max(),
+            bx.q_max(),
+            bx.r_max(),
+            n.violations,
+            n.traj.rows.len(),
+            n.t_conv
+                .map_or("is not reached".to_owned(), |t| format!("at t = {t:.2} s"))
+        );
+    }
+    for name in ["saturated", "clipped"] {
+        if let Some(r) = by_name(b, name) {
+            let _ = write!(
+                f,
+                "The {name} variant {} (max excess {:.3e}), V increases at {} rows, and V &le; 1e-6 {}{}. ",
+                if r.violations == 0 {
+                    "stays inside the box at every row".to_owned()
+                } else {
+                    format!("leaves the box at {} rows", r.violations)
+                },
+                r.max_excess,
+                r.v_increases,
+                r.t_conv
+                    .map_or("is not reached".to_owned(), |t| format!("at t = {t:.2} s")),
+                if r.t_conv.is_none() {
+                    format!(" (final V = {:.3e})", r.final_v)
+                } else {
+                    String::new()
+                }
+            );
+        }
+    }
+    if let (Some(n), Some(s)) = (by_name(b, "nominal"), by_name(b, "saturated")) {
+        if let (Some(tn), Some(ts)) = (n.t_conv, s.t_conv) {
+            let _ = write!(
+                f,
+                "Respecting the box costs the saturated variant {:.2} s ({:.1}x the nominal time to V &le; 1e-6). ",
+                ts - tn,
+                if tn > 0.0 { ts / tn } else { f64::NAN }
+            );
+        }
+    }
+    let _ = write!(
+        f,
+        "On the {} shared certification starts:",
+        b.cert.first().map_or(0, |s| s.samples)
+    );
+    for s in &b.cert {
+        let nominal = s.variant.name == "nominal";
+        let _ = write!(
+            f,
+            " {} converged {}/{} with {} failures and {} barrier violations{};",
+            s.variant.name,
+            s.converged,
+            s.samples,
+            s.failures,
+            s.barrier_violations,
+            if nominal {
+                String::new()
+            } else {
+                format!(
+                    ", {} trajectories with an input outside the box and {} with an increase of V",
+                    s.input_violations, s.v_increases
+                )
+            }
+        );
+    }
+    if f.ends_with(';') {
+        f.pop();
+        f.push('.');
+    }
+    f
+}
+
+type Res = Result<(), Box<dyn Error>>;
+type Get<'a> = &'a dyn Fn(&Row) -> f64;
+
+fn render(dir: &Path, runs: &[VariantRun], b: &Bounds) -> Result<Vec<PathBuf>, CliError> {
+    register_fonts();
+    let mut out = Vec::new();
+    let figs: [(&str, (u32, u32)); 2] = [("inputs", (1000, 900)), ("lyapunov", (900, 600))];
+    for (name, size) in figs {
+        let png = dir.join(format!("{name}.png"));
+        let tmp = temp_path(&png);
+        let res = (|| -> Res {
+            let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+            draw(name, &root, runs, b)?;
+            root.present()?;
+            Ok(())
+        })();
+        finish(&tmp, &png, res.map_err(|e| e.to_string())).map_err(CliError::Failure)?;
+        out.push(png);
+        let svg = dir.join(format!("{name}.svg"));
+        let mut text = String::new();
+        {
+            let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
+            draw(name, &root, runs, b)
+                .and_then(|()| root.present().map_err(Into::into))
+                .map_err(|e| CliError::Failure(format!("cannot draw {}: {e}", svg.display())))?;
+        }
+        write_atomic(&svg, text.as_bytes()).map_err(CliError::Failure)?;
+        out.push(svg);
+    }
+    Ok(out)
+}
+
+fn draw<DB: DrawingBackend>(
+    name: &str,
+    root: &DrawingArea<DB, Shift>,
+    runs: &[VariantRun],
+    b: &Bounds,
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    root.fill(&WHITE)?;
+    let tm = runs
+        .iter()
+        .filter_map(|r| r.traj.rows.last().map(|x| x.t))
+        .fold(0.0f64, f64::max)
+        .max(1e-3);
+    if name == "lyapunov" {
+        let get: &dyn Fn(&Row) -> f64 = &|r: &Row| r.v;
+        return log_panel(
+            root,
+            runs,
+            tm,
+            "V(t) from the near-singular start (log axis; dashed: V = 1e-6)",
+            "V",
+            get,
+            Some(V_CONV),
+            true,
+        );
+    }
+    let root = root.titled(
+        "Inputs from the near-singular start: log |value| axis (dashed: bound)",
+        (FONT, 22),
+    )?;
+    let areas = root.split_evenly((3, 1));
+    let spec: [(&str, f64, Get<'_>); 3] = [
+        ("|v| [m/s]", b.v_max(), &|r: &Row| r.u[0].abs()),
+        ("|q| [rad/s]", b.q_max(), &|r: &Row| r.u[1].abs()),
+        ("|r| [rad/s]", b.r_max(), &|r: &Row| r.u[2].abs()),
+    ];
+    for (k, ((label, bound, get), area)) in spec.iter().zip(areas.iter()).enumerate() {
+        log_panel(area, runs, tm, "", label, *get, Some(*bound), k == 0)?;
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn log_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    runs: &[VariantRun],
+    tm: f64,
+    caption: &str,
+    y_desc: &str,
+    get: &dyn Fn(&Row) -> f64,
+    hline: Option<f64>,
+    legend: bool,
+) -> Res
+where
+    DB::ErrorType: 'static,
+{
+    let mut hi = hline.unwrap_or(0.0);
+    let mut lo = f64::INFINITY;
+    for r in runs {
+        for row in &r.traj.rows {
+            let v = get(row);
+            if v.is_finite() && v > 0.0 {
+                hi = hi.max(v);
+                lo = lo.min(v);
+            }
+        }
+    }
+    if hi <= 0.0 {
+        hi = 1.0;
+    }
+    // Floor: at most 12 decades below the peak.
+    let lo = lo.max(hi * 1e-12).min(hline.unwrap_or(hi) / 10.0);
+    let (lo, hi) = (lo / 2.0, hi * 2.0);
+    let mut b = ChartBuilder::on(area);
+    b.margin(8)
+        .margin_right(28)
+        .x_label_area_size(36)
+        .y_label_area_size(80);
+    if !caption.is_empty() {
+        b.caption(caption, (FONT, 20));
+    }
+    let mut chart = b.build_cartesian_2d(0.0..tm, (lo..hi).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("t [s]")
+        .y_desc(y_desc)
+        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .label_style((FONT, 13))
+        .axis_desc_style((FONT, 14))
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()?;
+    if let Some(h) = hline {
+        chart.draw_series(DashedLineSeries::new(
+            [(0.0, h), (tm, h)],
+            6,
+            4,
+            BLACK.stroke_width(1),
+        ))?;
+    }
+    for (i, r) in runs.iter().enumerate() {
+        let col = color(i);
+        chart
+            .draw_series(LineSeries::new(
+                r.traj
+                    .rows
+                    .iter()
+                    .take_while(|row| get(row).is_finite())
+                    .filter(|row| get(row) >= lo)
+                    .map(|row| (row.t, get(row))),
+                col.stroke_width(2),
+            ))?
+            .label(r.variant.name())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2)));
+    }
+    if legend {
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+    }
+    Ok(())
+}
+
+/// One line for stdout: per variant from the near-singular start.
+#[must_use]
+pub fn summary_line(b: &Bounded) -> String {
+    let mut s = String::new();
+    for r in &b.runs {
+        let _ = write!(
+            s,
+            "{}: V <= 1e-6 {}, peak |v| {:.4} |q| {:.4} |r| {:.4}, {} rows outside the box, {} V increases; ",
+            r.variant.name(),
+            r.t_conv.map_or("not reached".to_owned(), |t| format!("at {t:.2} s")),
+            r.peak[0],
+            r.peak[1],
+            r.peak[2],
+            r.violations,
+            r.v_increases
+        );
+    }
+    for c in &b.cert {
+        let _ = write!(
+            s,
+            "certify {}: {}/{} converged, {} failures, {} input-violating, {} V-increase trajectories; ",
+            c.variant.name, c.converged, c.samples, c.failures, c.input_violations, c.v_increases
+        );
+    }
+    let _ = write!(s, "{} files in bounded/", b.files.len());
+    s
+}
