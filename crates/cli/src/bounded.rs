@@ -413,11 +413,15 @@ fn findings(b: &Bounded) -> String {
         let nominal = s.variant.name == "nominal";
         let _ = write!(
             f,
-            " {} converged {}/{} with {} failures and {} barrier violations{};",
+            " {} converged {}/{} ({} failures, {} neither failed nor reached convergence by t_end) with {} barrier violations{};",
             s.variant.name,
             s.converged,
             s.samples,
             s.failures,
+            s.records
+                .iter()
+                .filter(|r| r.failure.is_none() && !r.converged)
+                .count(),
             s.barrier_violations,
             if nominal {
                 String::new()
