@@ -352,7 +352,7 @@ pub fn rank(results: &mut [CandidateResult]) {
 }
 
 fn fmt_opt(x: Option<f64>) -> String {
-    x.map_or_else(|| "never".to_owned(), |t| format!("{t:.2}"))
+    x.map_or_else(|| "not reached".to_owned(), |t| format!("{t:.2} s"))
 }
 
 /// The recommendation: the best-ranked qualifying candidate, why it won,
@@ -367,7 +367,7 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
         Some(w) => {
             let _ = writeln!(
                 text,
-                "Recommended: {} ({}). It meets every requirement on {}/{} starts (required fraction {}): V <= {} by {} s (worst {} s, median {} s), inputs within the limits (peak usage {:.3} of the limits), worst relative V increase {:.2e}, closest approach to the singular set {:.3e} rad.",
+                "Recommended: {} ({}). It meets every requirement on {}/{} starts (required fraction {}): V <= {} by {} s (worst {}, median {}), inputs within the limits (peak usage {:.3} of the limits), worst relative V increase {:.2e}, closest approach to the singular set {:.3e} rad.",
                 w.name, w.description, w.passed, w.total, q.min_fraction, q.eps, q.settle_time,
                 fmt_opt(w.worst_settle), fmt_opt(w.median_settle), w.peak_usage, w.worst_v_increase, w.min_singular_margin
             );
@@ -375,13 +375,13 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
             if !others_q.is_empty() {
                 let _ = writeln!(
                     text,
-                    "It ranks above the other qualifying candidates by (fraction passing, worst settle time, peak input usage):"
+                    "It ranks above the other qualifying candidates by (fraction passing, worst settle time, peak input usage, median settle time):"
                 );
                 for o in others_q {
                     let _ = writeln!(
                         text,
-                        "- {}: {}/{} pass, worst settle {} s, peak usage {:.3}",
-                        o.name, o.passed, o.total, fmt_opt(o.worst_settle), o.peak_usage
+                        "- {}: {}/{} pass, worst settle {}, peak usage {:.3}, median settle {}",
+                        o.name, o.passed, o.total, fmt_opt(o.worst_settle), o.peak_usage, fmt_opt(o.median_settle)
                     );
                 }
             }
@@ -447,7 +447,7 @@ fn rows(rk: &Ranking) -> Vec<[String; 14]> {
                     || format!("> {:.1} ({} unsettled)", rk.t_end, r.total - r.settled),
                     |t| format!("{t:.2}"),
                 ),
-                fmt_opt(r.median_settle),
+                r.median_settle.map_or_else(|| "not reached".to_owned(), |t| format!("{t:.2}")),
                 format!("[{:.3}, {:.3}]", r.v_range[0], r.v_range[1]),
                 format!("{:.3}", r.peak_q),
                 format!("{:.3}", r.peak_r),
