@@ -10,6 +10,8 @@
 //!   writes `report.html`, `summary.json` and the SVG figures.
 //! * `nh3d report` = `simulate` into `DIR/simulate` + `certify` into
 //!   `DIR/certify`, the report showing the paper figures.
+//! * `nh3d select --config FILE.toml` ranks the candidate variants under
+//!   given actuator limits and recommends one.
 //!
 //! Exit codes: 0 success, 1 a row or a trajectory failed (or an I/O error),
 //! 2 a usage error (bad option, bad header).
@@ -20,6 +22,7 @@ mod certify;
 mod eval;
 mod fsutil;
 mod plot;
+mod select;
 mod simulate;
 
 use std::io::Write;
@@ -51,6 +54,10 @@ enum Command {
     /// `simulate` into DIR/simulate and `certify` into DIR/certify; the
     /// certification report shows the simulation figures.
     Report(certify::ReportArgs),
+    /// Choose a variant (nominal gains, bounded CLF-QP, clipped) under the
+    /// actuator limits, region and requirements of a TOML config; writes a
+    /// ranked table, ranking.json and a Pareto plot. Exit 2 if none qualifies.
+    Select(nh3d_select::SelectArgs),
 }
 
 /// A usage error (exit code 2) or a run-time failure (exit code 1).
@@ -70,6 +77,7 @@ fn main() -> ExitCode {
         Command::Simulate(a) => simulate::run(&a),
         Command::Certify(a) => certify::run_certify(&a),
         Command::Report(a) => certify::run_report(&a),
+        Command::Select(a) => select::run_select(&a),
     };
     match result {
         Ok(code) => code,

@@ -612,3 +612,59 @@ fn clipped_runs_and_reports() {
     assert!(so.contains("V increases"), "{so}");
     assert!(out.join("report.html").exists());
 }
+
+#[test]
+fn select_impossible_config_exits_2_with_reasons() {
+    let out = tmp("select-impossible");
+    let cfg = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/select/impossible.toml"
+    );
+    let o = run(
+        &[
+            "select",
+            "--config",
+            cfg,
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}\n{}",
+        text(&o.stdout),
+        text(&o.stderr)
+    );
+    let so = text(&o.stdout);
+    assert!(so.to_lowercase().contains("no candidate qualifies"), "{so}");
+}
+
+#[test]
+fn select_bad_config_key_is_a_usage_error_naming_the_key() {
+    let out = tmp("select-bad");
+    std::fs::create_dir_all(&out).unwrap();
+    let cfg = out.join("bad.toml");
+    std::fs::write(
+        &cfg,
+        "[limits]\nv_min = 0.0\nv_max = 1.0\nq_max = 1.0\nr_max = 1.0\nbogus_key = 3\n",
+    )
+    .unwrap();
+    let o = run(
+        &[
+            "select",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            out.join("o").to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(o.status.code(), Some(2));
+    let se = text(&o.stderr);
+    assert!(se.contains("bogus_key"), "{se}");
+    assert!(!out.join("o").join("ranking.json").exists());
+}
