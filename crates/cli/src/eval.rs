@@ -268,6 +268,47 @@ mod tests {
         assert_eq!(num(x).parse::<f64>().unwrap(), x);
     }
 
+    // Fuzz: arbitrary bytes as a data row never panic; an accepted row is
+    // evaluated by both implementations without panicking, and every Ok
+    // output is finite (errors are typed kinds).
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 50_000,
+            failure_persistence: None,
+            ..proptest::prelude::ProptestConfig::default()
+        })]
+        #[test]
+        fn arbitrary_row_bytes_never_panic(
+            bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..120),
+            frame_cart in proptest::prelude::any::<bool>(),
+        ) {
+            let mut line = bytes.clone();
+            chomp(&mut line);
+            if let Ok(row) = parse_row(&line, &SPH_HEADER) {
+                let frame = if frame_cart { Frame::Cartesian } else { Frame::Spherical };
+                for imp in [Impl::Generated, Impl::Reference] {
+                    if let Ok(out) = evaluate(imp, row, frame, [0.0; 5], [0.6, 0.5, 0.25, 1.0, 0.5]) {
+                        proptest::prop_assert!(out.iter().all(|x| x.is_finite()));
+                    }
+                }
+            }
+        }
+
+        #[test]
+        fn numeric_looking_rows_parse_or_name_the_column(
+            fields in proptest::collection::vec("[-+0-9.eEinfINFaN ]{0,12}", 0..8),
+        ) {
+            let line = fields.join(",");
+            match parse_row(line.as_bytes(), &SPH_HEADER) {
+                Ok(row) => proptest::prop_assert_eq!(fields.len(), 5, "{:?}", row),
+                Err((col, msg)) => {
+                    proptest::prop_assert!(col <= 5);
+                    proptest::prop_assert!(!msg.is_empty());
+                }
+            }
+        }
+    }
+
     #[test]
     fn same_row_shape() {
         // A parse-error row has the same number of fields as an ok row.

@@ -668,3 +668,38 @@ fn select_bad_config_key_is_a_usage_error_naming_the_key() {
     assert!(se.contains("bogus_key"), "{se}");
     assert!(!out.join("o").join("ranking.json").exists());
 }
+
+#[test]
+fn eval_on_arbitrary_stdin_bytes_never_crashes() {
+    // Whole-process fuzz of the CSV front end: random byte streams after a
+    // valid header (and without one) end with exit code 0, 1 or 2 and a
+    // message, never a crash (exit by signal) or a panic.
+    use proptest::prelude::*;
+    use proptest::test_runner::{Config, TestRunner};
+    let mut runner = TestRunner::new(Config {
+        cases: 200,
+        failure_persistence: None,
+        ..Config::default()
+    });
+    runner
+        .run(
+            &(
+                any::<bool>(),
+                proptest::collection::vec(any::<u8>(), 0..400),
+            ),
+            |(header, body)| {
+                let mut input = if header {
+                    b"rho,delta,gamma,zeta,theta\n".to_vec()
+                } else {
+                    Vec::new()
+                };
+                input.extend_from_slice(&body);
+                let o = run(&["eval"], &input);
+                let code = o.status.code();
+                prop_assert!(matches!(code, Some(0..=2)), "exit {code:?}");
+                prop_assert!(!text(&o.stderr).contains("panicked"), "{}", text(&o.stderr));
+                Ok(())
+            },
+        )
+        .unwrap();
+}
