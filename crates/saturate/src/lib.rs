@@ -555,7 +555,9 @@ impl QpData {
     pub fn admits(&self, u: [f64; 3], cfg: &FilterConfig) -> bool {
         let in_box = (0..3).all(|i| u[i] >= self.lo[i] && u[i] <= self.hi[i]);
         let au = dot(self.a, u);
-        in_box && au <= -cfg.alpha * self.v && au <= -cfg.kappa * cfg.hard_level(self.d_star, self.v)
+        in_box
+            && au <= -cfg.alpha * self.v
+            && au <= -cfg.kappa * cfg.hard_level(self.d_star, self.v)
     }
 }
 

@@ -39,7 +39,10 @@ fn strict_decrease_and_bounds_with_beta() {
         let level = out.d_star.min(0.5 * out.v);
         assert!(level > 0.0 && level <= out.d_star);
         assert!(out.a_dot_u < 0.0, "{out:?}");
-        assert!(out.a_dot_u <= -0.5 * (1.0 - HARD_REL_TOL) * level, "{out:?}");
+        assert!(
+            out.a_dot_u <= -0.5 * (1.0 - HARD_REL_TOL) * level,
+            "{out:?}"
+        );
     }
 }
 

@@ -14,9 +14,18 @@ fn main() {
         let mut s = EvalSettings::of(&cfg);
         s.method_nominal = m;
         s.method_bounded = m;
-        if let Ok(r) = std::env::var("RTOL") { s.rtol = r.parse().unwrap(); }
+        if let Ok(r) = std::env::var("RTOL") {
+            s.rtol = r.parse().unwrap();
+        }
         let t0 = std::time::Instant::now();
         let t = evaluate(c, &cfg.limits, st, &s);
-        println!("{m:?}: {:.1} ms evals {} settle {:?} fail {:?} t_final {}", t0.elapsed().as_secs_f64()*1e3, t.field_evals, t.settle, t.failure, t.t_final);
+        println!(
+            "{m:?}: {:.1} ms evals {} settle {:?} fail {:?} t_final {}",
+            t0.elapsed().as_secs_f64() * 1e3,
+            t.field_evals,
+            t.settle,
+            t.failure,
+            t.t_final
+        );
     }
 }

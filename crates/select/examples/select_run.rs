@@ -5,7 +5,9 @@ use nh3d_select::{exit_code, run, SelectArgs};
 
 fn main() {
     let mut a = std::env::args().skip(1);
-    let config = a.next().unwrap_or_else(|| "examples/select/park_auv.toml".into());
+    let config = a
+        .next()
+        .unwrap_or_else(|| "examples/select/park_auv.toml".into());
     let search_gains = a.any(|x| x == "--search-gains");
     let args = SelectArgs {
         config: config.into(),
@@ -17,7 +19,11 @@ fn main() {
     match run(&args, &|_d, _t| {}) {
         Ok(o) => {
             print!("{}", o.terminal);
-            println!("wall time {:.2} s; files {:?}", t0.elapsed().as_secs_f64(), o.files);
+            println!(
+                "wall time {:.2} s; files {:?}",
+                t0.elapsed().as_secs_f64(),
+                o.files
+            );
             std::process::exit(exit_code(&o));
         }
         Err(e) => {

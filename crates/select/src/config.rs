@@ -387,13 +387,17 @@ impl SelectConfig {
     /// # Errors
     /// [`SelectError::Invalid`] naming the key.
     pub fn validate(&self, text: &str) -> Result<(), SelectError> {
-        self.bounds().map_err(|e| {
-            invalid(text, Some("limits"), "limits", format!("{e}"))
-        })?;
+        self.bounds()
+            .map_err(|e| invalid(text, Some("limits"), "limits", format!("{e}")))?;
         let r = &self.region;
         let reg = Some("region");
         if r.samples == 0 || r.samples > 100_000 {
-            return Err(invalid(text, reg, "region.samples", "must be in 1 ..= 100000".into()));
+            return Err(invalid(
+                text,
+                reg,
+                "region.samples",
+                "must be in 1 ..= 100000".into(),
+            ));
         }
         if r.spherical.is_empty() && r.cartesian.is_empty() && r.shell.is_empty() {
             return Err(invalid(
@@ -408,14 +412,24 @@ impl SelectConfig {
             if range_ok(rr) {
                 Ok(())
             } else {
-                Err(invalid(text, reg, key, format!("{rr:?} must be finite with lo <= hi")))
+                Err(invalid(
+                    text,
+                    reg,
+                    key,
+                    format!("{rr:?} must be finite with lo <= hi"),
+                ))
             }
         };
         let weight = |key: &str, w: f64| -> Result<(), SelectError> {
             if w.is_finite() && w > 0.0 {
                 Ok(())
             } else {
-                Err(invalid(text, reg, key, format!("{w} must be finite and > 0")))
+                Err(invalid(
+                    text,
+                    reg,
+                    key,
+                    format!("{w} must be finite and > 0"),
+                ))
             }
         };
         let rho = |key: &str, rr: Range| -> Result<(), SelectError> {
@@ -457,7 +471,13 @@ impl SelectConfig {
         }
         for b in &r.cartesian {
             weight("region.cartesian.weight", b.weight)?;
-            for (k, rr) in [("x", b.x), ("y", b.y), ("z", b.z), ("psi", b.psi), ("theta", b.theta)] {
+            for (k, rr) in [
+                ("x", b.x),
+                ("y", b.y),
+                ("z", b.z),
+                ("psi", b.psi),
+                ("theta", b.theta),
+            ] {
                 bad_range(&format!("region.cartesian.{k}"), rr)?;
             }
             if b.x[0] == 0.0 && b.x[1] == 0.0 && b.y[0] == 0.0 && b.y[1] == 0.0 {
@@ -487,7 +507,12 @@ impl SelectConfig {
         let q = &self.requirements;
         let req = Some("requirements");
         if !(q.eps.is_finite() && q.eps > 0.0) {
-            return Err(invalid(text, req, "requirements.eps", "must be finite and > 0".into()));
+            return Err(invalid(
+                text,
+                req,
+                "requirements.eps",
+                "must be finite and > 0".into(),
+            ));
         }
         if !(q.settle_time.is_finite() && q.settle_time > 0.0 && q.settle_time <= 1e5) {
             return Err(invalid(
@@ -508,31 +533,71 @@ impl SelectConfig {
             }
         }
         if !(q.input_tol.is_finite() && q.input_tol >= 0.0) {
-            return Err(invalid(text, req, "requirements.input_tol", "must be finite and >= 0".into()));
+            return Err(invalid(
+                text,
+                req,
+                "requirements.input_tol",
+                "must be finite and >= 0".into(),
+            ));
         }
         if !(q.min_fraction > 0.0 && q.min_fraction <= 1.0) {
-            return Err(invalid(text, req, "requirements.min_fraction", "must be in (0, 1]".into()));
+            return Err(invalid(
+                text,
+                req,
+                "requirements.min_fraction",
+                "must be in (0, 1]".into(),
+            ));
         }
         let s = &self.sim;
         let sim = Some("sim");
         if !(s.t_end_factor.is_finite() && s.t_end_factor >= 1.0) {
-            return Err(invalid(text, sim, "sim.t_end_factor", "must be finite and >= 1".into()));
+            return Err(invalid(
+                text,
+                sim,
+                "sim.t_end_factor",
+                "must be finite and >= 1".into(),
+            ));
         }
         if !(1e-12..=1e-3).contains(&s.rtol) {
-            return Err(invalid(text, sim, "sim.rtol", "must be in [1e-12, 1e-3]".into()));
+            return Err(invalid(
+                text,
+                sim,
+                "sim.rtol",
+                "must be in [1e-12, 1e-3]".into(),
+            ));
         }
         if s.max_steps < 100 {
-            return Err(invalid(text, sim, "sim.max_steps", "must be at least 100".into()));
+            return Err(invalid(
+                text,
+                sim,
+                "sim.max_steps",
+                "must be at least 100".into(),
+            ));
         }
         let se = &self.search;
         if !(range_ok(se.c) && se.c[0] > 0.0) {
-            return Err(invalid(text, Some("search"), "search.c", "must be finite with 0 < lo <= hi".into()));
+            return Err(invalid(
+                text,
+                Some("search"),
+                "search.c",
+                "must be finite with 0 < lo <= hi".into(),
+            ));
         }
         if !(1..=40).contains(&se.bisections) {
-            return Err(invalid(text, Some("search"), "search.bisections", "must be in 1 ..= 40".into()));
+            return Err(invalid(
+                text,
+                Some("search"),
+                "search.bisections",
+                "must be in 1 ..= 40".into(),
+            ));
         }
         if self.candidate.is_empty() {
-            return Err(invalid(text, None, "candidate", "at least one [[candidate]] is needed".into()));
+            return Err(invalid(
+                text,
+                None,
+                "candidate",
+                "at least one [[candidate]] is needed".into(),
+            ));
         }
         self.candidates(text).map(|_| ())
     }
@@ -551,7 +616,9 @@ impl SelectConfig {
     /// # Errors
     /// [`SelectError::Invalid`] naming the key.
     pub fn candidates(&self, text: &str) -> Result<Vec<Candidate>, SelectError> {
-        let bounds = self.bounds().map_err(|e| invalid(text, Some("limits"), "limits", format!("{e}")))?;
+        let bounds = self
+            .bounds()
+            .map_err(|e| invalid(text, Some("limits"), "limits", format!("{e}")))?;
         let cand = Some("candidate");
         let mut out: Vec<Candidate> = Vec::new();
         for (i, c) in self.candidate.iter().enumerate() {
@@ -571,7 +638,10 @@ impl SelectConfig {
                     )
                     .and_then(|f| f.with_hard_beta(Some(c.hard_beta.unwrap_or(DEFAULT_HARD_BETA))))
                     .map_err(|e| invalid(text, cand, &key("alpha"), e.to_string()))?;
-                    Variant::Saturated { bounds, config: cfg }
+                    Variant::Saturated {
+                        bounds,
+                        config: cfg,
+                    }
                 }
                 Kind::Nominal | Kind::Clipped => {
                     for (k, set) in [
@@ -612,12 +682,26 @@ impl SelectConfig {
                 }
             });
             if name.is_empty() || name.len() > 64 {
-                return Err(invalid(text, cand, "name", "must be 1 to 64 characters".into()));
+                return Err(invalid(
+                    text,
+                    cand,
+                    "name",
+                    "must be 1 to 64 characters".into(),
+                ));
             }
             if out.iter().any(|o| o.name == name) {
-                return Err(invalid(text, cand, "name", format!("duplicate candidate name {name:?}")));
+                return Err(invalid(
+                    text,
+                    cand,
+                    "name",
+                    format!("duplicate candidate name {name:?}"),
+                ));
             }
-            out.push(Candidate { name, variant, gains });
+            out.push(Candidate {
+                name,
+                variant,
+                gains,
+            });
         }
         Ok(out)
     }

@@ -277,9 +277,7 @@ fn integrate(
     mon: &mut Monitor<'_>,
     tr: &mut Trajectory,
 ) -> Result<(), (String, String)> {
-    let ctl = RefCell::new(
-        Controller::new(&cand.variant).map_err(|e| (e.kind(), e.to_string()))?,
-    );
+    let ctl = RefCell::new(Controller::new(&cand.variant).map_err(|e| (e.kind(), e.to_string()))?);
     let s0 = Spherical::from_array(start.ic);
     let v0 = lyapunov(&s0, g).map_err(|e| (format!("law:{}", e.kind()), e.to_string()))?;
     tr.v0 = v0;
@@ -293,7 +291,10 @@ fn integrate(
         return Ok(());
     }
     if s.stop_on_violation && mon.violations > 0 {
-        return Err(("input-limits".into(), "input outside the limits at t = 0".into()));
+        return Err((
+            "input-limits".into(),
+            "input outside the limits at t = 0".into(),
+        ));
     }
     let opts = Options {
         rtol: s.rtol,
@@ -342,7 +343,10 @@ fn integrate(
             Err(e) => break Err((e.kind(), format!("{e} at t = {t:e}"))),
         }
         if s.stop_on_violation && mon.violations > 0 {
-            break Err(("input-limits".into(), format!("input outside the limits at t = {t:e}")));
+            break Err((
+                "input-limits".into(),
+                format!("input outside the limits at t = {t:e}"),
+            ));
         }
         let v = match lyapunov(&st, g) {
             Ok(v) => v,
@@ -381,7 +385,13 @@ fn integrate(
 /// `Bounds` of the limits (for the replay command).
 #[must_use]
 pub fn bounds_arg(b: &Bounds) -> String {
-    let mut s = format!("v={}:{},q={},r={}", b.v_min(), b.v_max(), b.q_max(), b.r_max());
+    let mut s = format!(
+        "v={}:{},q={},r={}",
+        b.v_min(),
+        b.v_max(),
+        b.q_max(),
+        b.r_max()
+    );
     if let Some(rt) = b.r_tilde_max() {
         s.push_str(&format!(",rt={rt}"));
     }

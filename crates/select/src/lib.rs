@@ -15,7 +15,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 pub use config::{
-    line_of, parse, CandidateSpec, Candidate, CartesianBox, Kind, Limits, Range, Region,
+    line_of, parse, Candidate, CandidateSpec, CartesianBox, Kind, Limits, Range, Region,
     Requirements, SearchSettings, SelectConfig, Shell, SimSettings, SphericalBox,
 };
 pub use eval::{evaluate, excess, EvalSettings, Requirement, Trajectory};
@@ -218,7 +218,10 @@ pub fn select(
 ///
 /// # Errors
 /// [`SelectError`]; on a configuration error nothing is written.
-pub fn run(args: &SelectArgs, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Outcome, SelectError> {
+pub fn run(
+    args: &SelectArgs,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Outcome, SelectError> {
     let t0 = Instant::now();
     let text = std::fs::read_to_string(&args.config).map_err(|e| SelectError::Io {
         path: args.config.clone(),

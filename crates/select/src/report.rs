@@ -178,7 +178,9 @@ fn replay(cand: &Candidate, ic: &[f64; 5], t_end: f64) -> String {
 }
 
 fn usage(l: &Limits, t: &Trajectory) -> f64 {
-    let mut u = (t.v_range[1] / l.v_max).max(t.peak_q / l.q_max).max(t.peak_r / l.r_max);
+    let mut u = (t.v_range[1] / l.v_max)
+        .max(t.peak_q / l.q_max)
+        .max(t.peak_r / l.r_max);
     if l.v_min < 0.0 {
         u = u.max(t.v_range[0] / l.v_min);
     } else if t.v_range[0] < 0.0 {
@@ -210,9 +212,13 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
     } else {
         finite(0.5 * (settles[total / 2 - 1] + settles[total / 2]))
     };
-    let fold = |f: &dyn Fn(&Trajectory) -> f64| trajs.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+    let fold =
+        |f: &dyn Fn(&Trajectory) -> f64| trajs.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
     let v_range = [
-        trajs.iter().map(|t| t.v_range[0]).fold(f64::INFINITY, f64::min),
+        trajs
+            .iter()
+            .map(|t| t.v_range[0])
+            .fold(f64::INFINITY, f64::min),
         fold(&|t| t.v_range[1]),
     ];
     let g = cand.gains;
@@ -306,7 +312,10 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
         bound_violations: trajs.iter().map(|t| t.bound_violations).sum(),
         starts_with_violations: trajs.iter().filter(|t| t.bound_violations > 0).count(),
         worst_v_increase: fold(&|t| t.max_v_increase),
-        min_singular_margin: trajs.iter().map(|t| t.singular_margin).fold(f64::INFINITY, f64::min),
+        min_singular_margin: trajs
+            .iter()
+            .map(|t| t.singular_margin)
+            .fold(f64::INFINITY, f64::min),
         integration_failures: trajs.iter().filter(|t| t.failure.is_some()).count(),
         field_evals: trajs.iter().map(|t| t.field_evals).sum(),
         pareto: false,
@@ -371,7 +380,8 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
                 w.name, w.description, w.passed, w.total, q.min_fraction, q.eps, q.settle_time,
                 fmt_opt(w.worst_settle), fmt_opt(w.median_settle), w.peak_usage, w.worst_v_increase, w.min_singular_margin
             );
-            let others_q: Vec<&CandidateResult> = results[1..].iter().filter(|r| r.qualifies).collect();
+            let others_q: Vec<&CandidateResult> =
+                results[1..].iter().filter(|r| r.qualifies).collect();
             if !others_q.is_empty() {
                 let _ = writeln!(
                     text,
@@ -381,7 +391,12 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
                     let _ = writeln!(
                         text,
                         "- {}: {}/{} pass, worst settle {}, peak usage {:.3}, median settle {}",
-                        o.name, o.passed, o.total, fmt_opt(o.worst_settle), o.peak_usage, fmt_opt(o.median_settle)
+                        o.name,
+                        o.passed,
+                        o.total,
+                        fmt_opt(o.worst_settle),
+                        o.peak_usage,
+                        fmt_opt(o.median_settle)
                     );
                 }
             }
@@ -407,7 +422,11 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
             r.name,
             r.passed,
             r.total,
-            if r.qualifies { ", qualifies" } else { ", does not qualify" }
+            if r.qualifies {
+                ", qualifies"
+            } else {
+                ", does not qualify"
+            }
         );
         for f in &r.failures {
             let _ = writeln!(
@@ -429,8 +448,20 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
 }
 
 const HEAD: [&str; 14] = [
-    "rank", "candidate", "kind", "ok", "pass", "worst settle [s]", "median settle [s]", "v range",
-    "peak |q|", "peak |r|", "usage", "viol. starts", "max dV/V", "min margin [rad]",
+    "rank",
+    "candidate",
+    "kind",
+    "ok",
+    "pass",
+    "worst settle [s]",
+    "median settle [s]",
+    "v range",
+    "peak |q|",
+    "peak |r|",
+    "usage",
+    "viol. starts",
+    "max dV/V",
+    "min margin [rad]",
 ];
 
 fn rows(rk: &Ranking) -> Vec<[String; 14]> {
@@ -447,7 +478,8 @@ fn rows(rk: &Ranking) -> Vec<[String; 14]> {
                     || format!("> {:.1} ({} unsettled)", rk.t_end, r.total - r.settled),
                     |t| format!("{t:.2}"),
                 ),
-                r.median_settle.map_or_else(|| "not reached".to_owned(), |t| format!("{t:.2}")),
+                r.median_settle
+                    .map_or_else(|| "not reached".to_owned(), |t| format!("{t:.2}")),
                 format!("[{:.3}, {:.3}]", r.v_range[0], r.v_range[1]),
                 format!("{:.3}", r.peak_q),
                 format!("{:.3}", r.peak_r),
@@ -517,11 +549,18 @@ pub fn render_terminal(rk: &Ranking, search: Option<&SearchResult>) -> String {
     };
     let head: Vec<String> = HEAD.iter().map(|s| (*s).to_owned()).collect();
     let _ = writeln!(out, "{}", line(&head));
-    let _ = writeln!(out, "{}", "-".repeat(w.iter().sum::<usize>() + 2 * (w.len() - 1)));
+    let _ = writeln!(
+        out,
+        "{}",
+        "-".repeat(w.iter().sum::<usize>() + 2 * (w.len() - 1))
+    );
     for r in &rows {
         let _ = writeln!(out, "{}", line(r));
     }
-    let _ = writeln!(out, "(* = Pareto-optimal in worst settle time vs peak input usage)\n");
+    let _ = writeln!(
+        out,
+        "(* = Pareto-optimal in worst settle time vs peak input usage)\n"
+    );
     if let Some(s) = search {
         out.push_str(&search_text(s));
         out.push('\n');
@@ -546,7 +585,11 @@ pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
     );
     out.push_str("## Candidates\n\n");
     for r in &rk.candidates {
-        let _ = writeln!(out, "- **{}**: {} (c = {:.4})", r.name, r.description, r.rate_c);
+        let _ = writeln!(
+            out,
+            "- **{}**: {} (c = {:.4})",
+            r.name, r.description, r.rate_c
+        );
     }
     if let Some(s) = search {
         out.push_str("\n## Gain search\n\n");
@@ -555,7 +598,11 @@ pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
     out.push_str("\n## Recommendation\n\n");
     for l in rk.recommendation.text.lines() {
         if l.trim_start().starts_with("replay:") {
-            let _ = writeln!(out, "    `{}`", l.trim_start().trim_start_matches("replay: "));
+            let _ = writeln!(
+                out,
+                "    `{}`",
+                l.trim_start().trim_start_matches("replay: ")
+            );
         } else {
             let _ = writeln!(out, "{l}");
         }
@@ -575,7 +622,11 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
         .iter()
         .map(|r| {
             let x = r.worst_settle.unwrap_or(rk.t_end);
-            let y = if r.peak_usage.is_finite() { r.peak_usage.max(1e-3) } else { 1e6 };
+            let y = if r.peak_usage.is_finite() {
+                r.peak_usage.max(1e-3)
+            } else {
+                1e6
+            };
             (x, y, r)
         })
         .collect();
@@ -587,7 +638,10 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
         let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| perr(&e))?;
         let mut chart = ChartBuilder::on(&root)
-            .caption("nh3d select: peak input vs worst settle time", ("sans-serif", 20))
+            .caption(
+                "nh3d select: peak input vs worst settle time",
+                ("sans-serif", 20),
+            )
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(70)
@@ -602,7 +656,10 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
         let red = RGBColor(200, 30, 30);
         let green = RGBColor(20, 140, 40);
         chart
-            .draw_series(LineSeries::new(vec![(0.0, 1.0), (xmax, 1.0)], BLACK.mix(0.4)))
+            .draw_series(LineSeries::new(
+                vec![(0.0, 1.0), (xmax, 1.0)],
+                BLACK.mix(0.4),
+            ))
             .map_err(|e| perr(&e))?
             .label("limit");
         let st = rk.requirements.settle_time;
@@ -612,7 +669,11 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
             .label("settle-time requirement");
         for (x, y, r) in &pts {
             let c = if r.qualifies { green } else { red };
-            let style = if r.pareto { c.filled() } else { c.stroke_width(2) };
+            let style = if r.pareto {
+                c.filled()
+            } else {
+                c.stroke_width(2)
+            };
             chart
                 .draw_series(std::iter::once(Circle::new((*x, *y), 6, style)))
                 .map_err(|e| perr(&e))?;

@@ -75,13 +75,31 @@ fn counts(weights: &[f64], n: usize) -> Vec<usize> {
 pub fn draw(region: &Region) -> Result<Vec<Start>, SelectError> {
     let mut parts: Vec<(PartId, f64)> = Vec::new();
     for (i, b) in region.spherical.iter().enumerate() {
-        parts.push((PartId { kind: "spherical", index: i }, b.weight));
+        parts.push((
+            PartId {
+                kind: "spherical",
+                index: i,
+            },
+            b.weight,
+        ));
     }
     for (i, b) in region.cartesian.iter().enumerate() {
-        parts.push((PartId { kind: "cartesian", index: i }, b.weight));
+        parts.push((
+            PartId {
+                kind: "cartesian",
+                index: i,
+            },
+            b.weight,
+        ));
     }
     for (i, b) in region.shell.iter().enumerate() {
-        parts.push((PartId { kind: "shell", index: i }, b.weight));
+        parts.push((
+            PartId {
+                kind: "shell",
+                index: i,
+            },
+            b.weight,
+        ));
     }
     let weights: Vec<f64> = parts.iter().map(|p| p.1).collect();
     let cnt = counts(&weights, region.samples);

@@ -91,7 +91,10 @@ fn trial(cfg: &SelectConfig, starts: &[Start], shape: f64, g: [f64; 5], full: bo
         .par_iter()
         .map(|st| {
             let t = evaluate(&cand, &cfg.limits, st, &s);
-            (-t.max_excess, t.failure.is_none() && t.bound_violations == 0)
+            (
+                -t.max_excess,
+                t.failure.is_none() && t.bound_violations == 0,
+            )
         })
         .collect();
     let margin = res.iter().map(|r| r.0).fold(f64::INFINITY, f64::min);

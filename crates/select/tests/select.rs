@@ -7,7 +7,9 @@ use std::path::{Path, PathBuf};
 use nh3d_select::{exit_code, parse, run, select, SelectArgs, SelectError};
 
 fn example(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/select").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples/select")
+        .join(name)
 }
 
 fn out_dir(tag: &str) -> PathBuf {
@@ -26,10 +28,21 @@ fn both_examples_parse() {
     }
     let text = std::fs::read_to_string(example("park_auv.toml")).unwrap();
     let cfg = parse(&text).unwrap();
-    let names: Vec<String> = cfg.candidates(&text).unwrap().into_iter().map(|c| c.name).collect();
+    let names: Vec<String> = cfg
+        .candidates(&text)
+        .unwrap()
+        .into_iter()
+        .map(|c| c.name)
+        .collect();
     assert_eq!(
         names,
-        ["nominal-paper", "nominal-slow", "saturated-a0.1", "saturated-a0.3", "clipped"]
+        [
+            "nominal-paper",
+            "nominal-slow",
+            "saturated-a0.1",
+            "saturated-a0.3",
+            "clipped"
+        ]
     );
     assert!(cfg.region.shell.iter().any(|s| s.tan_zeta.contains(&100.0)));
 }
@@ -46,7 +59,11 @@ fn impossible_limits_exit_2_with_reasons() {
     let o = run(&args, &|_, _| {}).unwrap();
     assert_eq!(exit_code(&o), 2);
     assert!(o.ranking.recommendation.winner.is_none());
-    assert!(o.terminal.contains("No candidate qualifies"), "{}", o.terminal);
+    assert!(
+        o.terminal.contains("No candidate qualifies"),
+        "{}",
+        o.terminal
+    );
     for c in &o.ranking.candidates {
         assert!(!c.qualifies);
         assert!(!c.failures.is_empty(), "{} has no reason", c.name);
@@ -70,7 +87,10 @@ fn malformed_config_names_the_line() {
     let bad = good.replace("v_max = 0.01", "v_max = 0.01\nv_mxa = 2.0");
     let line = bad.lines().position(|l| l.starts_with("v_mxa")).unwrap() + 1;
     match parse(&bad) {
-        Err(SelectError::Config { line: Some(l), message }) => {
+        Err(SelectError::Config {
+            line: Some(l),
+            message,
+        }) => {
             assert_eq!(l, line, "{message}");
             assert!(message.contains("v_mxa"), "{message}");
         }
@@ -88,13 +108,21 @@ fn malformed_config_names_the_line() {
     }
     // A wrong type.
     let bad = good.replace("samples = 8", "samples = \"eight\"");
-    assert!(matches!(parse(&bad), Err(SelectError::Config { line: Some(_), .. })));
+    assert!(matches!(
+        parse(&bad),
+        Err(SelectError::Config { line: Some(_), .. })
+    ));
     // A value out of range: the key and its line.
     let bad = good.replace("eps = 1e-6", "eps = -1.0");
     match parse(&bad) {
-        Err(SelectError::Invalid { line: Some(l), key, .. }) => {
+        Err(SelectError::Invalid {
+            line: Some(l), key, ..
+        }) => {
             assert_eq!(key, "requirements.eps");
-            assert_eq!(l, bad.lines().position(|l| l.starts_with("eps")).unwrap() + 1);
+            assert_eq!(
+                l,
+                bad.lines().position(|l| l.starts_with("eps")).unwrap() + 1
+            );
         }
         other => panic!("expected an invalid-value error, got {other:?}"),
     }
