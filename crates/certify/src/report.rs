@@ -415,7 +415,8 @@ fn html(
         ("max_steps per trajectory", c.max_steps.to_string()),
         (
             "integrator",
-            "nh3d_sim::solve, Dormand-Prince 5(4), dense output".to_owned(),
+            "nh3d_sim::solve: nominal law Method::Auto (DOP853, switching to Rodas4 when stiff); bounded variants DOPRI5; dense output"
+                .to_owned(),
         ),
     ];
     for (k, v) in rows {
@@ -425,7 +426,7 @@ fn html(
     for part in SAMPLING_DESIGN.split(". ").filter(|p| !p.trim().is_empty()) {
         let _ = writeln!(h, "<li>{}.</li>", esc(part.trim().trim_end_matches('.')));
     }
-    h.push_str("</ul>\n<h2>Method: integration in rescaled time</h2>\n");
+    h.push_str("</ul>\n<h2>Method: integration (rescaled time available, off by default)</h2>\n");
     let _ = writeln!(h, "<p>Same ODE, reparametrised; accuracy controlled in tau. Each closed loop dTheta/dt = f(Theta) is integrated in the rescaled time tau with t carried as a sixth state: d(Theta, t)/dtau = (f(Theta), 1) / s(Theta), s(Theta) = max(1, |f(Theta)|<sub>inf</sub> / L), L = {SPEED_LIMIT}. As s &ge; 1 &gt; 0, tau &rarr; t is strictly increasing, so the solution curves are exactly those of the original system; steps follow arc length (no component moves faster than L per unit tau) rather than the fastest time scale, and where |f|<sub>inf</sub> &le; L, tau = t. With L = inf (the default) the rescaling is off and tau = t. The nominal law is integrated with DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5. The error control (rtol = {:e}, atol = 1e-3 rtol) acts on the 6-state system in tau, the carried t included. A run stops at the terminal event t = t_end or V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out in tau) using the carried t.</p>", c.rtol);
     h.push_str("<h2>Checks and tolerance argument</h2>\n<ul>\n");
     let _ = writeln!(h, "<li>(a) exponential bound: V(t) &le; V(0) e<sup>-2ct</sup> (1 + bound_tol) (eq. Vdot_bound), checked at the initial state, at every accepted integrator step end and at every output sample (dense output, spacing dt_out in tau), with the carried t.</li>");
