@@ -73,11 +73,31 @@ fn main() {
             pass_times.push(t0.elapsed().as_secs_f64() / f64::from(REP));
         }
     }
+    // The filter's own cost on the passthrough path, the nominal input being
+    // given (the vehicle computes it anyway): input row + V + admissibility.
+    let noms: Vec<[f64; 3]> = pass
+        .iter()
+        .map(|s| {
+            let n = nh3d_generated::law(s, &g).expect("law");
+            [n.v, n.q, n.r_tilde]
+        })
+        .collect();
+    let mut overhead_times = Vec::new();
+    for _ in 0..20 {
+        for (s, u) in pass.iter().zip(&noms) {
+            let t0 = Instant::now();
+            for _ in 0..REP {
+                black_box(fp.filter_nominal(black_box(s), &g, black_box(*u)).ok());
+            }
+            overhead_times.push(t0.elapsed().as_secs_f64() / f64::from(REP));
+        }
+    }
     assert_eq!(
         fp.qp_solves(),
         0,
         "passthrough states must not call the solver"
     );
+    let overhead_ns = median(overhead_times) * 1e9;
     let qp_us = median(qp_times) * 1e6;
     let pass_ns = median(pass_times) * 1e9;
     println!(
@@ -87,6 +107,7 @@ fn main() {
     );
     println!("median QP-path step (law + row + V + Clarabel, reused): {qp_us:.2} us");
     println!("median passthrough step (law + row + V + checks): {pass_ns:.1} ns");
+    println!("median passthrough filter overhead, nominal input given (row + V + checks): {overhead_ns:.1} ns");
     println!("qp_step_us: {qp_us:.2}");
     println!("passthrough_ns: {pass_ns:.1}");
 }
