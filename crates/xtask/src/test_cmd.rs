@@ -201,7 +201,41 @@ fn step_no_panic(ctx: &TestCtx) -> Result<(), Error> {
             "--example",
             "nopanic_probe",
         ],
-    )
+    )?;
+    no_panic_canary(&ctx.root)
+}
+
+/// The companion of the no-panic proof: a binary with a reachable panic under
+/// `#[no_panic]` must fail to link, with no-panic's diagnostic.
+fn no_panic_canary(root: &Path) -> Result<(), Error> {
+    let args = [
+        "build",
+        "--profile",
+        "nopanic",
+        "-p",
+        "nh3d-conformance",
+        "--features",
+        "no-panic-canary",
+        "--bin",
+        "nopanic_canary",
+    ];
+    eprintln!("$ cargo {} (must fail)", args.join(" "));
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let out = Command::new(&cargo)
+        .args(args)
+        .current_dir(root)
+        .output()
+        .map_err(|e| Error::msg(format!("could not run cargo: {e}")))?;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() && stderr.contains("detected panic in function `fourth`") {
+        eprintln!("no-panic canary: link failed as it must (panic detected in `fourth`)");
+        Ok(())
+    } else {
+        Err(Error::msg(format!(
+            "the no-panic canary did not fail as expected (status {}); the proof may be vacuous:\n{stderr}",
+            out.status
+        )))
+    }
 }
 
 fn step_clippy(ctx: &TestCtx) -> Result<(), Error> {
