@@ -6,7 +6,6 @@
 use std::error::Error;
 use std::f64::consts::FRAC_PI_2;
 use std::path::{Path, PathBuf};
-use std::sync::Once;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -32,27 +31,12 @@ pub(crate) fn color(i: usize) -> RGBColor {
 pub(crate) const FONT: &str = "sans-serif";
 
 /// Registers the embedded DejaVu fonts for plotters' `ab_glyph` text
-/// backend under the generic family names (`sans-serif`, `serif`,
-/// `monospace`). With `ab_glyph` enabled, drawing text in a family that was
-/// not registered fails with `FontUnavailable` (also on the SVG backend,
-/// which measures text), so this runs at start-up for every subcommand.
+/// backend (once; shared with the certification report, which owns the
+/// list of families): with `ab_glyph` enabled, drawing text in a family
+/// that was not registered fails with `FontUnavailable`, also on the SVG
+/// backend, so this runs at start-up for every subcommand.
 pub fn register_fonts() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        // The embedded fonts are valid TrueType files; a failure here would
-        // only make text drawing fail later, which is then reported.
-        let fonts: [(&str, FontStyle, &'static [u8]); 6] = [
-            (FONT, FontStyle::Normal, dejavu::sans::regular()),
-            (FONT, FontStyle::Bold, dejavu::sans::bold()),
-            (FONT, FontStyle::Oblique, dejavu::sans::oblique()),
-            (FONT, FontStyle::Italic, dejavu::sans::oblique()),
-            ("serif", FontStyle::Normal, dejavu::serif::regular()),
-            ("monospace", FontStyle::Normal, dejavu::sans_mono::regular()),
-        ];
-        for (name, style, bytes) in fonts {
-            let _ = plotters::style::register_font(name, style, bytes);
-        }
-    });
+    nh3d_certify::register_fonts();
 }
 
 /// The figures.

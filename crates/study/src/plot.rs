@@ -5,7 +5,6 @@
 
 use std::error::Error;
 use std::path::Path;
-use std::sync::Once;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -29,20 +28,10 @@ fn color(i: usize) -> RGBColor {
     COLORS[i % COLORS.len()]
 }
 
-/// Registers the embedded DejaVu fonts under `sans-serif` (needed before
-/// any text is drawn, on the SVG backend too).
+/// Registers the embedded DejaVu fonts (needed before any text is drawn,
+/// on the SVG backend too); the list of families lives in nh3d-certify.
 pub fn register_fonts() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        let fonts: [(&str, FontStyle, &'static [u8]); 3] = [
-            (FONT, FontStyle::Normal, dejavu::sans::regular()),
-            (FONT, FontStyle::Bold, dejavu::sans::bold()),
-            (FONT, FontStyle::Oblique, dejavu::sans::oblique()),
-        ];
-        for (name, style, bytes) in fonts {
-            let _ = plotters::style::register_font(name, style, bytes);
-        }
-    });
+    nh3d_certify::register_fonts();
 }
 
 /// A named polyline (or point set).
