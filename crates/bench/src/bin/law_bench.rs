@@ -120,10 +120,16 @@ fn law_body(raw: &str) -> &str {
 }
 
 fn main() {
-    let rounds: usize = std::env::args()
-        .nth(1)
-        .map(|a| a.parse().expect("ROUNDS must be an integer"))
-        .unwrap_or(400);
+    let rounds: usize = match std::env::args().nth(1) {
+        None => 400,
+        Some(a) => match a.parse::<usize>() {
+            Ok(n) if n > 0 => n,
+            _ => {
+                eprintln!("law_bench: ROUNDS must be a positive integer, got {a:?}");
+                std::process::exit(2);
+            }
+        },
+    };
     let states = random_states(N_STATES, SEED);
 
     // Sanity: every implementation gives the same numbers on these states.

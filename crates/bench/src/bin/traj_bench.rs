@@ -173,12 +173,16 @@ fn run_python(root: &Path, python: &Path, repeats: usize) -> Result<PyRound, Str
 }
 
 fn parse_arg(i: usize, default: usize) -> usize {
-    std::env::args()
-        .nth(i)
-        .map_or(default, |s| {
-            s.parse().expect("arguments are positive integers")
-        })
-        .max(1)
+    match std::env::args().nth(i) {
+        None => default,
+        Some(s) => match s.parse::<usize>() {
+            Ok(n) => n.max(1),
+            Err(_) => {
+                eprintln!("traj_bench: argument {i} must be a positive integer, got {s:?}");
+                std::process::exit(2);
+            }
+        },
+    }
 }
 
 fn main() -> ExitCode {
