@@ -604,10 +604,160 @@ fn hard_ok(au: f64, level: f64, cfg: &FilterConfig) -> bool {
     au <= -cfg.kappa * (1.0 - HARD_REL_TOL) * level
 }
 
+// ---------------------------------------------------------------- polish ---
+
+/// Relative tolerance of the polish step's optimality check (primal rows and
+/// multiplier signs, in the solver's scaled units where the data are of order
+/// one).
+pub const POLISH_TOL: f64 = 1e-10;
+
+/// Most equality-constrained solves of one polish ([`ScaledQp::polish`]).
+pub const POLISH_ROUNDS: usize = 8;
+
+/// The QP in the solver's scaled variables `x = [w_v, w_q, w_r~, sigma']`:
+/// `min 1/2 x' diag(p) x + q' x` s.t. `G x <= h`, rows as in the filter
+/// (0..6 the box, 6 the soft decay, 7 the hard decrease).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScaledQp {
+    /// Diagonal of the (positive definite) Hessian.
+    pub p: [f64; 4],
+    /// Linear term.
+    pub q: [f64; 4],
+    /// `g_i = a_i T_i / d*`: the input part of the two decay rows.
+    pub g: [f64; 3],
+    /// Right-hand sides.
+    pub h: [f64; N_CON],
+}
+
+impl ScaledQp {
+    /// Row `i` of `G`.
+    #[must_use]
+    pub fn row(&self, i: usize) -> [f64; 4] {
+        let [g0, g1, g2] = self.g;
+        match i {
+            0..=5 => {
+                let mut r = [0.0; 4];
+                r[i / 2] = if i % 2 == 0 { 1.0 } else { -1.0 };
+                r
+            }
+            6 => [g0, g1, g2, -1.0],
+            _ => [g0, g1, g2, 0.0],
+        }
+    }
+
+    /// Solution polishing (as in OSQP), made robust by a few active-set
+    /// corrections: starting from the active set guessed from the
+    /// interior-point answer (`z_i > s_i`), solve the equality-constrained QP
+    /// on it exactly; add the most violated row or drop the most negative
+    /// multiplier and repeat (at most [`POLISH_ROUNDS`] solves). A point is
+    /// returned only if it passes the KKT test: every row holds and every
+    /// multiplier is `>= 0` (to [`POLISH_TOL`]). The QP is strictly convex, so
+    /// such a point is its unique optimum. The interior-point answer is only
+    /// within the solver tolerance of it in objective, which on near-LP
+    /// instances (nominal inputs ~1e11 near the singular set, where one input's
+    /// linear cost is 1e-9 of the others') is a visible distance along a flat
+    /// edge. `None` if no round passes.
+    #[must_use]
+    pub fn polish(&self, guess: &[bool; N_CON]) -> Option<[f64; 4]> {
+        let mut active = *guess;
+        for _ in 0..POLISH_ROUNDS {
+            let (x, lambda) = self.solve_equality(&active)?;
+            // Most violated inactive row (relative to its magnitude).
+            let mut worst_row = None;
+            let mut worst_viol = 0.0;
+            for i in (0..N_CON).filter(|&i| !active[i]) {
+                let gi = self.row(i);
+                let gx: f64 = (0..4).map(|l| gi[l] * x[l]).sum();
+                let mag: f64 = (0..4).map(|l| (gi[l] * x[l]).abs()).sum::<f64>() + self.h[i].abs();
+                let viol = (gx - self.h[i]) / (1.0 + mag);
+                if viol > POLISH_TOL && viol > worst_viol {
+                    worst_viol = viol;
+                    worst_row = Some(i);
+                }
+            }
+            // Most negative multiplier.
+            let lam_scale = lambda.iter().flatten().fold(1.0f64, |a, l| a.max(l.abs()));
+            let mut worst_dual = None;
+            let mut worst_lam = -POLISH_TOL * lam_scale;
+            for (i, l) in lambda.iter().enumerate() {
+                if let Some(l) = *l {
+                    if l < worst_lam {
+                        worst_lam = l;
+                        worst_dual = Some(i);
+                    }
+                }
+            }
+            match (worst_row, worst_dual) {
+                (None, None) => return x.iter().all(|v| v.is_finite()).then_some(x),
+                (Some(i), _) => active[i] = true,
+                (None, Some(j)) => active[j] = false,
+            }
+        }
+        None
+    }
+
+    /// The minimiser of the objective subject to `G_i x = h_i` for the active
+    /// rows, and the rows' multipliers (`None` for inactive rows), from the
+    /// KKT system `[P G_A'; G_A 0] [x; lambda] = [-q; h_A]` by LU with full
+    /// pivoting. (Not the range-space form `G_A P^-1 G_A'`: `P` spans up to
+    /// 26 orders of magnitude when an input's scale `T_i = d*/|a_i|` is tiny,
+    /// and `P^-1` would swamp the system.) `None` if more than four rows are
+    /// active or the system is singular.
+    fn solve_equality(&self, active: &[bool; N_CON]) -> Option<([f64; 4], [Option<f64>; N_CON])> {
+        let mut rows = [0usize; 4];
+        let mut n = 0;
+        for i in (0..N_CON).filter(|&i| active[i]) {
+            if n == 4 {
+                return None;
+            }
+            rows[n] = i;
+            n += 1;
+        }
+        let rows = &rows[..n];
+        // Unused multiplier slots get an identity row (their value is 0).
+        let mut k = nalgebra::SMatrix::<f64, 8, 8>::zeros();
+        let mut rhs = nalgebra::SVector::<f64, 8>::zeros();
+        for l in 0..4 {
+            k[(l, l)] = self.p[l];
+            rhs[l] = -self.q[l];
+        }
+        for j in n..4 {
+            k[(4 + j, 4 + j)] = 1.0;
+        }
+        for (j, &rj) in rows.iter().enumerate() {
+            let gj = self.row(rj);
+            for l in 0..4 {
+                k[(4 + j, l)] = gj[l];
+                k[(l, 4 + j)] = gj[l];
+            }
+            rhs[4 + j] = self.h[rj];
+        }
+        let sol = k.full_piv_lu().solve(&rhs)?;
+        let x = [sol[0], sol[1], sol[2], sol[3]];
+        let mut lambda = [None; N_CON];
+        for (j, &rj) in rows.iter().enumerate() {
+            lambda[rj] = Some(sol[4 + j]);
+        }
+        Some((x, lambda))
+    }
+}
+
+/// Interior-point statistics of the last QP solve.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct QpStats {
+    /// Clarabel iterations.
+    pub iterations: u32,
+    /// Whether the polish step ([`ScaledQp::polish`]) produced the answer.
+    pub polished: bool,
+    /// Clarabel's own answer `[v, q, r~]` (before polishing, clamped to the
+    /// box), kept so that tests can compare both with an exact solver.
+    pub ipm_u: [f64; 3],
+}
+
 // ---------------------------------------------------------------- filter ---
 
 const N_VAR: usize = 4;
-const N_CON: usize = 9;
+const N_CON: usize = 8;
 
 /// The CLF-QP safety filter. Owns one Clarabel solver, built once in
 /// [`SafetyFilter::new`] and updated in place each step
@@ -623,6 +773,7 @@ pub struct SafetyFilter {
     a_buf: Vec<f64>,
     b_buf: Vec<f64>,
     solves: u64,
+    last: QpStats,
 }
 
 impl fmt::Debug for SafetyFilter {
@@ -634,12 +785,25 @@ impl fmt::Debug for SafetyFilter {
     }
 }
 
+/// Clarabel's stopping tolerances (gap and feasibility). Looser than
+/// Clarabel's default 1e-8: the interior point only has to identify the
+/// active set; [`ScaledQp::polish`] then solves the QP exactly on it.
+/// Measured (`tests/oracle.rs`): the same 10,000 of 10,000 answers polished
+/// at 1e-8 and 1e-6, one iteration fewer at the median.
+pub const IPM_TOL: f64 = 1e-7;
+
 fn settings(max_iter: u32) -> DefaultSettings<f64> {
+    // Iterative refinement is off for the same reason (the answer is polished);
+    // on this 4-variable problem it costs about a third of the solve time.
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .equilibrate_enable(false)
+        .iterative_refinement_enable(false)
+        .tol_gap_abs(IPM_TOL)
+        .tol_gap_rel(IPM_TOL)
+        .tol_feas(IPM_TOL)
         .max_iter(max_iter)
         .build()
         .unwrap_or_default()
@@ -672,19 +836,20 @@ impl SafetyFilter {
             vec![0, 1, 2, 3],
             p_diag.to_vec(),
         );
+        // Rows: 0..6 the box (upper, lower per input), 6 the soft decay, 7 the
+        // hard decrease. No `sigma' >= 0` row: it is implied at the optimum
+        // (see `solve_qp`).
         let g = 1.0 / 3f64.sqrt();
-        let a_buf = vec![
-            1.0, -1.0, g, g, 1.0, -1.0, g, g, 1.0, -1.0, g, g, -1.0, -1.0,
-        ];
+        let a_buf = vec![1.0, -1.0, g, g, 1.0, -1.0, g, g, 1.0, -1.0, g, g, -1.0];
         let a = CscMatrix::new(
             N_CON,
             N_VAR,
-            vec![0, 4, 8, 12, 14],
-            vec![0, 1, 6, 8, 2, 3, 6, 8, 4, 5, 6, 8, 6, 7],
+            vec![0, 4, 8, 12, 13],
+            vec![0, 1, 6, 7, 2, 3, 6, 7, 4, 5, 6, 7, 6],
             a_buf.clone(),
         );
         let q_buf = vec![0.0; N_VAR];
-        let b_buf = vec![1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, -0.1];
+        let b_buf = vec![1.0, 0.0, 1.0, 1.0, 1.0, 1.0, 0.0, -0.1];
         let cones = [NonnegativeConeT(N_CON)];
         let solver = DefaultSolver::new(&p, &q_buf, &a, &b_buf, &cones, settings(cfg.max_iter))
             .map_err(|e| FilterError::SolverSetup(format!("{e:?}")))?;
@@ -698,6 +863,7 @@ impl SafetyFilter {
             a_buf,
             b_buf,
             solves: 0,
+            last: QpStats::default(),
         })
     }
 
@@ -705,6 +871,12 @@ impl SafetyFilter {
     #[must_use]
     pub fn bounds(&self) -> &Bounds {
         &self.bounds
+    }
+
+    /// Statistics of the last Clarabel solve (iterations, polished or not).
+    #[must_use]
+    pub fn last_qp(&self) -> QpStats {
+        self.last
     }
 
     /// How many times Clarabel's `solve` has been called by this filter.
@@ -827,7 +999,10 @@ impl SafetyFilter {
         // term p beta' sigma', the row's right side becomes -min(beta, 1), and
         // sigma' >= 0 is implied). Far from the origin beta is huge (V grows
         // like tan^2 zeta, d* only like |a|), and the shift keeps every entry
-        // of b of order one.
+        // of b of order one. `sigma' >= 0` need not be a row: if beta >= 1 the
+        // soft row itself gives sigma' >= g.w + 1 >= 0 on the box; if beta < 1
+        // (beta' = 0) the objective p sigma'^2/2 is smallest at 0 and a negative
+        // sigma' only tightens the row, so the optimum has sigma' >= 0.
         let beta = self.cfg.alpha * data.v / ds;
         let hard_level = self.cfg.hard_level(ds, data.v);
         let beta_excess = (beta - 1.0).max(0.0);
@@ -850,7 +1025,6 @@ impl SafetyFilter {
             self.a_buf[4 * i + 3] = g[i];
         }
         self.a_buf[12] = -1.0;
-        self.a_buf[13] = -1.0;
         self.b_buf.copy_from_slice(&[
             data.hi[0] / t[0],
             -data.lo[0] / t[0],
@@ -859,7 +1033,6 @@ impl SafetyFilter {
             data.hi[2] / t[2],
             -data.lo[2] / t[2],
             -beta.min(1.0),
-            0.0,
             -self.cfg.kappa * hard_level / ds,
         ]);
         if !(self
@@ -884,7 +1057,37 @@ impl SafetyFilter {
         if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
             return Err(FallbackReason::Status(status));
         }
-        let x = &self.solver.solution.x;
+        let sol = &self.solver.solution;
+        let mut active = [false; N_CON];
+        for i in 0..N_CON {
+            active[i] = sol.z[i] > sol.s[i];
+        }
+        let scaled = ScaledQp {
+            p: [self.p_buf[0], self.p_buf[1], self.p_buf[2], self.p_buf[3]],
+            q: [self.q_buf[0], self.q_buf[1], self.q_buf[2], self.q_buf[3]],
+            g,
+            h: [
+                self.b_buf[0],
+                self.b_buf[1],
+                self.b_buf[2],
+                self.b_buf[3],
+                self.b_buf[4],
+                self.b_buf[5],
+                self.b_buf[6],
+                self.b_buf[7],
+            ],
+        };
+        let polished = scaled.polish(&active);
+        let x = polished.unwrap_or([sol.x[0], sol.x[1], sol.x[2], sol.x[3]]);
+        let mut ipm_u = [0.0; 3];
+        for i in 0..3 {
+            ipm_u[i] = (sol.x[i] * t[i]).clamp(data.lo[i], data.hi[i]);
+        }
+        self.last = QpStats {
+            iterations: sol.iterations,
+            polished: polished.is_some(),
+            ipm_u,
+        };
         let mut u = [0.0; 3];
         for i in 0..3 {
             u[i] = (x[i] * t[i]).clamp(data.lo[i], data.hi[i]);

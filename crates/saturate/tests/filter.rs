@@ -103,3 +103,40 @@ fn typed_errors() {
         Err(FilterError::NonFiniteNominal)
     );
 }
+
+/// The polish step on a hand-made problem: minimiser of 1/2 |x|^2 - 2 x_0 with
+/// `x_0 <= 1` is `[1, 0, 0, 0]`, whatever the starting guess.
+fn toy_qp(h7: f64) -> nh3d_saturate::ScaledQp {
+    nh3d_saturate::ScaledQp {
+        p: [1.0; 4],
+        q: [-2.0, 0.0, 0.0, 0.0],
+        g: [0.0; 3],
+        // Box |x_i| <= 1; soft row -sigma <= 0; hard row 0 <= h7.
+        h: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0, h7],
+    }
+}
+
+#[test]
+fn polish_finds_the_optimum_from_any_guess() {
+    let qp = toy_qp(0.0);
+    let exact = [1.0, 0.0, 0.0, 0.0];
+    let mut wrong = [false; 8];
+    wrong[1] = true; // x_0 at its lower bound: wrong, must be corrected
+    for guess in [[false; 8], wrong] {
+        let x = qp.polish(&guess).expect("polish");
+        for i in 0..4 {
+            assert!((x[i] - exact[i]).abs() <= 1e-15, "{x:?}");
+        }
+    }
+}
+
+#[test]
+fn polish_refuses_what_it_cannot_certify() {
+    // More than four active rows: no exact solve.
+    assert_eq!(
+        toy_qp(0.0).polish(&[true, false, true, false, true, false, true, true]),
+        None
+    );
+    // Infeasible (0 <= -1): no point passes the KKT test.
+    assert_eq!(toy_qp(-1.0).polish(&[false; 8]), None);
+}

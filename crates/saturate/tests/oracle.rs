@@ -1,15 +1,70 @@
-//! Clarabel's answer vs the exact active-set oracle and the KKT conditions on
-//! >= 10,000 random states whose QP path is taken.
+//! The filter's QP answers vs the exact active-set oracle and the KKT
+//! conditions on >= 10,000 random states whose QP path is taken, with a
+//! companion showing that the comparison rejects a wrong answer.
 
 mod common;
 
 use common::*;
-use nh3d_generated::Gains;
-use nh3d_saturate::{Bounds, FilterConfig, Path, SafetyFilter};
+use nh3d_generated::{Gains, Spherical};
+use nh3d_saturate::{Bounds, FilterConfig, Path, QpData, SafetyFilter};
 use rand::RngExt;
 
-#[test]
-fn clarabel_matches_oracle_and_kkt() {
+/// Agreement with the oracle, as a fraction of the box width.
+const AGREE_TOL: f64 = 1e-8;
+
+/// One QP-path state: the data, the filter's (polished) answer and
+/// Clarabel's own answer before polishing.
+struct Case {
+    data: QpData,
+    cfg: FilterConfig,
+    u: [f64; 3],
+    ipm_u: [f64; 3],
+    polished: bool,
+    iterations: u32,
+}
+
+/// Comparison of one answer with the oracle.
+#[derive(Clone, Copy, Debug)]
+struct Metrics {
+    /// max_i |u_i - u_oracle_i| / box width_i.
+    err: f64,
+    /// (f(u) - f(u_oracle)) / (1 + |f(u_oracle)|).
+    obj_gap: f64,
+    /// Largest relative row violation.
+    viol: f64,
+    /// Stationarity residual relative to the gradient's size.
+    stat: f64,
+}
+
+fn compare(data: &QpData, cfg: &FilterConfig, u: [f64; 3]) -> Metrics {
+    let d = dense(data, cfg);
+    let exact = oracle_qp(data, cfg);
+    // sigma optimal for u.
+    let n = data.d_star;
+    let au = (data.a[0] * u[0] + data.a[1] * u[1] + data.a[2] * u[2]) / n;
+    let sigma = (au + cfg.alpha() * data.v / n).max(0.0);
+    let x = [u[0], u[1], u[2], sigma];
+    let mut err = 0.0f64;
+    for i in 0..3 {
+        err = err.max((x[i] - exact[i]).abs() / (data.hi[i] - data.lo[i]));
+    }
+    let fo = objective(&d, exact);
+    let fc = objective(&d, x);
+    // KKT in the oracle's well-conditioned variables y = x / t (rows nearly
+    // parallel in x when one a_i dominates make the unscaled check useless).
+    let t = oracle_scales(data, cfg);
+    let (viol, stat, _) = kkt(&rescale(&d, t), [0, 1, 2, 3].map(|i| x[i] / t[i]), 1e-6);
+    Metrics {
+        err,
+        obj_gap: (fc - fo) / (1.0 + fo.abs()),
+        viol,
+        stat,
+    }
+}
+
+/// QP-path states from a seeded mix of bounds, filter configurations, gains,
+/// paper-law and random nominal inputs; also returns the fallback count.
+fn qp_cases(target: usize) -> (Vec<Case>, usize, usize) {
     let mut r = rng(20_240_611);
     let bounds_list = [
         Bounds::DEFAULT,
@@ -19,21 +74,16 @@ fn clarabel_matches_oracle_and_kkt() {
         FilterConfig::DEFAULT,
         FilterConfig::new(1.0, 0.2, [1.0, 4.0, 0.5], 10.0, 50).unwrap(),
     ];
-    let target = 10_000;
-    let mut qp = 0usize;
-    let (mut max_err, mut max_viol, mut max_stat, mut min_lam) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-    let mut max_obj_gap = 0.0f64;
-    let mut tries = 0usize;
-    let mut fallbacks = std::collections::BTreeMap::new();
-    let mut errs: Vec<f64> = Vec::new();
     let mut filters: Vec<SafetyFilter> = bounds_list
         .iter()
         .flat_map(|b| cfgs.iter().map(|c| SafetyFilter::new(*b, *c).unwrap()))
         .collect();
-    while qp < target {
+    let mut cases = Vec::new();
+    let (mut tries, mut fallbacks) = (0usize, 0usize);
+    while cases.len() < target {
         tries += 1;
         assert!(tries < 20 * target, "too few QP-path states");
-        let s = random_state(&mut r);
+        let s: Spherical = random_state(&mut r);
         let gains = if r.random_range(0..2) == 0 {
             Gains::PAPER
         } else {
@@ -56,72 +106,136 @@ fn clarabel_matches_oracle_and_kkt() {
         let Ok(out) = f.filter_nominal(&s, &gains, un) else {
             continue;
         };
+        // Every answer, whatever the path, is in the box and meets the hard row.
+        let (lo, hi) = f.bounds().input_box(s.theta);
+        assert!((0..3).all(|i| out.u[i] >= lo[i] && out.u[i] <= hi[i]));
+        assert!(out.a_dot_u <= -f.config().kappa() * (1.0 - 1e-6) * out.d_star);
         match out.path {
             Path::Qp(_) => {}
             Path::Passthrough => continue,
-            Path::Fallback(reason) => {
-                // The fallback is correct behaviour (bounds + hard decrease),
-                // but it should be rare: count it.
-                let (lo, hi) = f.bounds().input_box(s.theta);
-                assert!((0..3).all(|i| out.u[i] >= lo[i] && out.u[i] <= hi[i]));
-                assert!(out.a_dot_u <= -f.config().kappa() * (1.0 - 1e-6) * out.d_star);
-                *fallbacks.entry(format!("{reason:?}")).or_insert(0usize) += 1;
+            Path::Fallback(_) => {
+                fallbacks += 1;
                 continue;
             }
         }
-        qp += 1;
-        let data = f.qp_data(&s, &gains, un).unwrap();
-        let d = dense(&data, f.config());
-        let exact = oracle_qp(&data, f.config());
-        // Clarabel's x: u from the filter, sigma optimal for that u.
-        let n = data.d_star;
-        let au = (data.a[0] * out.u[0] + data.a[1] * out.u[1] + data.a[2] * out.u[2]) / n;
-        let sigma = (au + f.config().alpha() * data.v / n).max(0.0);
-        let x = [out.u[0], out.u[1], out.u[2], sigma];
-        let scale = [
-            data.hi[0] - data.lo[0],
-            data.hi[1] - data.lo[1],
-            data.hi[2] - data.lo[2],
-        ];
-        let mut e = 0.0f64;
-        for i in 0..3 {
-            e = e.max((x[i] - exact[i]).abs() / scale[i]);
+        let st = f.last_qp();
+        cases.push(Case {
+            data: f.qp_data(&s, &gains, un).unwrap(),
+            cfg: *f.config(),
+            u: out.u,
+            ipm_u: st.ipm_u,
+            polished: st.polished,
+            iterations: st.iterations,
+        });
+    }
+    (cases, tries, fallbacks)
+}
+
+fn pct(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p) as usize]
+}
+
+#[test]
+fn clarabel_matches_oracle_and_kkt() {
+    let target = 10_000;
+    let (cases, tries, fallbacks) = qp_cases(target);
+    let mut worst = Metrics {
+        err: 0.0,
+        obj_gap: 0.0,
+        viol: 0.0,
+        stat: 0.0,
+    };
+    let mut errs = Vec::new();
+    let mut ipm_errs = Vec::new();
+    let mut iters: Vec<u32> = Vec::new();
+    let polished = cases.iter().filter(|c| c.polished).count();
+    for c in &cases {
+        let m = compare(&c.data, &c.cfg, c.u);
+        worst.err = worst.err.max(m.err);
+        worst.obj_gap = worst.obj_gap.max(m.obj_gap);
+        worst.viol = worst.viol.max(m.viol);
+        worst.stat = worst.stat.max(m.stat);
+        errs.push(m.err);
+        ipm_errs.push(compare(&c.data, &c.cfg, c.ipm_u).err);
+        iters.push(c.iterations);
+    }
+    errs.sort_by(f64::total_cmp);
+    ipm_errs.sort_by(f64::total_cmp);
+    iters.sort_unstable();
+    let ipm_within = ipm_errs.iter().filter(|&&e| e <= 1e-6).count();
+    println!(
+        "oracle: {} QP states ({tries} tried, {fallbacks} fallbacks); polished {polished}; \
+         Clarabel iterations median {}, max {}",
+        cases.len(),
+        iters[iters.len() / 2],
+        iters[iters.len() - 1]
+    );
+    println!(
+        "oracle: filter answer vs oracle: max |u - u_oracle|/box {:.3e} (median {:.3e}, p99.9 {:.3e}), \
+         max rel objective gap {:.3e}, KKT max row violation {:.3e}, max stationarity {:.3e}",
+        worst.err,
+        pct(&errs, 0.5),
+        pct(&errs, 0.999),
+        worst.obj_gap,
+        worst.viol,
+        worst.stat
+    );
+    println!(
+        "oracle: Clarabel before polishing: |u - u_oracle|/box median {:.3e}, p99 {:.3e}, max {:.3e}; \
+         {ipm_within} of {} within 1e-6",
+        pct(&ipm_errs, 0.5),
+        pct(&ipm_errs, 0.99),
+        ipm_errs[ipm_errs.len() - 1],
+        ipm_errs.len()
+    );
+    assert!(fallbacks * 100 <= cases.len(), "fallback rate above 1%");
+    assert!(
+        worst.err <= AGREE_TOL,
+        "oracle disagreement {:e}",
+        worst.err
+    );
+    assert!(worst.obj_gap <= 1e-9, "objective gap {:e}", worst.obj_gap);
+    assert!(worst.viol <= 1e-9, "row violation {:e}", worst.viol);
+    assert!(worst.stat <= 1e-6, "stationarity {:e}", worst.stat);
+}
+
+/// Companion: the same comparison rejects an answer that is feasible but not
+/// optimal (the filter's answer with the pitch rate moved by 1% of its box),
+/// and an oracle asked a different question (kappa changed) disagrees with
+/// the filter.
+#[test]
+fn oracle_comparison_rejects_wrong_answers() {
+    let (cases, _, _) = qp_cases(300);
+    let mut nudged_bad = 0;
+    let mut kappa_bad = 0;
+    for c in &cases {
+        let (lo, hi) = (c.data.lo, c.data.hi);
+        let mut nudged = c.u;
+        let w = 0.01 * (hi[1] - lo[1]);
+        nudged[1] = if nudged[1] - w >= lo[1] {
+            nudged[1] - w
+        } else {
+            nudged[1] + w
+        };
+        if compare(&c.data, &c.cfg, nudged).err > AGREE_TOL {
+            nudged_bad += 1;
         }
-        max_err = max_err.max(e);
-        errs.push(e);
-        let fo = objective(&d, exact);
-        let fc = objective(&d, x);
-        max_obj_gap = max_obj_gap.max((fc - fo) / (1.0 + fo.abs()));
-        let (viol, stat, lam) = kkt(&d, x, 1e-6);
-        max_viol = max_viol.max(viol);
-        max_stat = max_stat.max(stat);
-        min_lam = min_lam.min(lam);
-        // The hard decrease holds for the returned input.
-        assert!(out.a_dot_u <= -f.config().kappa() * (1.0 - 1e-6) * out.d_star);
+        let other = FilterConfig::new(
+            c.cfg.alpha(),
+            0.5 * c.cfg.kappa() + 0.5,
+            c.cfg.h(),
+            c.cfg.slack_penalty(),
+            c.cfg.max_iter(),
+        )
+        .unwrap();
+        if compare(&c.data, &other, c.u).err > AGREE_TOL {
+            kappa_bad += 1;
+        }
     }
     println!(
-        "oracle: {qp} QP states ({tries} tried): max |u - u_oracle|/box = {max_err:.3e}, \
-         max rel objective gap = {max_obj_gap:.3e}, KKT: max violation = {max_viol:.3e}, \
-         max stationarity = {max_stat:.3e}, min multiplier = {min_lam:.3e}; \
-         fallbacks: {fallbacks:?}"
+        "companion: of {} QP states, rejected: nudged answer {nudged_bad}, oracle with another kappa {kappa_bad}",
+        cases.len()
     );
-    let n_fb: usize = fallbacks.values().sum();
-    assert!(n_fb * 100 <= qp, "fallback rate above 1%: {fallbacks:?}");
-    errs.sort_by(f64::total_cmp);
-    let pct = |p: f64| errs[((errs.len() - 1) as f64 * p) as usize];
-    let within = errs.iter().filter(|&&e| e <= 1e-6).count();
-    println!(
-        "oracle: |u - u_oracle|/box median {:.3e}, p99 {:.3e}, p99.9 {:.3e}; {within} of {} within 1e-6",
-        pct(0.5),
-        pct(0.99),
-        pct(0.999),
-        errs.len()
-    );
-    // Agreement within 1e-6 on >= 90% of the QP states (regression guard); the rest
-    // are near-LP instances (nominal input ~1e11 near the singular set) where
-    // the objective is flat to 1e-7 relative along an edge (see README).
-    // Measured: 91.3% (seed 20240611). Goal (issue item 3) is all of them: NOT met.
-    assert!(within * 100 >= 90 * errs.len(), "agreement below 90%");
-    assert!(max_obj_gap <= 1e-5, "objective gap {max_obj_gap:e}");
-    assert!(max_viol <= 1e-7, "violation {max_viol:e}");
+    assert_eq!(nudged_bad, cases.len(), "a 1% move must always be caught");
+    assert!(kappa_bad * 4 >= cases.len(), "changed kappa not detected");
 }

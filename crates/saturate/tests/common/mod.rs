@@ -151,8 +151,10 @@ pub fn rescale(d: &Dense, t: [f64; 4]) -> Dense {
 /// the change of variables `u_i = t_i y_i`, `t_i = min(hi_i - lo_i, d*/|a_i|)`
 /// (each input's largest possible share of the decrease is then order one;
 /// without it the KKT systems near the singular set have multipliers ~1e19).
-pub fn oracle_qp(data: &QpData, cfg: &FilterConfig) -> [f64; 4] {
-    let d = dense(data, cfg);
+/// Variable scales under which the dense problem is well conditioned:
+/// `t_i = min(box width, d*/|a_i|)` for the inputs, `max(alpha V/d*, 1)` for
+/// sigma. Optimality (and KKT) are invariant under `x = t y`.
+pub fn oracle_scales(data: &QpData, cfg: &FilterConfig) -> [f64; 4] {
     let mut t = [1.0; 4];
     for i in 0..3 {
         let ext = data.hi[i] - data.lo[i];
@@ -164,6 +166,12 @@ pub fn oracle_qp(data: &QpData, cfg: &FilterConfig) -> [f64; 4] {
     }
     let beta = cfg.alpha() * data.v / data.d_star;
     t[3] = beta.max(1.0);
+    t
+}
+
+pub fn oracle_qp(data: &QpData, cfg: &FilterConfig) -> [f64; 4] {
+    let d = dense(data, cfg);
+    let t = oracle_scales(data, cfg);
     let y = oracle(&rescale(&d, t));
     [y[0] * t[0], y[1] * t[1], y[2] * t[2], y[3] * t[3]]
 }
@@ -342,7 +350,10 @@ pub fn objective(d: &Dense, x: [f64; 4]) -> f64 {
 /// most negative multiplier), all relative to the problem's scale.
 pub fn kkt(d: &Dense, x: [f64; 4], active_tol: f64) -> (f64, f64, f64) {
     let m = d.g.len();
-    let scale = (0..4).fold(1.0f64, |s, i| s.max(d.q[i].abs()).max(d.p[i]));
+    // Relative to the size of the terms of the gradient P x + q.
+    let scale = (0..4).fold(1.0f64, |s, i| {
+        s.max(d.q[i].abs()).max(d.p[i]).max((d.p[i] * x[i]).abs())
+    });
     let viol = (0..m)
         .map(|c| (dot4(d.g[c], x) - d.h[c]) / (1.0 + d.h[c].abs()))
         .fold(0.0f64, f64::max);
