@@ -142,11 +142,16 @@ def numerator(expr: sp.Expr) -> sp.Expr:
     return num
 
 
+def _poly(p: sp.Expr) -> sp.Poly:
+    # A non-zero constant has no generators, and sp.Poly needs one.
+    return sp.Poly(p) if p.free_symbols else sp.Poly(p, sp.Dummy("const"))
+
+
 def reduce_poly(num: sp.Expr) -> sp.Poly | None:
     """Normal form of a polynomial numerator modulo RELATIONS (None if zero)."""
     gens_all = sorted(num.free_symbols, key=sp.default_sort_key)
     if not gens_all:
-        return None if num == 0 else sp.Poly(num)
+        return None if num == 0 else _poly(num)
     p = num
     for lead, rel in RELATIONS:
         if not p.free_symbols or lead not in p.free_symbols:
@@ -158,7 +163,7 @@ def reduce_poly(num: sp.Expr) -> sp.Poly | None:
         p = P.as_expr()
         if p == 0:
             return None
-    return None if sp.expand(p) == 0 else sp.Poly(p)
+    return None if sp.expand(p) == 0 else _poly(sp.expand(p))
 
 
 def reduce_to_zero(expr: sp.Expr) -> bool:

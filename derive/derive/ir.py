@@ -32,6 +32,9 @@ class FunctionSpec:
     equations: list[str]
     inputs: list[tuple[str, sp.Symbol]]
     outputs: list[tuple[str, sp.Expr]]
+    # A fused function: the IR of these functions (same inputs), merged by
+    # `fuse_functions`; `outputs` are theirs in order, possibly renamed.
+    fuse: tuple[str, ...] = ()
 
 
 def _state_inputs():
@@ -55,6 +58,11 @@ def function_specs() -> list[FunctionSpec]:
     h = sp.sqrt(dx**2 + dy**2)
     delta_c = sp.atan2(m.ys - m.y, m.xs - m.x) - m.psis
     inv = m.inverse_map()
+    law_out = [("v", F.v), ("q", F.q), ("r_tilde", F.r_tilde), ("r", F.r)]
+    row_out = [("a_v", a_v), ("a_q", a_q), ("a_r_tilde", a_r)]
+    # In the fused functions V is named V_lyap: `V` and `v` would both become the
+    # Rust field `v` in law_and_filter_terms (docs/ir-schema.md).
+    filter_out = [("V_lyap", P.V)] + row_out
     return [
         FunctionSpec(
             "law",
@@ -66,7 +74,7 @@ def function_specs() -> list[FunctionSpec]:
             ],
             ["eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl", "eq:omega_actual"],
             _state_inputs(),
-            [("v", F.v), ("q", F.q), ("r_tilde", F.r_tilde), ("r", F.r)],
+            law_out,
         ),
         FunctionSpec(
             "errors",
@@ -98,7 +106,36 @@ def function_specs() -> list[FunctionSpec]:
             ["a_v contains 1/rho (only a_v * v is smooth at rho = 0)."],
             ["eq:spheric_3d_sys", "eq:V_def"],
             _state_inputs(),
-            [("a_v", a_v), ("a_q", a_q), ("a_r_tilde", a_r)],
+            row_out,
+        ),
+        FunctionSpec(
+            "filter_terms",
+            "V and the input row a(Theta) together, for a CLF safety filter.",
+            [
+                "V_lyap is V (as lyapunov), a_v, a_q, a_r_tilde are the input row (as input_row):",
+                "the IR of lyapunov and input_row merged, identical subexpressions computed once,",
+                "so every output is bit-identical to the separate function's.",
+                "a_v contains 1/rho (only a_v * v is smooth at rho = 0).",
+            ],
+            ["eq:V_def", "eq:spheric_3d_sys"],
+            _state_inputs(),
+            filter_out,
+            fuse=("lyapunov", "input_row"),
+        ),
+        FunctionSpec(
+            "law_and_filter_terms",
+            "The law, V and the input row a(Theta) together, for a CLF safety filter.",
+            [
+                "v, q, r_tilde, r are the law's trig-eliminated stable forms (as law, proved in P6);",
+                "V_lyap, a_v, a_q, a_r_tilde are V and the input row (as filter_terms): the IR of",
+                "law, lyapunov and input_row merged, identical subexpressions computed once, so",
+                "every output is bit-identical to the separate function's.",
+                "a_v contains 1/rho (only a_v * v is smooth at rho = 0).",
+            ],
+            ["eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl", "eq:omega_actual", "eq:V_def", "eq:spheric_3d_sys"],
+            _state_inputs(),
+            law_out + filter_out,
+            fuse=("law", "lyapunov", "input_row"),
         ),
         FunctionSpec(
             "decay",
@@ -292,20 +329,7 @@ def build_function(spec: FunctionSpec) -> dict:
         names[sym] = str(sym)
     results = [[n, to_ir(e, names)] for (n, _), e in zip(spec.outputs, reduced)]
     body, results = _reuse_sines(body, results)
-    counts: Counter = Counter()
-    for _, e in body + results:
-        count_ops(e, counts)
-    return {
-        "name": spec.name,
-        "summary": spec.summary,
-        "doc": spec.doc,
-        "equations": spec.equations,
-        "inputs": [n for n, _ in spec.inputs],
-        "outputs": [n for n, _ in spec.outputs],
-        "body": body,
-        "results": results,
-        "op_counts": dict(sorted(counts.items())),
-    }
+    return _meta(spec, body, results)
 
 
 def _reuse_sines(body, results):
@@ -339,13 +363,156 @@ def _reuse_sines(body, results):
     return out, [[n, walk(e)] for n, e in results]
 
 
+def _meta(spec: FunctionSpec, body: list, results: list) -> dict:
+    counts: Counter = Counter()
+    for _, e in body + results:
+        count_ops(e, counts)
+    return {
+        "name": spec.name,
+        "summary": spec.summary,
+        "doc": spec.doc,
+        "equations": spec.equations,
+        "inputs": [n for n, _ in spec.inputs],
+        "outputs": [n for n, _ in spec.outputs],
+        "body": body,
+        "results": results,
+        "op_counts": dict(sorted(counts.items())),
+    }
+
+
+def fuse_functions(spec: FunctionSpec, parts: list[dict]) -> dict:
+    """Merge already-built IR functions (same inputs) into one by global value
+    numbering: every subexpression of every part becomes a node keyed by its
+    operation and its operands' nodes, so structurally identical
+    subexpressions, in any part, are one node and are computed once.
+
+    Nothing is regrouped: each output is the same tree of floating-point
+    operations as in its part (n-ary add/mul keep their operand order), so
+    the printed code computes it bit for bit as the part's function does. A
+    node is a binding if it was one in some part or if it is now used in more
+    than one place; the rest stays inline. Bindings are renamed t0, t1, ...
+    in the order they are first needed. The outputs are the parts' outputs in
+    order, renamed to `spec.outputs`."""
+    input_names = [n for n, _ in spec.inputs]
+    for f in parts:
+        if f["inputs"] != input_names:
+            raise IrError(f"{spec.name}: {f['name']} has inputs {f['inputs']}, not {input_names}")
+    nodes: list[tuple] = []  # node id -> key
+    ids: dict[tuple, int] = {}
+
+    def node(key: tuple) -> int:
+        if key not in ids:
+            ids[key] = len(nodes)
+            nodes.append(key)
+        return ids[key]
+
+    def intern(e, env) -> int:
+        if isinstance(e, str):
+            return env[e] if e in env else node(("var", e))
+        op, *args = e
+        if op == "num":
+            return node(("num", args[0]))
+        if op == "powi":
+            return node(("powi", intern(args[0], env), args[1]))
+        return node((op, *[intern(a, env) for a in args]))
+
+    bound: set[int] = set()
+    roots: list[int] = []  # part bindings then outputs, in part order
+    outputs: list[int] = []
+    for f in parts:
+        env: dict[str, int] = {}
+        for name, e in f["body"]:
+            if name in input_names:
+                raise IrError(f"{spec.name}: binding {name} of {f['name']} shadows an input")
+            env[name] = intern(e, env)
+            bound.add(env[name])
+            roots.append(env[name])
+        for _, e in f["results"]:
+            outputs.append(intern(e, env))
+    out_names = [n for n, _ in spec.outputs]
+    if len(outputs) != len(out_names):
+        raise IrError(f"{spec.name}: the parts have {len(outputs)} outputs, the spec {len(out_names)}")
+
+    def children(k: tuple) -> list[int]:
+        if k[0] in ("var", "num"):
+            return []
+        if k[0] == "powi":
+            return [k[1]]
+        return list(k[1:])
+
+    # Uses over the DAG reachable from the outputs (each node's operands counted once per node).
+    reachable: set[int] = set()
+    uses: Counter = Counter()
+    stack = list(outputs)
+    for o in outputs:
+        uses[o] += 1
+    while stack:
+        i = stack.pop()
+        if i in reachable:
+            continue
+        reachable.add(i)
+        for c in children(nodes[i]):
+            uses[c] += 1
+            stack.append(c)
+    trivial = lambda i: nodes[i][0] in ("var", "num")  # noqa: E731
+    binding = {i for i in reachable if not trivial(i) and (i in bound or uses[i] > 1)}
+
+    names: dict[int, str] = {}
+    body: list = []
+
+    def expr(i: int, top: bool = False):
+        k = nodes[i]
+        if not top and i in binding:
+            return names[i]
+        if k[0] == "var":
+            return k[1]
+        if k[0] == "num":
+            return ["num", k[1]]
+        if k[0] == "powi":
+            return ["powi", expr(k[1]), k[2]]
+        return [k[0], *[expr(c) for c in k[1:]]]
+
+    def emit(i: int):
+        # Post-order: a binding's operands are bound before it (iteratively,
+        # the DAG can be deep).
+        todo = [(i, False)]
+        while todo:
+            j, ready = todo.pop()
+            if j in names:
+                continue
+            if ready:
+                if j in binding:
+                    names[j] = f"t{len(body)}"
+                    body.append([names[j], expr(j, top=True)])
+                continue
+            todo.append((j, True))
+            for c in reversed(children(nodes[j])):
+                if c not in names:
+                    todo.append((c, False))
+
+    for i in roots + outputs:
+        if i in reachable:
+            emit(i)
+    results = [[n, expr(o)] for n, o in zip(out_names, outputs)]
+    return _meta(spec, body, results)
+
+
 def build_ir(sources_sha256: str, specs: list[FunctionSpec] | None = None) -> dict:
     specs = specs if specs is not None else function_specs()
+    built: dict[str, dict] = {}
+    for s in specs:
+        if s.fuse:
+            missing = [n for n in s.fuse if n not in built]
+            if missing:
+                raise IrError(f"{s.name} fuses {missing}, which must come before it")
+            built[s.name] = fuse_functions(s, [built[n] for n in s.fuse])
+        else:
+            built[s.name] = build_function(s)
     return {
         "schema": SCHEMA,
         "generator": "python -m derive emit",
         "sources_sha256": sources_sha256,
-        "functions": [build_function(s) for s in specs],
+        "functions": [built[s.name] for s in specs],
     }
 
 

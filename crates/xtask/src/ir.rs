@@ -553,6 +553,21 @@ pub const CONTRACT: &[(&str, &[&str], &[&str])] = &[
         &["dV_drho", "dV_ddelta", "dV_dgamma", "dV_dzeta", "dV_dtheta"],
     ),
     ("input_row", STATE_GAINS, &["a_v", "a_q", "a_r_tilde"]),
+    ("filter_terms", STATE_GAINS, FILTER_TERMS),
+    (
+        "law_and_filter_terms",
+        STATE_GAINS,
+        &[
+            "v",
+            "q",
+            "r_tilde",
+            "r",
+            "V_lyap",
+            "a_v",
+            "a_q",
+            "a_r_tilde",
+        ],
+    ),
     ("decay", STATE_GAINS, &["W"]),
     (
         "open_loop_field",
@@ -581,6 +596,8 @@ pub const CONTRACT: &[(&str, &[&str], &[&str])] = &[
 const STATE_GAINS: &[&str] = &[
     "rho", "delta", "gamma", "zeta", "theta", "k1", "k2", "k3", "k4", "k5",
 ];
+/// `V` is `V_lyap` here: `V` and the law's `v` would both be the field `v`.
+const FILTER_TERMS: &[&str] = &["V_lyap", "a_v", "a_q", "a_r_tilde"];
 const FIELD: &[&str] = &["rho_dot", "delta_dot", "gamma_dot", "zeta_dot", "theta_dot"];
 
 /// Check that the IR provides every contract function with exactly the

@@ -37,5 +37,7 @@ fn main() {
     let g = black_box(nh3d_generated::Gains::PAPER);
     n += usize::from(nh3d_generated::lyapunov_gradient(&s, &g).is_ok());
     n += usize::from(nh3d_generated::input_row(&s, &g).is_ok());
+    n += usize::from(nh3d_generated::filter_terms(&s, &g).is_ok());
+    n += usize::from(nh3d_generated::law_and_filter_terms(&s, &g).is_ok());
     println!("no-panic probe: {n} checked calls linked");
 }

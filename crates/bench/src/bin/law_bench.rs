@@ -6,8 +6,11 @@
 //! one full pass per implementation, in an order rotated every round, so slow
 //! drifts of a shared, noisy machine hit all implementations alike. Reported:
 //! medians over rounds of ns per evaluation, and medians of the per-round
-//! ratios. The last two lines are ratios of medians (generated checked law
-//! over the other; smaller is faster).
+//! ratios. A second table times what a CLF safety filter needs per step:
+//! `law` + `lyapunov` + `input_row` as three checked calls against the fused
+//! `law_and_filter_terms` (and `lyapunov` + `input_row` against
+//! `filter_terms`). The last two lines are ratios of medians (generated
+//! checked law over the other; smaller is faster).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -52,11 +55,94 @@ timed_pass!(pass_raw, generated_raw);
 timed_pass!(pass_reference, reference_law);
 timed_pass!(pass_casadi, casadi_law);
 
-type PassFn = fn(&[[f64; 5]], &mut [[f64; 3]]) -> f64;
+type PassFn<T = [f64; 3]> = fn(&[[f64; 5]], &mut [T]) -> f64;
+
+// ------------------------------------------------- fused vs separate calls
+
+/// `[v, q, r_tilde, r, V, a_v, a_q, a_r_tilde]`; NaN on error (never, on
+/// these states: rho > 0).
+type FilterOut = [f64; 8];
+
+fn gains() -> nh3d_generated::Gains {
+    let [k1, k2, k3, k4, k5] = PAPER_GAINS;
+    nh3d_generated::Gains { k1, k2, k3, k4, k5 }
+}
+
+#[inline]
+fn separate_terms(s: [f64; 5], g: &nh3d_generated::Gains) -> FilterOut {
+    let s = nh3d_generated::Spherical::from_array(s);
+    match (
+        nh3d_generated::law(&s, g),
+        nh3d_generated::lyapunov(&s, g),
+        nh3d_generated::input_row(&s, g),
+    ) {
+        (Ok(u), Ok(v), Ok(a)) => [u.v, u.q, u.r_tilde, u.r, v, a[0], a[1], a[2]],
+        _ => [f64::NAN; 8],
+    }
+}
+
+#[inline]
+fn fused_terms(s: [f64; 5], g: &nh3d_generated::Gains) -> FilterOut {
+    let s = nh3d_generated::Spherical::from_array(s);
+    match nh3d_generated::law_and_filter_terms(&s, g) {
+        Ok(t) => {
+            let (u, a) = (t.inputs, t.input_row);
+            [u.v, u.q, u.r_tilde, u.r, t.lyapunov, a[0], a[1], a[2]]
+        }
+        Err(_) => [f64::NAN; 8],
+    }
+}
+
+#[inline]
+fn separate_filter(s: [f64; 5], g: &nh3d_generated::Gains) -> FilterOut {
+    let s = nh3d_generated::Spherical::from_array(s);
+    match (
+        nh3d_generated::lyapunov(&s, g),
+        nh3d_generated::input_row(&s, g),
+    ) {
+        (Ok(v), Ok(a)) => [0.0, 0.0, 0.0, 0.0, v, a[0], a[1], a[2]],
+        _ => [f64::NAN; 8],
+    }
+}
+
+#[inline]
+fn fused_filter(s: [f64; 5], g: &nh3d_generated::Gains) -> FilterOut {
+    let s = nh3d_generated::Spherical::from_array(s);
+    match nh3d_generated::filter_terms(&s, g) {
+        Ok(t) => {
+            let a = t.input_row;
+            [0.0, 0.0, 0.0, 0.0, t.lyapunov, a[0], a[1], a[2]]
+        }
+        Err(_) => [f64::NAN; 8],
+    }
+}
+
+macro_rules! timed_filter_pass {
+    ($name:ident, $f:path) => {
+        #[inline(never)]
+        fn $name(states: &[[f64; 5]], out: &mut [FilterOut]) -> f64 {
+            let g = black_box(gains());
+            let t = Instant::now();
+            for (s, o) in states.iter().zip(out.iter_mut()) {
+                *o = $f(black_box(*s), &g);
+            }
+            black_box(&mut *out);
+            t.elapsed().as_nanos() as f64 / states.len() as f64
+        }
+    };
+}
+timed_filter_pass!(pass_separate_terms, separate_terms);
+timed_filter_pass!(pass_fused_terms, fused_terms);
+timed_filter_pass!(pass_separate_filter, separate_filter);
+timed_filter_pass!(pass_fused_filter, fused_filter);
 
 /// Interleaved rounds over `impls`; returns ns/eval per round per impl.
-fn run_rounds(impls: &[PassFn], states: &[[f64; 5]], rounds: usize) -> Vec<Vec<f64>> {
-    let mut out = vec![[0.0; 3]; states.len()];
+fn run_rounds<T: Copy + Default>(
+    impls: &[PassFn<T>],
+    states: &[[f64; 5]],
+    rounds: usize,
+) -> Vec<Vec<f64>> {
+    let mut out = vec![T::default(); states.len()];
     for f in impls {
         for _ in 0..20 {
             f(states, &mut out); // warm-up
@@ -188,6 +274,58 @@ fn main() {
         "median per-round ratio raw::law / CasADi C:          {:.3}",
         median(&ratio_raw_c)
     );
+    println!();
+
+    // ------------------------------------------------ fused vs separate
+    // Sanity: the fused calls are bit-identical to the separate ones here.
+    let g = gains();
+    for s in &states {
+        let a = separate_terms(*s, &g).map(f64::to_bits);
+        assert!(a.iter().all(|&x| f64::from_bits(x).is_finite()), "{s:?}");
+        assert_eq!(a, fused_terms(*s, &g).map(f64::to_bits), "{s:?}");
+        assert_eq!(
+            separate_filter(*s, &g).map(f64::to_bits),
+            fused_filter(*s, &g).map(f64::to_bits),
+            "{s:?}"
+        );
+    }
+    let fnames = [
+        "law + lyapunov + input_row",
+        "law_and_filter_terms",
+        "lyapunov + input_row",
+        "filter_terms",
+    ];
+    let fimpls: [PassFn<FilterOut>; 4] = [
+        pass_separate_terms,
+        pass_fused_terms,
+        pass_separate_filter,
+        pass_fused_filter,
+    ];
+    let fns = run_rounds(&fimpls, &states, rounds);
+    let fmed: Vec<f64> = fns.iter().map(|v| median(v)).collect();
+    println!("safety-filter terms, checked calls (outputs bit-identical, checked above):");
+    println!(
+        "{:<32} {:>9} {:>9} {:>9}   {:>22}",
+        "calls per state", "median", "p10", "p90", "median per-round ratio"
+    );
+    println!(
+        "{:<32} {:>9} {:>9} {:>9}   {:>22}",
+        "", "ns/eval", "ns/eval", "ns/eval", "fused / separate"
+    );
+    for (i, name) in fnames.iter().enumerate() {
+        let sep = i - i % 2;
+        let ratios: Vec<f64> = fns[i].iter().zip(&fns[sep]).map(|(f, s)| f / s).collect();
+        println!(
+            "{:<32} {:>9.2} {:>9.2} {:>9.2}   {:>22.3}",
+            name,
+            fmed[i],
+            quantile(&fns[i], 0.1),
+            quantile(&fns[i], 0.9),
+            median(&ratios)
+        );
+    }
+    println!("law_and_filter_terms_vs_separate: {:.3}", fmed[1] / fmed[0]);
+    println!("filter_terms_vs_separate: {:.3}", fmed[3] / fmed[2]);
     println!();
 
     // ------------------------------------------------------------ profile
