@@ -47,7 +47,23 @@ pub struct Config {
     /// closed loop at frequencies the explicit integrator must resolve, with
     /// steps down to about 1e-11 s at `tan zeta0 = 1000`.
     pub max_steps: u64,
+    /// Control rate in Hz of the bounded variants (saturated, clipped):
+    /// `Some(hz)` runs them as a sampled-data loop, the input computed from
+    /// the sampled state every `1/hz` s and held (zero-order hold), the plant
+    /// integrated between samples; `None` recomputes the input at every field
+    /// evaluation (continuous time). The nominal law always runs in continuous
+    /// time. Default `Some(1000.0)`: a digital controller's loop, and the only
+    /// form that can be integrated from near-singular starts, where the
+    /// filtered continuous-time closed loop inherits the nominal law's
+    /// gains (up to ~1e8 rad/s per rad at tan zeta0 = 100) and slides on
+    /// a boundary layer that no integrator resolves within 200,000 steps
+    /// (crates/saturate/README.md, finding 3). In [1e-3, 1e6] when set.
+    #[serde(default)]
+    pub control_rate: Option<f64>,
 }
+
+/// Default [`Config::control_rate`] (Hz).
+pub const DEFAULT_CONTROL_RATE: f64 = 1000.0;
 
 impl Default for Config {
     fn default() -> Self {
@@ -63,6 +79,7 @@ impl Default for Config {
             settle_ratio: 1e-6,
             rate_scale: 1.0,
             max_steps: 100_000,
+            control_rate: Some(DEFAULT_CONTROL_RATE),
         }
     }
 }
@@ -117,6 +134,11 @@ impl Config {
         }
         if self.max_steps < 100 {
             return bad("max_steps", "must be at least 100");
+        }
+        if let Some(hz) = self.control_rate {
+            if !(hz.is_finite() && (1e-3..=1e6).contains(&hz)) {
+                return bad("control_rate", "must be finite and in [1e-3, 1e6] Hz");
+            }
         }
         Ok(())
     }

@@ -7,7 +7,7 @@ mod run;
 mod sampling;
 mod variant;
 
-pub use config::{CertifyError, Config};
+pub use config::{CertifyError, Config, DEFAULT_CONTROL_RATE};
 /// Re-exported input box and filter configuration of nh3d-saturate.
 pub use nh3d_saturate::{Bounds, BoundsError, FilterConfig};
 pub use report::{
@@ -15,14 +15,14 @@ pub use report::{
     HtmlSection, LinkedFigure, FIGURE_FILES,
 };
 pub use run::{
-    metric_d, rate_c, rescaled_field, run, run_sample, run_sample_variant, run_variant, Envelope,
-    Failure, SampleRecord, StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind,
-    SPEED_LIMIT, V_CONVERGED, V_MONO_TOL,
+    bounded_horizon, metric_d, rate_c, rescaled_field, run, run_sample, run_sample_variant,
+    run_variant, Envelope, Failure, SampleRecord, StratumStats, Summary, Timing, ToleranceStudy,
+    Violation, ViolationKind, HORIZON_PER_RANGE, SPEED_LIMIT, V_CONVERGED, V_MONO_TOL,
 };
 pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,
 };
 pub use variant::{
     input_excess, ControlError, Controller, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
-    INPUT_TOL,
+    DEFAULT_RANGE_RATE, INPUT_TOL,
 };

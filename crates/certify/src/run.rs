@@ -5,9 +5,9 @@ use core::f64::consts::FRAC_PI_2;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use nh3d_generated::{closed_loop_field, lyapunov, Gains, LawError, Spherical};
+use nh3d_generated::{closed_loop_field, lyapunov, open_loop_field, Gains, LawError, Spherical};
 use nh3d_saturate::Bounds;
-use nh3d_sim::{solve, Direction, Event, Grid, Method, Options, SimError};
+use nh3d_sim::{simulate_zoh, solve, Direction, Event, Grid, Method, Options, SimError};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -156,6 +156,10 @@ pub struct SampleRecord {
     pub t_stop: Option<f64>,
     /// Last time reached.
     pub t_final: f64,
+    /// Horizon of this trajectory: `t_end`, or for the bounded variants
+    /// [`bounded_horizon`] (longer for far starts).
+    #[serde(default)]
+    pub t_end: f64,
     /// `V(t_final) / V(0)`.
     pub final_ratio: f64,
     /// No failure, and the stop level was reached or `V(t_end)/V(0) <= e^{-2c t_end} (1 + bound_tol)`.
@@ -593,6 +597,7 @@ pub fn run_sample_variant(
         t_settle: None,
         t_stop: None,
         t_final: 0.0,
+        t_end: cfg.t_end,
         final_ratio: f64::NAN,
         converged: false,
         peak_v: 0.0,
@@ -609,6 +614,13 @@ pub fn run_sample_variant(
         first_v_increase: None,
         max_v_increase: f64::NEG_INFINITY,
         paths: PathCounts::default(),
+    };
+    // A sampled-data run holds r~: see `Variant::for_sampled_data`.
+    let held_variant = variant.for_sampled_data();
+    let variant = if !nominal && cfg.control_rate.is_some() {
+        &held_variant
+    } else {
+        variant
     };
     let ctl = match Controller::new(variant) {
         Ok(c) => RefCell::new(c),
@@ -694,12 +706,17 @@ pub fn run_sample_variant(
     let (settle, stop, t_end) = if nominal {
         (cfg.settle_ratio, cfg.v_stop, cfg.t_end)
     } else {
-        (V_CONVERGED / v0, V_CONVERGED / v0, cfg.t_end)
+        (
+            V_CONVERGED / v0,
+            V_CONVERGED / v0,
+            bounded_horizon(cfg.t_end, variant, sample.ic[0]),
+        )
     };
+    rec.t_end = t_end;
     // Integration in the rescaled time tau (see `rescaled_field`), in windows
     // of length t_end + dt_out in tau: a trajectory with s = 1 throughout
     // (tau = t) is one window whose t_end event fires just before its end.
-    let window = cfg.t_end + cfg.dt_out;
+    let window = t_end + cfg.dt_out;
     let mut z = [
         sample.ic[0],
         sample.ic[1],
@@ -714,6 +731,46 @@ pub fn run_sample_variant(
     let mut n_out = 0usize;
     let mut windows = 0u64;
     let mut finished = false;
+    let zoh_rate = if nominal { None } else { cfg.control_rate };
+    if let Some(rate) = zoh_rate {
+        finished = true;
+        let out = run_zoh(&ZohRun {
+            cfg,
+            ctl: &ctl,
+            mon: &mon,
+            g: &g,
+            x0: sample.ic,
+            rate,
+            t_end,
+            settle: settle * v0,
+            stop: stop * v0,
+        });
+        match out {
+            Ok(o) => {
+                for &(t, y) in &o.checked {
+                    let zz = [y[0], y[1], y[2], y[3], y[4], t];
+                    if envelope && n_out % ENVELOPE_DECIMATION == 0 {
+                        env_points.push((t, vratio(&zz)));
+                    }
+                    n_out += 1;
+                }
+                rec.t_settle = o.t_settle;
+                rec.t_stop = o.t_stop;
+                rec.field_evals = o.stats.field_evals;
+                rec.accepted_steps = o.stats.accepted_steps;
+                rec.rejected_steps = o.stats.rejected_steps;
+                z = [o.x[0], o.x[1], o.x[2], o.x[3], o.x[4], o.t];
+            }
+            Err(f) => {
+                let mut m = mon.borrow_mut();
+                if f.reason == "law:outside-domain" && m.zeta_violation.is_none() {
+                    m.zeta_violation = Some(f.t);
+                }
+                rec.accepted_steps = m.step_ends;
+                rec.failure = Some(f);
+            }
+        }
+    }
     while !finished {
         windows += 1;
         let grid = match Grid::new(tau0, tau0 + window, cfg.dt_out) {
@@ -889,6 +946,133 @@ pub fn run_sample_variant(
     rec.converged = rec.failure.is_none()
         && (rec.t_stop.is_some() || (nominal && rec.final_ratio <= decay_at_end.max(cfg.v_stop)));
     (rec, env)
+}
+
+/// Multiple of `rho0 / v_max` added to the horizon of bounded variants.
+pub const HORIZON_PER_RANGE: f64 = 10.0;
+
+/// Horizon of a bounded-variant trajectory:
+/// `t_end + HORIZON_PER_RANGE rho0 / v_max`. A vehicle limited to `v_max`
+/// needs at least `rho0 / v_max` to arrive, and a fixed horizon would count
+/// far starts (`rho0` up to 1e3 m in the sampler) as not converged for want
+/// of time; the run stops at convergence, so a generous horizon costs only
+/// the trajectories that need it. Measured (200 samples): `rho0 = 351` m
+/// still at `V/V(0) = 7e-3` after `2 rho0 / v_max`; an unwound start
+/// (`rho0 = 429` m, `delta0 = 9.8`) needs a long loop.
+#[must_use]
+pub fn bounded_horizon(t_end: f64, variant: &Variant, rho0: f64) -> f64 {
+    match variant.bounds() {
+        Some(b) => t_end + HORIZON_PER_RANGE * rho0.max(0.0) / b.v_max(),
+        None => t_end,
+    }
+}
+
+/// Inputs of [`run_zoh`].
+struct ZohRun<'a> {
+    cfg: &'a Config,
+    ctl: &'a RefCell<Controller>,
+    mon: &'a RefCell<Monitor>,
+    g: &'a Gains,
+    x0: [f64; 5],
+    rate: f64,
+    t_end: f64,
+    /// Absolute `V` levels of the settle and stop events.
+    settle: f64,
+    stop: f64,
+}
+
+/// What [`run_zoh`] hands back.
+struct ZohOut {
+    /// Sampled `(t, state)` at the output spacing (already checked).
+    checked: Vec<(f64, [f64; 5])>,
+    t_settle: Option<f64>,
+    t_stop: Option<f64>,
+    stats: nh3d_sim::Stats,
+    /// Final time and state.
+    t: f64,
+    x: [f64; 5],
+}
+
+/// A bounded variant as a sampled-data loop: the input is computed from the
+/// sampled state at `rate` Hz and held; the plant (the open-loop field, smooth
+/// for a held input) is integrated between samples by DOPRI5. Every accepted
+/// step end is checked with the input actually applied over that step.
+fn run_zoh(r: &ZohRun<'_>) -> Result<ZohOut, Failure> {
+    let period = 1.0 / r.rate;
+    let grid = Grid::new(0.0, r.t_end, period).map_err(|e| Failure {
+        t: 0.0,
+        reason: "invalid".into(),
+        message: e.to_string(),
+    })?;
+    // The integrator takes at least one step per period: the budget is
+    // `max_steps` on top of that floor.
+    let periods = (r.t_end * r.rate).ceil() as u64;
+    let opts = Options {
+        rtol: r.cfg.rtol,
+        atol: r.cfg.rtol * 1e-3,
+        max_steps: r.cfg.max_steps.saturating_add(2 * periods),
+        method: Method::Dopri5,
+        ..Options::default()
+    };
+    let held = core::cell::Cell::new([0.0f64; 3]);
+    let g = *r.g;
+    let v_of = move |y: &[f64; 5]| lyapunov(&Spherical::from_array(*y), &g).unwrap_or(f64::NAN);
+    let plant = |_t: f64, y: &[f64; 5], u: &[f64; 3]| {
+        // A trial stage outside D or at rho <= 0 (the field has v / rho) is an
+        // overshoot of the trial step, rejected through a large finite
+        // derivative, as in continuous time.
+        open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([STAGE_REJECT; 5])
+    };
+    let controller = |_t: f64, y: &[f64; 5]| -> Result<[f64; 3], ControlError> {
+        let u = r.ctl.borrow_mut().input(&Spherical::from_array(*y), &g)?;
+        held.set(u);
+        Ok(u)
+    };
+    let (settle, stop) = (r.settle, r.stop);
+    let mut events = [
+        Event::recorded(|t, y: &[f64; 5]| {
+            let mut m = r.mon.borrow_mut();
+            m.step_ends += 1;
+            m.check(t, y, &g, Some(Ok(held.get())));
+            1.0
+        }),
+        Event::recorded(move |_t, y: &[f64; 5]| v_of(y) - settle)
+            .with_direction(Direction::Falling),
+        Event::terminal(move |_t, y: &[f64; 5]| v_of(y) - stop).with_direction(Direction::Falling),
+    ];
+    let sol = simulate_zoh(plant, controller, r.x0, grid, &opts, &mut events).map_err(|e| {
+        let mut f = failure_of(&e);
+        f.t = r.mon.borrow().t_last;
+        f
+    })?;
+    let every = ((r.cfg.dt_out * r.rate).round() as usize).max(1);
+    let n = sol.samples.len();
+    let mut checked = Vec::with_capacity(n / every + 2);
+    let mut m = r.mon.borrow_mut();
+    for (k, smp) in sol.samples.iter().enumerate() {
+        if k % every == 0 || k + 1 == n {
+            m.check(smp.t, &smp.x, &g, None);
+            checked.push((smp.t, smp.x));
+        }
+    }
+    let mut t_settle = None;
+    let mut t_stop = None;
+    for hit in &sol.events {
+        match hit.index {
+            1 if t_settle.is_none() => t_settle = Some(hit.t),
+            2 => t_stop = Some(hit.t),
+            _ => {}
+        }
+    }
+    let last = sol.samples.last().map_or((0.0, r.x0), |s| (s.t, s.x));
+    Ok(ZohOut {
+        checked,
+        t_settle,
+        t_stop,
+        stats: sol.stats,
+        t: last.0,
+        x: last.1,
+    })
 }
 
 fn median_f(mut v: Vec<f64>) -> Option<f64> {

@@ -15,6 +15,14 @@ use serde::{Deserialize, Serialize};
 /// (`hard_beta = None`) in the crate README.
 pub const DEFAULT_HARD_BETA: f64 = 0.5;
 
+/// Range-rate speed cap `|v| <= lambda rho` of [`Variant::saturated`]
+/// (1/s; `FilterConfig::with_range_rate`). Measured (`nh3d certify --variant
+/// saturated --samples 12`, 1 kHz hold): without it 2 of 12 trajectories have
+/// V increase between samples (max 1.2e-3 relative: `v = v_max` at a range of
+/// millimetres turns the bearings at hundreds of rad/s); with 2, 5 or 10
+/// none does, and the convergence times move by less than 0.1 s.
+pub const DEFAULT_RANGE_RATE: f64 = 10.0;
+
 /// Absolute tolerance of the input-bound check (`u` may exceed a bound by at
 /// most this much).
 pub const INPUT_TOL: f64 = 1e-9;
@@ -44,7 +52,8 @@ pub enum Variant {
 
 impl Variant {
     /// The saturated variant with the default filter (`FilterConfig::DEFAULT`
-    /// with `alpha` replaced if given, hard row with [`DEFAULT_HARD_BETA`]).
+    /// with `alpha` replaced if given, hard row with [`DEFAULT_HARD_BETA`],
+    /// range-rate cap [`DEFAULT_RANGE_RATE`]).
     ///
     /// # Errors
     /// The filter's configuration error (an invalid `alpha`).
@@ -60,8 +69,33 @@ impl Variant {
             d.slack_penalty(),
             d.max_iter(),
         )?
-        .with_hard_beta(Some(DEFAULT_HARD_BETA))?;
+        .with_hard_beta(Some(DEFAULT_HARD_BETA))?
+        .with_range_rate(Some(DEFAULT_RANGE_RATE))?;
         Ok(Variant::Saturated { bounds, config })
+    }
+
+    /// The form of the variant run as a sampled-data loop: the held `r~`
+    /// must satisfy `|r~ cos theta(t)| <= r_max` for every pitch the vehicle
+    /// passes through during the hold, which `|r~| <= r_max` guarantees; the
+    /// bounds' `r_tilde_max` becomes `min(r_tilde_max, r_max)`. (In continuous
+    /// time the filter may use `|r~| <= r_max / |cos theta|`.) The nominal law
+    /// is returned unchanged.
+    #[must_use]
+    pub fn for_sampled_data(&self) -> Variant {
+        let hold = |b: &Bounds| {
+            let rt = b.r_tilde_max().map_or(b.r_max(), |rt| rt.min(b.r_max()));
+            Bounds::new(b.v_min(), b.v_max(), b.q_max(), b.r_max(), Some(rt)).unwrap_or(*b)
+        };
+        match self {
+            Variant::Nominal => Variant::Nominal,
+            Variant::Saturated { bounds, config } => Variant::Saturated {
+                bounds: hold(bounds),
+                config: *config,
+            },
+            Variant::Clipped { bounds } => Variant::Clipped {
+                bounds: hold(bounds),
+            },
+        }
     }
 
     /// `"nominal"`, `"saturated"` or `"clipped"`.
@@ -101,6 +135,7 @@ impl Variant {
             alpha: cfg.map(FilterConfig::alpha),
             kappa: cfg.map(FilterConfig::kappa),
             hard_beta: cfg.and_then(FilterConfig::hard_beta),
+            range_rate: cfg.and_then(FilterConfig::range_rate),
         }
     }
 }
@@ -126,6 +161,9 @@ pub struct VariantInfo {
     pub kappa: Option<f64>,
     /// `beta` of the hard row `-kappa min(d*, beta V)` (`None`: `-kappa d*`).
     pub hard_beta: Option<f64>,
+    /// `lambda` of the range-rate speed cap `|v| <= lambda rho`, if any.
+    #[serde(default)]
+    pub range_rate: Option<f64>,
 }
 
 /// How often each code path produced the input (over every controller

@@ -164,7 +164,21 @@ fn report_files_verdict_and_obligations() {
 
 #[test]
 fn invalid_configs_are_typed_errors() {
-    let cases: [(Config, &str); 6] = [
+    let cases: [(Config, &str); 8] = [
+        (
+            Config {
+                control_rate: Some(0.0),
+                ..Config::default()
+            },
+            "control_rate",
+        ),
+        (
+            Config {
+                control_rate: Some(f64::NAN),
+                ..Config::default()
+            },
+            "control_rate",
+        ),
         (
             Config {
                 samples: 0,
@@ -215,4 +229,22 @@ fn invalid_configs_are_typed_errors() {
         }
     }
     assert!(Config::default().validate().is_ok());
+}
+
+#[test]
+fn bounded_horizon_grows_with_range_and_sampled_data_caps_r_tilde() {
+    use nh3d_certify::{bounded_horizon, Bounds, Variant, HORIZON_PER_RANGE};
+    let sat = Variant::saturated(Bounds::DEFAULT, None).unwrap();
+    assert_eq!(bounded_horizon(60.0, &Variant::Nominal, 100.0), 60.0);
+    assert_eq!(
+        bounded_horizon(60.0, &sat, 100.0),
+        60.0 + HORIZON_PER_RANGE * 100.0
+    );
+    // Held r~ must satisfy |r~ cos theta| <= r_max at every pitch: |r~| <= r_max.
+    let held = sat.for_sampled_data();
+    assert_eq!(held.bounds().unwrap().r_tilde_max(), Some(1.0));
+    let b = Bounds::new(0.0, 1.0, 1.0, 2.0, Some(1.5)).unwrap();
+    let clipped = Variant::Clipped { bounds: b }.for_sampled_data();
+    assert_eq!(clipped.bounds().unwrap().r_tilde_max(), Some(1.5));
+    assert_eq!(Variant::Nominal.for_sampled_data(), Variant::Nominal);
 }

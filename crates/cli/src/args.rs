@@ -194,6 +194,10 @@ pub struct VariantOpts {
     /// `a.u <= -kappa d*`.
     #[arg(long, allow_hyphen_values = true)]
     pub hard_beta: Option<String>,
+    /// Range-rate speed cap of the QP (saturated): `|v| <= L rho` with `L`
+    /// a positive number in 1/s (default 10), or `none` for the box alone.
+    #[arg(long, allow_hyphen_values = true)]
+    pub range_rate: Option<String>,
 }
 
 impl VariantOpts {
@@ -205,6 +209,7 @@ impl VariantOpts {
             bounds: "v=0:1,q=1,r=1".to_owned(),
             alpha: None,
             hard_beta: None,
+            range_rate: None,
         }
     }
 
@@ -221,17 +226,27 @@ impl VariantOpts {
                 let Variant::Saturated { config, .. } = v else {
                     return Ok(v);
                 };
-                let beta = match self.hard_beta.as_deref().map(str::trim) {
-                    None => return Ok(v),
-                    Some("none") => None,
-                    Some(t) => Some(
-                        t.parse::<f64>()
-                            .map_err(|_| format!("--hard-beta: {t:?} is not a number or `none`"))?,
-                    ),
+                let opt = |flag: &str, text: Option<&str>| -> Result<Option<Option<f64>>, String> {
+                    match text.map(str::trim) {
+                        None => Ok(None),
+                        Some("none") => Ok(Some(None)),
+                        Some(t) => t
+                            .parse::<f64>()
+                            .map(|x| Some(Some(x)))
+                            .map_err(|_| format!("{flag}: {t:?} is not a number or `none`")),
+                    }
                 };
-                let config = config
-                    .with_hard_beta(beta)
-                    .map_err(|e| format!("--hard-beta: {e}"))?;
+                let mut config = config;
+                if let Some(beta) = opt("--hard-beta", self.hard_beta.as_deref())? {
+                    config = config
+                        .with_hard_beta(beta)
+                        .map_err(|e| format!("--hard-beta: {e}"))?;
+                }
+                if let Some(lambda) = opt("--range-rate", self.range_rate.as_deref())? {
+                    config = config
+                        .with_range_rate(lambda)
+                        .map_err(|e| format!("--range-rate: {e}"))?;
+                }
                 Ok(Variant::Saturated { bounds, config })
             }
         }

@@ -140,7 +140,9 @@ pub fn run(dir: &Path, base: &Config) -> Result<Bounded, CliError> {
                 t_end: T_END,
                 dt_out: DT_OUT,
                 plant: Plant::Spherical,
-                rate: None,
+                // The bounded variants as flown: sampled at the certified
+                // control rate (the nominal law in continuous time).
+                rate: base.control_rate.filter(|_| !matches!(v, Variant::Nominal)),
                 variant: *v,
             };
             measure(*v, simulate_one(&ic, &setup), &bounds)

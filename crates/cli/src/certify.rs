@@ -45,10 +45,15 @@ pub struct CertifyOpts {
     #[arg(long, default_value_t = Config::default().t_end, allow_hyphen_values = true)]
     t_end: f64,
     /// Relative tolerance of the integrator (default 1e-9 for the nominal
-    /// law, 1e-6 for the bounded variants: the QP answer is accurate to
-    /// about 1e-8, so a tighter tolerance only resolves solver noise).
+    /// law, 1e-6 for the bounded variants).
     #[arg(long)]
     rtol: Option<f64>,
+    /// Control rate of the saturated and clipped variants: `HZ` (a
+    /// sampled-data loop: the input is computed every 1/HZ s and held), or
+    /// `continuous` (recomputed at every integrator stage). The nominal law
+    /// always runs in continuous time.
+    #[arg(long, default_value = "1000")]
+    control_rate: String,
     /// Attempted steps per trajectory (default 100 000).
     #[arg(long)]
     max_steps: Option<u64>,
@@ -80,6 +85,19 @@ pub struct ReportArgs {
     out: PathBuf,
 }
 
+/// `--control-rate`: a positive number of Hz or `continuous`.
+fn parse_control_rate(text: &str) -> Result<Option<f64>, String> {
+    match text.trim() {
+        "continuous" => Ok(None),
+        t => match t.parse::<f64>() {
+            Ok(hz) if hz.is_finite() && (1e-3..=1e6).contains(&hz) => Ok(Some(hz)),
+            _ => Err(format!(
+                "--control-rate: {t:?} is not a rate in [1e-3, 1e6] Hz or `continuous`"
+            )),
+        },
+    }
+}
+
 fn config_of(o: &CertifyOpts) -> Result<(Config, Variant), CliError> {
     let g = parse_gains(&o.gains).map_err(CliError::Usage)?;
     let variant = o.variant.build().map_err(CliError::Usage)?;
@@ -96,6 +114,7 @@ fn config_of(o: &CertifyOpts) -> Result<(Config, Variant), CliError> {
             BOUNDED_RTOL
         }),
         max_steps: o.max_steps.unwrap_or(Config::default().max_steps),
+        control_rate: parse_control_rate(&o.control_rate).map_err(CliError::Usage)?,
         seed: o.seed,
         gains: [g.k1, g.k2, g.k3, g.k4, g.k5],
         t_end: o.t_end,

@@ -386,7 +386,13 @@ fn run_variant_one(
         rtol: RTOL,
         ..Options::default()
     };
-    let ctl = core::cell::RefCell::new(Controller::new(&st.variant).map_err(|e| e.to_string())?);
+    // A sampled-data run holds r~: see `Variant::for_sampled_data`.
+    let variant = if st.rate.is_some() {
+        st.variant.for_sampled_data()
+    } else {
+        st.variant
+    };
+    let ctl = core::cell::RefCell::new(Controller::new(&variant).map_err(|e| e.to_string())?);
     let s0 = ic.sph;
     let mut events = [
         Event::terminal(|_t, y: &[f64; 5]| v_or_nan(&Spherical::from_array(*y), &g) - V_STOP),
@@ -398,7 +404,16 @@ fn run_variant_one(
             let field =
                 |_t: f64, y: &[f64; 5]| ctl.borrow_mut().field(&Spherical::from_array(*y), &g);
             let res = solve(field, s0.to_array(), grid, &opts, &mut events);
-            let sol = res.as_ref().map_err(ctl_msg)?;
+            let sol = res.as_ref().map_err(|e| {
+                let hint = if matches!(e, SimError::TooManySteps { .. }) {
+                    " (the filtered loop inherits the nominal law's gains near the singular \
+                     set and slides on a thin boundary layer in continuous time; run it as \
+                     flown, sampled: --rate 1000)"
+                } else {
+                    ""
+                };
+                format!("{}{hint}", ctl_msg(e))
+            })?;
             for (t, y) in &sol.samples {
                 let s = Spherical::from_array(*y);
                 let u = ctl.borrow_mut().input(&s, &g).map_err(|e| e.to_string())?;
@@ -807,12 +822,16 @@ fn describe(v: &Variant) -> String {
     match v {
         Variant::Nominal => "nominal".to_owned(),
         _ => format!(
-            "{} (v in [{}, {}], |q| <= {}, |r| <= {}{}{})",
+            "{} (v in [{}, {}], |q| <= {}, |r| <= {}{}{}{}{})",
             i.name,
             i.v_min.unwrap_or(f64::NAN),
             i.v_max.unwrap_or(f64::NAN),
             i.q_max.unwrap_or(f64::NAN),
             i.r_max.unwrap_or(f64::NAN),
+            i.r_tilde_max
+                .map_or(String::new(), |rt| format!(", |r~| <= {rt}")),
+            i.range_rate
+                .map_or(String::new(), |l| format!(", |v| <= {l} rho")),
             i.alpha.map_or(String::new(), |a| format!(
                 ", alpha {a}, kappa {}",
                 i.kappa.unwrap_or(f64::NAN)

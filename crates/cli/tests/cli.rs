@@ -531,9 +531,62 @@ fn certify_saturated_small_run_no_violations() {
     );
     assert!(so.contains("V increases 0 trajectories"), "{so}");
     assert!(so.contains("0 barrier violations"), "{so}");
+    assert!(
+        so.contains("failures 0; converged (V <= 1e-6) 12/12"),
+        "{so}"
+    );
     assert!(out.join("report.html").exists());
     let j: String = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(j.contains("\"name\": \"saturated\"") || j.contains("\"name\":\"saturated\""));
+}
+
+/// Companion: the same run without the range-rate cap lets V increase
+/// between samples on some trajectories, and the monitor reports it.
+#[test]
+fn certify_saturated_without_range_rate_reports_v_increases() {
+    let out = tmp("cert-saturated-no-range-rate");
+    let o = run(
+        &[
+            "certify",
+            "--variant",
+            "saturated",
+            "--range-rate",
+            "none",
+            "--samples",
+            "12",
+            "--max-steps",
+            "20000",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        b"",
+    );
+    let so = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{so}\n{}", text(&o.stderr));
+    assert!(!so.contains("V increases 0 trajectories"), "{so}");
+}
+
+#[test]
+fn bad_control_rate_and_range_rate_exit_2() {
+    for args in [
+        ["--control-rate", "0"],
+        ["--control-rate", "fast"],
+        ["--range-rate", "-1"],
+    ] {
+        let out = tmp("bad-rate");
+        let mut a = vec!["certify", "--variant", "saturated"];
+        a.extend(args);
+        a.extend(["--out", out.to_str().unwrap()]);
+        let o = run(&a, b"");
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(
+            text(&o.stderr).contains(args[0]),
+            "{args:?}: {}",
+            text(&o.stderr)
+        );
+        assert!(!out.exists(), "nothing written on a usage error");
+    }
 }
 
 #[test]

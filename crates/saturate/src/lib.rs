@@ -270,6 +270,8 @@ pub enum ConfigError {
     MaxIter,
     /// `hard_beta` must be finite and `> 0` when set.
     HardBeta(f64),
+    /// `range_rate` must be finite and `> 0` when set.
+    RangeRate(f64),
 }
 
 impl fmt::Display for ConfigError {
@@ -285,6 +287,7 @@ impl fmt::Display for ConfigError {
             }
             ConfigError::MaxIter => write!(f, "max_iter must be > 0"),
             ConfigError::HardBeta(x) => write!(f, "hard_beta = {x} must be finite and > 0"),
+            ConfigError::RangeRate(x) => write!(f, "range_rate = {x} must be finite and > 0"),
         }
     }
 }
@@ -303,6 +306,7 @@ pub struct FilterConfig {
     slack_penalty: f64,
     max_iter: u32,
     hard_beta: Option<f64>,
+    range_rate: Option<f64>,
 }
 
 impl FilterConfig {
@@ -316,6 +320,7 @@ impl FilterConfig {
         slack_penalty: 100.0,
         max_iter: 50,
         hard_beta: None,
+        range_rate: None,
     };
 
     /// Validated configuration.
@@ -354,6 +359,7 @@ impl FilterConfig {
             slack_penalty,
             max_iter,
             hard_beta: None,
+            range_rate: None,
         })
     }
 
@@ -379,6 +385,36 @@ impl FilterConfig {
             hard_beta: beta,
             ..self
         })
+    }
+
+    /// The same configuration with the range-rate speed cap
+    /// `|v| <= lambda rho` (`Some(lambda)`, `lambda > 0`, in 1/s) on top of the
+    /// box, or none (`None`, the form). See the crate docs, finding 4:
+    /// without it the filter may drive `v = v_max` at a range of millimetres,
+    /// where the bearing angles turn at `v / rho` (hundreds of rad/s), which a
+    /// sampled-data loop cannot follow. The nominal law itself has
+    /// `v / rho = k1 N B` (0.6 1/s at the origin for the paper's gains), so
+    /// it still passes near the target when `lambda >= k1 N B`.
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError::RangeRate`] if `lambda` is not finite and `> 0`.
+    pub fn with_range_rate(self, lambda: Option<f64>) -> Result<FilterConfig, ConfigError> {
+        if let Some(l) = lambda {
+            if !(l.is_finite() && l > 0.0) {
+                return Err(ConfigError::RangeRate(l));
+            }
+        }
+        Ok(FilterConfig {
+            range_rate: lambda,
+            ..self
+        })
+    }
+
+    /// `lambda` of the range-rate speed cap `|v| <= lambda rho`, if any.
+    #[must_use]
+    pub fn range_rate(&self) -> Option<f64> {
+        self.range_rate
     }
 
     /// `beta` of the hard row `a.u <= -kappa min(d*, beta V)`; `None` for
@@ -873,6 +909,26 @@ impl SafetyFilter {
         &self.bounds
     }
 
+    /// The box the filter enforces at range `rho`: [`SafetyFilter::bounds`]
+    /// with the speed limits capped by the range rate
+    /// ([`FilterConfig::with_range_rate`]): `v_max' = min(v_max, lambda rho)`,
+    /// `v_min' = max(v_min, -lambda rho)`. Still valid bounds for `rho > 0`
+    /// (`v_min' <= 0 < v_max'`), so the feasibility proof applies unchanged.
+    #[must_use]
+    pub fn effective_bounds(&self, rho: f64) -> Bounds {
+        match self.cfg.range_rate {
+            Some(l) if rho.is_finite() && rho > 0.0 => {
+                let cap = (l * rho).max(f64::MIN_POSITIVE);
+                Bounds {
+                    v_min: self.bounds.v_min.max(-cap),
+                    v_max: self.bounds.v_max.min(cap),
+                    ..self.bounds
+                }
+            }
+            _ => self.bounds,
+        }
+    }
+
     /// Statistics of the last Clarabel solve (iterations, polished or not).
     #[must_use]
     pub fn last_qp(&self) -> QpStats {
@@ -905,7 +961,13 @@ impl SafetyFilter {
     ) -> Result<QpData, FilterError> {
         let a = nh3d_generated::input_row(state, gains)?;
         let v = nh3d_generated::lyapunov(state, gains)?;
-        Ok(QpData::new(u_nom, a, v, &self.bounds, state.theta))
+        Ok(QpData::new(
+            u_nom,
+            a,
+            v,
+            &self.effective_bounds(state.rho),
+            state.theta,
+        ))
     }
 
     /// Filter the paper's nominal law (Theorem 1) at `state`.
@@ -934,11 +996,12 @@ impl SafetyFilter {
             return Err(FilterError::NonFiniteNominal);
         }
         let data = self.qp_data(state, gains, u_nom)?;
+        let eff = self.effective_bounds(state.rho);
         if data.admits(u_nom, &self.cfg) {
             return Ok(self.finish(&data, u_nom, Path::Passthrough));
         }
         if data.d_star.is_nan() || data.d_star <= 0.0 {
-            let u = clipped(u_nom, &self.bounds, state.theta);
+            let u = clipped(u_nom, &eff, state.theta);
             return Ok(self.finish(
                 &data,
                 u,
@@ -948,7 +1011,7 @@ impl SafetyFilter {
         match self.solve_qp(&data) {
             Ok((u, status)) => Ok(self.finish(&data, u, Path::Qp(status))),
             Err(reason) => {
-                let u = fallback(&data, &self.cfg, &self.bounds, state.theta);
+                let u = fallback(&data, &self.cfg, &eff, state.theta);
                 Ok(self.finish(&data, u, Path::Fallback(reason)))
             }
         }

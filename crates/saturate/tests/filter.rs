@@ -140,3 +140,35 @@ fn polish_refuses_what_it_cannot_certify() {
     // Infeasible (0 <= -1): no point passes the KKT test.
     assert_eq!(toy_qp(-1.0).polish(&[false; 8]), None);
 }
+
+#[test]
+fn range_rate_caps_the_speed_near_the_target() {
+    let cfg = FilterConfig::DEFAULT.with_range_rate(Some(10.0)).unwrap();
+    let mut f = SafetyFilter::new(Bounds::DEFAULT, cfg).unwrap();
+    let mut r = rng(11);
+    let mut capped = 0;
+    for _ in 0..2000 {
+        let s = random_state(&mut r);
+        let Ok(out) = f.filter(&s, &Gains::PAPER) else {
+            continue;
+        };
+        let e = f.effective_bounds(s.rho);
+        assert!(e.v_max() <= 10.0 * s.rho && e.v_max() <= 1.0 && e.v_max() > 0.0);
+        assert!(out.u[0] <= e.v_max(), "v = {} > {}", out.u[0], e.v_max());
+        assert!(out.a_dot_u <= -0.5 * (1.0 - 1e-6) * out.d_star);
+        if 10.0 * s.rho < 1.0 {
+            capped += 1;
+        }
+    }
+    assert!(capped > 100, "too few states where the cap binds: {capped}");
+    assert_eq!(
+        FilterConfig::DEFAULT.with_range_rate(Some(0.0)),
+        Err(ConfigError::RangeRate(0.0))
+    );
+    assert_eq!(
+        FilterConfig::DEFAULT
+            .with_range_rate(Some(f64::INFINITY))
+            .map(|c| c.range_rate()),
+        Err(ConfigError::RangeRate(f64::INFINITY))
+    );
+}
