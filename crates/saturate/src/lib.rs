@@ -568,11 +568,14 @@ impl QpData {
     #[must_use]
     pub fn new(u_nom: [f64; 3], a: [f64; 3], v: f64, bounds: &Bounds, theta: f64) -> QpData {
         let (lo, hi) = bounds.input_box(theta);
+        // d* from the box just built (one cos(theta), not two): the steepest
+        // vertex's decrease, as in `d_star`.
+        let d_star = (-a[0] * lo[0]).max(-a[0] * hi[0]) + a[1].abs() * hi[1] + a[2].abs() * hi[2];
         QpData {
             u_nom,
             a,
             v,
-            d_star: d_star(a, bounds, theta),
+            d_star,
             lo,
             hi,
         }
@@ -959,26 +962,28 @@ impl SafetyFilter {
         gains: &Gains,
         u_nom: [f64; 3],
     ) -> Result<QpData, FilterError> {
-        let a = nh3d_generated::input_row(state, gains)?;
-        let v = nh3d_generated::lyapunov(state, gains)?;
-        Ok(QpData::new(
-            u_nom,
-            a,
-            v,
-            &self.effective_bounds(state.rho),
-            state.theta,
-        ))
+        let t = nh3d_generated::filter_terms(state, gains)?;
+        Ok(self.data_at(state, u_nom, t.input_row, t.lyapunov))
     }
 
-    /// Filter the paper's nominal law (Theorem 1) at `state`.
+    fn data_at(&self, state: &Spherical, u_nom: [f64; 3], a: [f64; 3], v: f64) -> QpData {
+        QpData::new(u_nom, a, v, &self.effective_bounds(state.rho), state.theta)
+    }
+
+    /// Filter the paper's nominal law (Theorem 1) at `state`. The law, `V`
+    /// and the input row come from one generated call
+    /// (`nh3d_generated::law_and_filter_terms`, bit-identical to the three
+    /// separate functions, shared subexpressions computed once).
     ///
     /// # Errors
     ///
     /// [`FilterError::Law`] for a state outside D (including `rho = 0`), bad
     /// gains, or a non-finite law output.
     pub fn filter(&mut self, state: &Spherical, gains: &Gains) -> Result<Filtered, FilterError> {
-        let n = nh3d_generated::law(state, gains)?;
-        self.filter_nominal(state, gains, [n.v, n.q, n.r_tilde])
+        let t = nh3d_generated::law_and_filter_terms(state, gains)?;
+        let n = t.inputs;
+        let data = self.data_at(state, [n.v, n.q, n.r_tilde], t.input_row, t.lyapunov);
+        Ok(self.filter_data(state, &data))
     }
 
     /// Filter an arbitrary finite nominal input `u_nom = [v, q, r~]`.
@@ -996,23 +1001,25 @@ impl SafetyFilter {
             return Err(FilterError::NonFiniteNominal);
         }
         let data = self.qp_data(state, gains, u_nom)?;
-        let eff = self.effective_bounds(state.rho);
+        Ok(self.filter_data(state, &data))
+    }
+
+    /// The filter proper, on the problem data at `state`.
+    fn filter_data(&mut self, state: &Spherical, data: &QpData) -> Filtered {
+        let u_nom = data.u_nom;
         if data.admits(u_nom, &self.cfg) {
-            return Ok(self.finish(&data, u_nom, Path::Passthrough));
+            return self.finish(data, u_nom, Path::Passthrough);
         }
+        let eff = self.effective_bounds(state.rho);
         if data.d_star.is_nan() || data.d_star <= 0.0 {
             let u = clipped(u_nom, &eff, state.theta);
-            return Ok(self.finish(
-                &data,
-                u,
-                Path::Fallback(FallbackReason::NoDecreaseAvailable),
-            ));
+            return self.finish(data, u, Path::Fallback(FallbackReason::NoDecreaseAvailable));
         }
-        match self.solve_qp(&data) {
-            Ok((u, status)) => Ok(self.finish(&data, u, Path::Qp(status))),
+        match self.solve_qp(data) {
+            Ok((u, status)) => self.finish(data, u, Path::Qp(status)),
             Err(reason) => {
-                let u = fallback(&data, &self.cfg, &eff, state.theta);
-                Ok(self.finish(&data, u, Path::Fallback(reason)))
+                let u = fallback(data, &self.cfg, &eff, state.theta);
+                self.finish(data, u, Path::Fallback(reason))
             }
         }
     }

@@ -92,6 +92,23 @@ fn main() {
             overhead_times.push(t0.elapsed().as_secs_f64() / f64::from(REP));
         }
     }
+    // The generated evaluations alone, for the breakdown.
+    let mut terms_times = Vec::new();
+    let mut fused_times = Vec::new();
+    for _ in 0..20 {
+        for s in &pass {
+            let t0 = Instant::now();
+            for _ in 0..REP {
+                black_box(nh3d_generated::filter_terms(black_box(s), &g).ok());
+            }
+            terms_times.push(t0.elapsed().as_secs_f64() / f64::from(REP));
+            let t0 = Instant::now();
+            for _ in 0..REP {
+                black_box(nh3d_generated::law_and_filter_terms(black_box(s), &g).ok());
+            }
+            fused_times.push(t0.elapsed().as_secs_f64() / f64::from(REP));
+        }
+    }
     assert_eq!(
         fp.qp_solves(),
         0,
@@ -106,8 +123,17 @@ fn main() {
         pass.len()
     );
     println!("median QP-path step (law + row + V + Clarabel, reused): {qp_us:.2} us");
-    println!("median passthrough step (law + row + V + checks): {pass_ns:.1} ns");
-    println!("median passthrough filter overhead, nominal input given (row + V + checks): {overhead_ns:.1} ns");
+    println!(
+        "median passthrough step, paper law filtered (law + row + V + checks): {pass_ns:.1} ns"
+    );
+    println!(
+        "median passthrough step, nominal input given (row + V + checks): {overhead_ns:.1} ns"
+    );
+    println!(
+        "of which generated: law_and_filter_terms {:.1} ns, filter_terms {:.1} ns",
+        median(fused_times) * 1e9,
+        median(terms_times) * 1e9
+    );
     println!("qp_step_us: {qp_us:.2}");
     println!("passthrough_ns: {pass_ns:.1}");
 }
