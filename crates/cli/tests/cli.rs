@@ -723,6 +723,43 @@ fn select_bad_config_key_is_a_usage_error_naming_the_key() {
 }
 
 #[test]
+fn select_invalid_control_rate_is_a_usage_error_naming_the_key() {
+    let out = tmp("select-bad-rate");
+    std::fs::create_dir_all(&out).unwrap();
+    let good = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/select/impossible.toml"
+    ))
+    .unwrap();
+    for value in ["0", "\"sometimes\""] {
+        let cfg = out.join("bad-rate.toml");
+        std::fs::write(
+            &cfg,
+            good.replace(
+                "[requirements]",
+                &format!("[sim]\ncontrol_rate = {value}\n\n[requirements]"),
+            ),
+        )
+        .unwrap();
+        let o = run(
+            &[
+                "select",
+                "--config",
+                cfg.to_str().unwrap(),
+                "--quiet",
+                "--out",
+                out.join("o").to_str().unwrap(),
+            ],
+            b"",
+        );
+        assert_eq!(o.status.code(), Some(2), "{value}");
+        let se = text(&o.stderr);
+        assert!(se.contains("sim.control_rate"), "{value}: {se}");
+        assert!(!out.join("o").join("ranking.json").exists());
+    }
+}
+
+#[test]
 fn eval_on_arbitrary_stdin_bytes_never_crashes() {
     // Whole-process fuzz of the CSV front end: random byte streams after a
     // valid header (and without one) end with exit code 0, 1 or 2 and a

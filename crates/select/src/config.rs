@@ -4,10 +4,11 @@
 //! names the key and its line.
 
 use core::f64::consts::PI;
+use core::fmt;
 
-use nh3d_certify::{Bounds, FilterConfig, Variant, DEFAULT_HARD_BETA};
+use nh3d_certify::{Bounds, FilterConfig, Variant, DEFAULT_CONTROL_RATE, DEFAULT_HARD_BETA};
 use nh3d_generated::Gains;
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 use crate::SelectError;
 
@@ -189,9 +190,92 @@ pub struct SimSettings {
     /// Relative tolerance (in [1e-12, 1e-3]). Default 1e-6.
     #[serde(default = "rtol")]
     pub rtol: f64,
-    /// Attempted-step budget per trajectory (>= 100). Default 5 000.
+    /// Attempted-step budget per trajectory (>= 100). Default 5 000. In a
+    /// sampled-data run it comes on top of two steps per control period
+    /// (the integrator restarts at every sample), as in nh3d-certify.
     #[serde(default = "max_steps")]
     pub max_steps: u64,
+    /// How the bounded candidates (saturated, clipped) are run: a
+    /// sampled-data loop at this rate (`control_rate = 1000`, Hz, in
+    /// [1e-3, 1e6]; default `nh3d_certify::DEFAULT_CONTROL_RATE`), as the
+    /// certification flies them, or `control_rate = "continuous"`. The
+    /// nominal candidates always run in continuous time.
+    #[serde(default)]
+    pub control_rate: ControlRate,
+}
+
+/// Largest number of control periods of one sampled-data trajectory
+/// (`horizon * control_rate`): the sampled run keeps one sample per period.
+pub const MAX_CONTROL_PERIODS: f64 = 1e7;
+
+/// `[sim] control_rate`: how the bounded candidates are evaluated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ControlRate {
+    /// A sampled-data loop at this rate (Hz): the input is computed from the
+    /// sampled state every `1 / rate` s and held (zero-order hold), the
+    /// plant is integrated between samples, with the variant's held form
+    /// (`nh3d_certify::Variant::for_sampled_data`: `|r~| <= r_max`).
+    Hz(f64),
+    /// Continuous time: the input is recomputed at every integrator stage
+    /// (the evaluation before sampled-data runs existed). From
+    /// near-singular starts the filtered loop inherits the nominal law's
+    /// gains and often exhausts the step budget.
+    Continuous,
+}
+
+impl ControlRate {
+    /// The rate in Hz, `None` for continuous time.
+    #[must_use]
+    pub fn hz(self) -> Option<f64> {
+        match self {
+            ControlRate::Hz(hz) => Some(hz),
+            ControlRate::Continuous => None,
+        }
+    }
+}
+
+impl Default for ControlRate {
+    fn default() -> Self {
+        ControlRate::Hz(DEFAULT_CONTROL_RATE)
+    }
+}
+
+impl Serialize for ControlRate {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            ControlRate::Hz(hz) => s.serialize_f64(*hz),
+            ControlRate::Continuous => s.serialize_str("continuous"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for ControlRate {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = ControlRate;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("`sim.control_rate` as a rate in Hz (a number) or \"continuous\"")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<ControlRate, E> {
+                Ok(ControlRate::Hz(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<ControlRate, E> {
+                Ok(ControlRate::Hz(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<ControlRate, E> {
+                Ok(ControlRate::Hz(v as f64))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<ControlRate, E> {
+                if v == "continuous" {
+                    Ok(ControlRate::Continuous)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 fn t_end_factor() -> f64 {
@@ -210,6 +294,7 @@ impl Default for SimSettings {
             t_end_factor: t_end_factor(),
             rtol: rtol(),
             max_steps: max_steps(),
+            control_rate: ControlRate::default(),
         }
     }
 }
@@ -573,6 +658,28 @@ impl SelectConfig {
                 "sim.max_steps",
                 "must be at least 100".into(),
             ));
+        }
+        if let ControlRate::Hz(hz) = s.control_rate {
+            if !(hz.is_finite() && (1e-3..=1e6).contains(&hz)) {
+                return Err(invalid(
+                    text,
+                    sim,
+                    "sim.control_rate",
+                    format!("{hz} must be a finite rate in [1e-3, 1e6] Hz (or \"continuous\")"),
+                ));
+            }
+            let periods = self.t_end() * hz;
+            if periods > MAX_CONTROL_PERIODS {
+                return Err(invalid(
+                    text,
+                    sim,
+                    "sim.control_rate",
+                    format!(
+                        "{hz} Hz over the horizon {} s (settle_time * t_end_factor) is {periods:.3e} control periods per trajectory; at most {MAX_CONTROL_PERIODS:e}",
+                        self.t_end()
+                    ),
+                ));
+            }
         }
         let se = &self.search;
         if !(range_ok(se.c) && se.c[0] > 0.0) {

@@ -4,8 +4,8 @@ use core::cell::RefCell;
 use core::f64::consts::FRAC_PI_2;
 
 use nh3d_certify::{Bounds, ControlError, Controller};
-use nh3d_generated::{lyapunov, Gains, LawError, Spherical};
-use nh3d_sim::{Integrator, Method, Options, SimError};
+use nh3d_generated::{lyapunov, open_loop_field, Gains, LawError, Spherical};
+use nh3d_sim::{simulate_zoh, Direction, Event, Grid, Integrator, Method, Options, SimError};
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Candidate, Limits, SelectConfig};
@@ -147,8 +147,13 @@ pub struct EvalSettings {
     pub stop_on_violation: bool,
     /// Method of the nominal law (default `Method::Auto`).
     pub method_nominal: Method,
-    /// Method of the bounded candidates (default `Method::Dopri5`).
+    /// Method of the bounded candidates in continuous time (default
+    /// `Method::Dopri5`; the sampled-data loop always integrates its periods
+    /// with DOPRI5, as nh3d-certify does).
     pub method_bounded: Method,
+    /// Control rate (Hz) of the bounded candidates' sampled-data loop;
+    /// `None`: continuous time (`[sim] control_rate = "continuous"`).
+    pub control_rate: Option<f64>,
 }
 
 impl EvalSettings {
@@ -166,6 +171,7 @@ impl EvalSettings {
             stop_on_violation: false,
             method_nominal: Method::Auto,
             method_bounded: Method::Dopri5,
+            control_rate: cfg.sim.control_rate.hz(),
         }
     }
 }
@@ -199,16 +205,24 @@ impl Monitor<'_> {
 
 /// Integrates `cand` from `start` and measures everything.
 ///
-/// The nominal law runs on `closed_loop_field`, the bounded candidates on
-/// `open_loop_field` with their input recomputed at every field evaluation
-/// (nh3d_certify::Controller), all with `Method::Auto` (DOP853, switching
-/// to RODAS when stiff). A trial stage outside D (`|zeta| >= pi/2`, or
+/// The nominal law runs in continuous time on `closed_loop_field` with
+/// `s.method_nominal` (`Method::Auto`: DOP853, switching to RODAS when
+/// stiff). The bounded candidates (saturated, clipped) run as flown when
+/// `s.control_rate` is set: a sampled-data loop in which the input of
+/// `variant.for_sampled_data()` (held `|r~| <= r_max`) is computed from the
+/// sampled state every `1 / rate` s and held while `open_loop_field` is
+/// integrated by DOPRI5 (`nh3d_sim::simulate_zoh`); the input checked at a
+/// step end is the one actually held over that step. With
+/// `s.control_rate = None` they run in continuous time on `open_loop_field`
+/// with the input recomputed at every field evaluation, with
+/// `s.method_bounded`. A trial stage outside D (`|zeta| >= pi/2`, or
 /// `rho <= 0` for the open-loop field) is rejected (non-finite derivative)
 /// so that the step is shrunk; a trajectory that really reaches the
 /// boundary ends in a typed integrator error. Inputs, `V` and `zeta` are
 /// checked at every accepted step end (and at `t = 0`); the run stops at
-/// the first `V <= eps` (located by bisection on the dense output) or at
-/// `t_end`.
+/// the first `V <= eps` (located on the dense output of the step: by
+/// bisection in continuous time, as a terminal event in the sampled loop)
+/// or at `t_end`.
 #[must_use]
 pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettings) -> Trajectory {
     let g: Gains = cand.gains;
@@ -241,7 +255,13 @@ pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettin
         violations: 0,
         max_abs_zeta: start.ic[3].abs(),
     };
-    let result = integrate(cand, &g, start, s, &mut mon, &mut tr);
+    let sampled = s
+        .control_rate
+        .filter(|_| !matches!(cand.variant, nh3d_certify::Variant::Nominal));
+    let result = match sampled {
+        Some(rate) => integrate_sampled(cand, &g, start, s, rate, &mut mon, &mut tr),
+        None => integrate(cand, &g, start, s, &mut mon, &mut tr),
+    };
     if let Err((reason, message)) = result {
         tr.failure = Some((reason, message));
     }
@@ -380,6 +400,163 @@ fn integrate(
     };
     tr.field_evals = integ.stats().field_evals;
     res
+}
+
+/// What the step-end check of the sampled loop keeps between events.
+struct StepEnds<'m, 'l> {
+    mon: &'m mut Monitor<'l>,
+    /// `V` at the previous step end (NaN before the first).
+    v_prev: f64,
+    max_v_increase: f64,
+    /// Last step end checked.
+    t_last: f64,
+    /// Why the run must stop (a `V` evaluation failed, or the first input
+    /// violation with `stop_on_violation`); read by the abort event.
+    abort: Option<(String, String)>,
+}
+
+/// A bounded candidate as flown: the sampled-data loop at `rate` Hz (see
+/// [`evaluate`]). Mirrors `run_zoh` of nh3d-certify: the step budget is
+/// `max_steps` on top of two steps per control period; every accepted step
+/// end (and `t = 0`) is checked with the input held over it; the settle
+/// crossing `V = eps` is a terminal event located on the dense output.
+fn integrate_sampled(
+    cand: &Candidate,
+    g: &Gains,
+    start: &Start,
+    s: &EvalSettings,
+    rate: f64,
+    mon: &mut Monitor<'_>,
+    tr: &mut Trajectory,
+) -> Result<(), (String, String)> {
+    let variant = cand.variant.for_sampled_data();
+    let ctl = RefCell::new(Controller::new(&variant).map_err(|e| (e.kind(), e.to_string()))?);
+    let s0 = Spherical::from_array(start.ic);
+    let v0 = lyapunov(&s0, g).map_err(|e| (format!("law:{}", e.kind()), e.to_string()))?;
+    tr.v0 = v0;
+    if v0 <= s.eps {
+        let u0 = ctl
+            .borrow_mut()
+            .input(&s0, g)
+            .map_err(|e| (e.kind(), e.to_string()))?;
+        mon.input(u0, s0.theta);
+        tr.settle = Some(0.0);
+        return Ok(());
+    }
+    let period = 1.0 / rate;
+    let grid =
+        Grid::new(0.0, s.t_end, period).map_err(|e| ("invalid".to_owned(), e.to_string()))?;
+    // At least one step per period (the integrator restarts at every
+    // sample): the budget comes on top of that floor, as in nh3d-certify.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let periods = (s.t_end * rate).ceil() as u64;
+    let opts = Options {
+        rtol: s.rtol,
+        atol: s.rtol * 1e-3,
+        max_steps: s.max_steps.saturating_add(2 * periods),
+        method: Method::Dopri5,
+        ..Options::default()
+    };
+    let held = core::cell::Cell::new([0.0f64; 3]);
+    let mut plant_evals = 0u64;
+    let plant = |_t: f64, y: &[f64; 5], u: &[f64; 3]| {
+        plant_evals += 1;
+        // A trial stage outside D (or at rho <= 0, where the field has
+        // v / rho): a non-finite derivative, so the step is rejected.
+        open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([f64::NAN; 5])
+    };
+    let controller = |_t: f64, y: &[f64; 5]| -> Result<[f64; 3], ControlError> {
+        let u = ctl.borrow_mut().input(&Spherical::from_array(*y), g)?;
+        held.set(u);
+        Ok(u)
+    };
+    let eps = s.eps;
+    let v_of = move |y: &[f64; 5]| lyapunov(&Spherical::from_array(*y), g).unwrap_or(f64::NAN);
+    let ends = RefCell::new(StepEnds {
+        mon,
+        v_prev: f64::NAN,
+        max_v_increase: f64::NEG_INFINITY,
+        t_last: 0.0,
+        abort: None,
+    });
+    let stop_on_violation = s.stop_on_violation;
+    let result = {
+        let mut events = [
+            // Every accepted step end, and t = 0 (the event's first value):
+            // the input actually held over the step, V, zeta. Constant, so
+            // never located (no evaluations on the dense output).
+            Event::recorded(|t, y: &[f64; 5]| {
+                let mut e = ends.borrow_mut();
+                e.t_last = t;
+                e.mon.max_abs_zeta = e.mon.max_abs_zeta.max(y[3].abs());
+                e.mon.input(held.get(), y[4]);
+                if stop_on_violation && e.mon.violations > 0 && e.abort.is_none() {
+                    e.abort = Some((
+                        "input-limits".into(),
+                        format!("input outside the limits at t = {t:e}"),
+                    ));
+                }
+                match lyapunov(&Spherical::from_array(*y), g) {
+                    Ok(v) => {
+                        if e.v_prev > 0.0 {
+                            e.max_v_increase = e.max_v_increase.max((v - e.v_prev) / e.v_prev);
+                        }
+                        e.v_prev = v;
+                    }
+                    Err(err) => {
+                        if e.abort.is_none() {
+                            e.abort = Some((
+                                format!("law:{}", err.kind()),
+                                format!("{err} at t = {t:e}"),
+                            ));
+                        }
+                    }
+                }
+                1.0
+            }),
+            // Settled: V falls through eps (terminal, on the dense output).
+            Event::terminal(move |_t, y: &[f64; 5]| v_of(y) - eps)
+                .with_direction(Direction::Falling),
+            // Abort requested by the step-end check.
+            Event::terminal(|_t, _y: &[f64; 5]| {
+                if ends.borrow().abort.is_some() {
+                    -1.0
+                } else {
+                    1.0
+                }
+            })
+            .with_direction(Direction::Falling),
+        ];
+        simulate_zoh(plant, controller, start.ic, grid, &opts, &mut events)
+    };
+    tr.field_evals = plant_evals;
+    let ends = ends.into_inner();
+    tr.max_v_increase = ends.max_v_increase;
+    tr.t_final = ends.t_last;
+    match result {
+        Ok(sol) => {
+            if let Some(last) = sol.samples.last() {
+                tr.t_final = last.t;
+            }
+            match sol.terminal {
+                Some(hit) if hit.index == 1 => {
+                    tr.settle = Some(hit.t);
+                    Ok(())
+                }
+                Some(_) => Err(ends.abort.unwrap_or_else(|| {
+                    (
+                        "aborted".to_owned(),
+                        "stopped by the step-end check".to_owned(),
+                    )
+                })),
+                None => Ok(()),
+            }
+        }
+        Err(SimError::Field { t, source }) => {
+            Err((source.kind(), format!("{source} at t = {t:e}")))
+        }
+        Err(e) => Err((sim_reason(&e).to_owned(), e.to_string())),
+    }
 }
 
 /// `Bounds` of the limits (for the replay command).

@@ -15,8 +15,9 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 pub use config::{
-    line_of, parse, Candidate, CandidateSpec, CartesianBox, Kind, Limits, Range, Region,
-    Requirements, SearchSettings, SelectConfig, Shell, SimSettings, SphericalBox,
+    line_of, parse, Candidate, CandidateSpec, CartesianBox, ControlRate, Kind, Limits, Range,
+    Region, Requirements, SearchSettings, SelectConfig, Shell, SimSettings, SphericalBox,
+    MAX_CONTROL_PERIODS,
 };
 pub use eval::{evaluate, excess, EvalSettings, Requirement, Trajectory};
 pub use report::{
@@ -207,6 +208,7 @@ pub fn select(
         limits: cfg.limits,
         requirements: cfg.requirements,
         t_end: cfg.t_end(),
+        control_rate: settings.control_rate,
         candidates: results,
         recommendation,
     })

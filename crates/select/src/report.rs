@@ -112,6 +112,12 @@ pub struct Ranking {
     pub requirements: Requirements,
     /// Integration horizon.
     pub t_end: f64,
+    /// Control rate (Hz) of the sampled-data loop the bounded candidates
+    /// (saturated, clipped) were evaluated in (input held between samples);
+    /// `None`: continuous time. The nominal candidates always run in
+    /// continuous time.
+    #[serde(default)]
+    pub control_rate: Option<f64>,
     /// Candidates, best first.
     pub candidates: Vec<CandidateResult>,
     /// The recommendation.
@@ -135,8 +141,9 @@ fn fmt_ic(ic: &[f64; 5]) -> String {
     format!("sph:{},{},{},{},{}", ic[0], ic[1], ic[2], ic[3], ic[4])
 }
 
-/// `nh3d simulate` command replaying `ic` with candidate `cand`.
-fn replay(cand: &Candidate, ic: &[f64; 5], t_end: f64) -> String {
+/// `nh3d simulate` command replaying `ic` with candidate `cand` (bounded
+/// candidates with `--rate` when they were evaluated as a sampled loop).
+fn replay(cand: &Candidate, ic: &[f64; 5], t_end: f64, control_rate: Option<f64>) -> String {
     let g = &cand.gains;
     let mut s = format!(
         "nh3d simulate --ic {} --gains {},{},{},{},{} --t-end {}",
@@ -154,14 +161,18 @@ fn replay(cand: &Candidate, ic: &[f64; 5], t_end: f64) -> String {
             let _ = write!(s, " --variant clipped --bounds {}", bounds_arg(bounds));
         }
         Variant::Saturated { bounds, config } => {
+            // `nh3d simulate` adds a range-rate cap by default: name it.
             let _ = write!(
                 s,
-                " --variant saturated --bounds {} --alpha {} --hard-beta {}",
+                " --variant saturated --bounds {} --alpha {} --hard-beta {} --range-rate {}",
                 bounds_arg(bounds),
                 config.alpha(),
                 config
                     .hard_beta()
-                    .map_or_else(|| "none".to_owned(), |b| b.to_string())
+                    .map_or_else(|| "none".to_owned(), |b| b.to_string()),
+                config
+                    .range_rate()
+                    .map_or_else(|| "none".to_owned(), |l| l.to_string())
             );
             let d = nh3d_certify::FilterConfig::DEFAULT;
             if config.kappa() != d.kappa() || config.h() != d.h() {
@@ -173,6 +184,11 @@ fn replay(cand: &Candidate, ic: &[f64; 5], t_end: f64) -> String {
                 );
             }
         }
+    }
+    if let (Some(hz), false) = (control_rate, matches!(cand.variant, Variant::Nominal)) {
+        // Before any trailing `# note`: insert the rate after the variant options.
+        let at = s.find("  # note").unwrap_or(s.len());
+        s.insert_str(at, &format!(" --rate {hz}"));
     }
     s
 }
@@ -285,7 +301,7 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
                 ic: w.ic,
                 value,
                 detail,
-                replay: replay(cand, &w.ic, cfg.t_end()),
+                replay: replay(cand, &w.ic, cfg.t_end(), cfg.sim.control_rate.hz()),
             },
         });
     }
@@ -496,11 +512,30 @@ fn limits_line(rk: &Ranking) -> String {
     let l = &rk.limits;
     let q = &rk.requirements;
     format!(
-        "limits: v in [{}, {}] m/s, |q| <= {} rad/s, |r| <= {} rad/s; requirements: V <= {} by {} s{}, inputs within limits (tol {}); {} starts, seed {}, horizon {} s",
+        "limits: v in [{}, {}] m/s, |q| <= {} rad/s, |r| <= {} rad/s; requirements: V <= {} by {} s{}, inputs within limits (tol {}); {} starts, seed {}, horizon {} s\n{}",
         l.v_min, l.v_max, l.q_max, l.r_max, q.eps, q.settle_time,
         q.min_singular_margin.map_or_else(String::new, |m| format!(", singular margin >= {m} rad")),
-        q.input_tol, rk.samples, rk.seed, rk.t_end
+        q.input_tol, rk.samples, rk.seed, rk.t_end, evaluation_line(rk)
     )
+}
+
+/// How the candidates were integrated (the bounded ones: sampled or not).
+fn evaluation_line(rk: &Ranking) -> String {
+    let bounded = rk.candidates.iter().any(|c| c.kind != "nominal");
+    let nominal = rk.candidates.iter().any(|c| c.kind == "nominal");
+    let mut parts = Vec::new();
+    if bounded {
+        parts.push(match rk.control_rate {
+            Some(hz) => format!(
+                "bounded candidates (saturated, clipped) evaluated as a sampled loop at {hz} Hz (input computed every 1/{hz} s from the sampled state and held; |r~| <= r_max), checked at every integrator step end with the held input"
+            ),
+            None => "bounded candidates (saturated, clipped) evaluated in continuous time (input recomputed at every integrator stage)".to_owned(),
+        });
+    }
+    if nominal {
+        parts.push("nominal candidates in continuous time".to_owned());
+    }
+    format!("evaluation: {}", parts.join("; "))
 }
 
 fn search_text(s: &SearchResult) -> String {
@@ -573,7 +608,7 @@ pub fn render_terminal(rk: &Ranking, search: Option<&SearchResult>) -> String {
 #[must_use]
 pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
     let mut out = String::from("# nh3d select\n\n");
-    let _ = writeln!(out, "{}\n", limits_line(rk));
+    let _ = writeln!(out, "{}\n", limits_line(rk).replace('\n', "\n\n"));
     let _ = writeln!(out, "| {} |", HEAD.join(" | "));
     let _ = writeln!(out, "|{}", "---|".repeat(HEAD.len()));
     for r in rows(rk) {

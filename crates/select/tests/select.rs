@@ -155,3 +155,175 @@ fn ranking_is_deterministic_for_a_seed() {
     let c = select(&cfg2, &cands, &|_, _| {}).unwrap();
     assert_ne!(a.candidates, c.candidates);
 }
+
+/// A configuration with the limits v in [0, 1], |q|, |r| <= 1, V <= 1e-6 by
+/// 60 s, one saturated and one clipped candidate, and `sim` as given.
+fn bounded_config(sim: &str) -> String {
+    format!(
+        "[limits]\nv_min = 0.0\nv_max = 1.0\nq_max = 1.0\nr_max = 1.0\n\n\
+         [region]\nsamples = 1\nseed = 1\n\n[[region.shell]]\ntan_zeta = [100.0]\nrho = [4.944, 4.944]\n\n\
+         [requirements]\neps = 1e-6\nsettle_time = 60.0\n\n{sim}\n\
+         [[candidate]]\nkind = \"saturated\"\n\n[[candidate]]\nkind = \"clipped\"\n"
+    )
+}
+
+/// The near-singular start `tan zeta0 = 100` (zeta0 = 1.5608).
+// delta0 = 2.3026 is a drawn angle, not ln 10.
+#[allow(clippy::approx_constant)]
+fn near_singular() -> nh3d_select::Start {
+    nh3d_select::Start {
+        index: 0,
+        part: nh3d_select::PartId {
+            kind: "spherical",
+            index: 0,
+        },
+        ic: [4.944, 2.3026, 0.1433, 1.5608, -1.4936],
+    }
+}
+
+#[test]
+fn near_singular_start_converges_sampled_with_the_saturated_candidate() {
+    let text = bounded_config("");
+    let cfg = parse(&text).unwrap();
+    assert_eq!(
+        cfg.sim.control_rate,
+        nh3d_select::ControlRate::Hz(nh3d_certify::DEFAULT_CONTROL_RATE)
+    );
+    let cands = cfg.candidates(&text).unwrap();
+    let sat = cands.iter().find(|c| c.kind() == "saturated").unwrap();
+    let s = nh3d_select::EvalSettings::of(&cfg);
+    assert_eq!(s.control_rate, Some(nh3d_certify::DEFAULT_CONTROL_RATE));
+    let t0 = std::time::Instant::now();
+    let tr = nh3d_select::evaluate(sat, &cfg.limits, &near_singular(), &s);
+    let wall = t0.elapsed().as_secs_f64();
+    assert!(tr.failure.is_none(), "{:?}", tr.failure);
+    assert!(tr.failed.is_empty(), "{:?} {tr:?}", tr.failed);
+    let settle = tr.settle.expect("V <= 1e-6 reached");
+    assert!(settle > 1.0 && settle < 60.0, "settle {settle}");
+    assert!(tr.t_final >= settle && tr.t_final - settle < 2e-3, "{tr:?}");
+    // Inputs within the limits at every step end with the held input, and
+    // the held r~ within r_max.
+    assert_eq!(tr.bound_violations, 0);
+    assert!(tr.max_excess <= 1e-9, "{}", tr.max_excess);
+    assert!(tr.v_range[0] >= -1e-9 && tr.v_range[1] <= 1.0 + 1e-9);
+    assert!(tr.peak_q <= 1.0 + 1e-9 && tr.peak_r_tilde <= 1.0 + 1e-9);
+    assert!(tr.max_v_increase <= 1e-6, "{}", tr.max_v_increase);
+    assert!(tr.field_evals > 0);
+    eprintln!(
+        "near-singular saturated: V <= 1e-6 at {settle:.3} s, {} field evals, max dV/V {:.2e}, {wall:.2} s wall",
+        tr.field_evals, tr.max_v_increase
+    );
+}
+
+#[test]
+fn continuous_time_fails_and_clipped_fails_checks_the_saturated_candidate_passes() {
+    // The old evaluation, still available: the continuous-time filtered
+    // loop cannot be integrated from the near-singular start within the
+    // step budget (the integration requirement fails).
+    let text = bounded_config("[sim]\ncontrol_rate = \"continuous\"\n");
+    let cfg = parse(&text).unwrap();
+    assert_eq!(cfg.sim.control_rate, nh3d_select::ControlRate::Continuous);
+    let cands = cfg.candidates(&text).unwrap();
+    let s = nh3d_select::EvalSettings::of(&cfg);
+    assert_eq!(s.control_rate, None);
+    let sat = cands.iter().find(|c| c.kind() == "saturated").unwrap();
+    let tr = nh3d_select::evaluate(sat, &cfg.limits, &near_singular(), &s);
+    assert!(
+        tr.failed.contains(&nh3d_select::Requirement::Integration),
+        "{tr:?}"
+    );
+    assert!(tr.settle.is_none());
+    assert!(tr.t_final < 1.0, "{tr:?}");
+
+    // Sampled at 1 kHz with a singular-margin requirement of 1e-3 rad: from
+    // this start of park_auv.toml (#59) the clipped baseline comes within
+    // 2.5e-4 rad of |zeta| = pi/2 and fails (nor does it reach
+    // V <= 1e-6 by 60 s), the saturated filter keeps
+    // its distance and passes.
+    let text = bounded_config("[sim]\ncontrol_rate = 1000\n").replace(
+        "settle_time = 60.0\n",
+        "settle_time = 60.0\nmin_singular_margin = 1e-3\n",
+    );
+    let cfg = parse(&text).unwrap();
+    let cands = cfg.candidates(&text).unwrap();
+    let s = nh3d_select::EvalSettings::of(&cfg);
+    let start = nh3d_select::Start {
+        ic: [
+            1.3289813871413854,
+            -0.4645450143120713,
+            0.007371283180197974,
+            1.5607966601082315,
+            -1.1415580803729637,
+        ],
+        ..near_singular()
+    };
+    let by_kind = |k: &str| cands.iter().find(|c| c.kind() == k).unwrap();
+    let clip = nh3d_select::evaluate(by_kind("clipped"), &cfg.limits, &start, &s);
+    assert!(clip.failure.is_none(), "{clip:?}");
+    assert!(
+        clip.failed
+            .contains(&nh3d_select::Requirement::SingularMargin),
+        "{clip:?}"
+    );
+    assert_eq!(clip.bound_violations, 0, "{clip:?}");
+    assert!(clip.singular_margin < 1e-3, "{clip:?}");
+    let sat = nh3d_select::evaluate(by_kind("saturated"), &cfg.limits, &start, &s);
+    assert!(sat.failed.is_empty(), "{sat:?}");
+    assert!(sat.singular_margin >= 1e-3, "{sat:?}");
+    // And on the tan zeta0 = 100 start V increases between step ends along
+    // the clipped loop, never along the saturated one.
+    let clip = nh3d_select::evaluate(by_kind("clipped"), &cfg.limits, &near_singular(), &s);
+    let sat = nh3d_select::evaluate(by_kind("saturated"), &cfg.limits, &near_singular(), &s);
+    assert!(clip.max_v_increase > 1e-3, "{clip:?}");
+    assert!(sat.max_v_increase < 0.0, "{sat:?}");
+}
+
+#[test]
+fn invalid_control_rate_is_rejected_naming_the_key() {
+    for (value, typed) in [
+        ("0.0", true),
+        ("-5.0", true),
+        ("nan", true),
+        ("inf", true),
+        ("2e6", true),
+        ("\"fast\"", false),
+        ("true", false),
+    ] {
+        let text = bounded_config(&format!("[sim]\ncontrol_rate = {value}\n"));
+        let line = text
+            .lines()
+            .position(|l| l.starts_with("control_rate"))
+            .unwrap()
+            + 1;
+        match parse(&text) {
+            Err(SelectError::Invalid {
+                line: Some(l),
+                key,
+                message,
+            }) if typed => {
+                assert_eq!(key, "sim.control_rate", "{value}: {message}");
+                assert_eq!(l, line, "{value}");
+            }
+            Err(e @ SelectError::Config { line: Some(l), .. }) if !typed => {
+                assert_eq!(l, line, "{value}: {e}");
+                assert!(e.to_string().contains("sim.control_rate"), "{value}: {e}");
+                assert!(e.to_string().contains("continuous"), "{value}: {e}");
+            }
+            other => panic!("control_rate = {value}: expected a typed error, got {other:?}"),
+        }
+    }
+    // Too many control periods over the horizon (memory guard).
+    let text = bounded_config("[sim]\ncontrol_rate = 1e6\n");
+    match parse(&text) {
+        Err(SelectError::Invalid { key, message, .. }) => {
+            assert_eq!(key, "sim.control_rate");
+            assert!(message.contains("control periods"), "{message}");
+        }
+        other => panic!("expected an invalid-value error, got {other:?}"),
+    }
+    // Valid forms.
+    for value in ["1000", "250.0", "\"continuous\""] {
+        let text = bounded_config(&format!("[sim]\ncontrol_rate = {value}\n"));
+        parse(&text).unwrap_or_else(|e| panic!("{value}: {e}"));
+    }
+}
