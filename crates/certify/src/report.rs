@@ -415,8 +415,19 @@ fn html(
         ("max_steps per trajectory", c.max_steps.to_string()),
         (
             "integrator",
-            "nh3d_sim::solve: nominal law Method::Auto (DOP853, switching to Rodas4 when stiff); bounded variants DOPRI5; dense output"
-                .to_owned(),
+            match c.control_rate {
+                Some(hz) => format!(
+                    "nominal law: nh3d_sim::solve, Method::Auto (DOP853, switching to Rodas4 when stiff), continuous time; \
+                     bounded variants: sampled-data loop at {hz} Hz (nh3d_sim::simulate_zoh: input computed from the sampled state and held, |r~| <= r_max while held; plant DOPRI5), \
+                     horizon t_end + {} rho0 / v_max; dense output",
+                    crate::run::HORIZON_PER_RANGE
+                ),
+                None => format!(
+                    "nh3d_sim::solve: nominal law Method::Auto (DOP853, switching to Rodas4 when stiff); bounded variants DOPRI5 in continuous time, \
+                     horizon t_end + {} rho0 / v_max; dense output",
+                    crate::run::HORIZON_PER_RANGE
+                ),
+            },
         ),
     ];
     for (k, v) in rows {

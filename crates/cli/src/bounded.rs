@@ -65,6 +65,8 @@ pub struct Bounded {
     pub cert: Vec<Summary>,
     /// Files written.
     pub files: Vec<PathBuf>,
+    /// Control rate of the bounded variants (`None`: continuous time).
+    pub control_rate: Option<f64>,
 }
 
 fn excess(b: &Bounds, u: [f64; 3]) -> f64 {
@@ -169,6 +171,7 @@ pub fn run(dir: &Path, base: &Config) -> Result<Bounded, CliError> {
         runs,
         cert,
         files: Vec::new(),
+        control_rate: base.control_rate,
     };
     let page = format!(
         "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>nh3d: bounded redesign</title>\n<style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;line-height:1.4}}table{{border-collapse:collapse;margin:0.5em 0;font-size:0.9em}}td,th{{border:1px solid #bbb;padding:2px 6px;text-align:left}}th{{background:#eee}}</style></head><body>\n<h1>Bounded redesign</h1>\n{}<p><a href=\"../certify/report.html\">certification report</a></p>\n</body></html>\n",
@@ -192,6 +195,13 @@ pub fn section(b: &Bounded) -> HtmlSection {
             section_html(b, "../bounded/")
         ),
     }
+}
+
+fn rate_text(rate: Option<f64>) -> String {
+    rate.map_or_else(
+        || "in continuous time".to_owned(),
+        |hz| format!("sampled at {hz} Hz with the input held (as flown)"),
+    )
 }
 
 fn fmt_t(t: Option<f64>) -> String {
@@ -224,10 +234,11 @@ fn section_html(b: &Bounded, prefix: &str) -> String {
         h,
         "<p>Nominal law of Theorem 1 (unbounded), the saturated CLF-QP filter (nh3d-saturate) and the clipped baseline (nominal inputs clamped), \
          all with the box {bx}. Start <code>{NEAR_SINGULAR_IC}</code> (0.1 m off the vertical through the target at 1 m height, |tan &zeta;<sub>0</sub>| = {:.3}), \
-         spherical plant, continuous-time feedback, t<sub>end</sub> = {T_END} s, rows every {DT_OUT} s. \
+         spherical plant, nominal law in continuous time, bounded variants {}, t<sub>end</sub> = {T_END} s, rows every {DT_OUT} s. \
          Table columns are measured on those rows: bound violations count the rows with an input outside the box (the nominal law is measured against the same box, which it ignores); \
          V increases count consecutive rows with V(t<sub>k+1</sub>) &gt; V(t<sub>k</sub>)(1 + {V_MONO_TOL:e}).</p>",
-        b.tan_zeta0
+        b.tan_zeta0,
+        rate_text(b.control_rate)
     );
     h.push_str("<table><tr><th>variant</th><th>time to V &le; 1e-6</th><th>peak |v| [m/s]</th><th>peak |q| [rad/s]</th><th>peak |r| [rad/s]</th><th>bound violations (rows)</th><th>max excess over box</th><th>V increases (rows)</th><th>final V</th><th>end</th></tr>\n");
     for r in &b.runs {
@@ -261,12 +272,14 @@ fn section_html(b: &Bounded, prefix: &str) -> String {
     let _ = writeln!(
         h,
         "<h3>Side-by-side certification</h3>\n<p>The same {} seeded starts (seed {}, every stratum including the near-singular shells) for each variant, \
-         t<sub>end</sub> = {} s, at most {CERT_MAX_STEPS} attempted steps per trajectory (nh3d-certify <code>run_variant</code>). \
+         t<sub>end</sub> = {} s (bounded variants: + {} &rho;<sub>0</sub>/v<sub>max</sub>, {}), at most {CERT_MAX_STEPS} attempted steps per trajectory (sampled runs: on top of two per sample) (nh3d-certify <code>run_variant</code>). \
          Input violations and V increases are checked at every accepted step end (bounded variants only: the nominal law has no box). \
          &ldquo;Peak outside box&rdquo; counts the trajectories whose peak |v|, |q| or |r| exceeds the box limit (all variants).</p>",
         c0.map_or(0, |c| c.samples),
         c0.map_or(0, |c| c.seed),
-        c0.map_or(f64::NAN, |c| c.t_end)
+        c0.map_or(f64::NAN, |c| c.t_end),
+        nh3d_certify::HORIZON_PER_RANGE,
+        rate_text(b.control_rate)
     );
     h.push_str("<table><tr><th>variant</th><th>converged</th><th>failures</th><th>barrier violations</th><th>input-violating trajectories (steps)</th><th>V-increase trajectories</th><th>peak outside box</th><th>max peak |v|, |q|, |r|</th><th>median / max time to V &le; 1e-6 (converged)</th><th>wall [s]</th></tr>\n");
     for s in &b.cert {

@@ -6,7 +6,9 @@
 use core::f64::consts::PI;
 use core::fmt;
 
-use nh3d_certify::{Bounds, FilterConfig, Variant, DEFAULT_CONTROL_RATE, DEFAULT_HARD_BETA};
+use nh3d_certify::{
+    Bounds, FilterConfig, Variant, DEFAULT_CONTROL_RATE, DEFAULT_HARD_BETA, DEFAULT_RANGE_RATE,
+};
 use nh3d_generated::Gains;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
@@ -364,6 +366,10 @@ pub struct CandidateSpec {
     /// Default 0.5 (nh3d_certify::DEFAULT_HARD_BETA).
     #[serde(default)]
     pub hard_beta: Option<f64>,
+    /// Saturated only: range-rate speed cap `|v| <= range_rate * rho` (1/s,
+    /// > 0). Default 10 (nh3d_certify::DEFAULT_RANGE_RATE, as certified).
+    #[serde(default)]
+    pub range_rate: Option<f64>,
 }
 
 /// A validated candidate.
@@ -391,12 +397,15 @@ impl Candidate {
         let gs = format!("k = ({}, {}, {}, {}, {})", g.k1, g.k2, g.k3, g.k4, g.k5);
         match &self.variant {
             Variant::Saturated { config, .. } => format!(
-                "CLF-QP alpha {}, kappa {}, H {:?}, hard beta {}, {gs}",
+                "CLF-QP alpha {}, kappa {}, H {:?}, hard beta {}, range rate {}, {gs}",
                 config.alpha(),
                 config.kappa(),
                 config.h(),
                 config
                     .hard_beta()
+                    .map_or_else(|| "none".to_owned(), |b| b.to_string()),
+                config
+                    .range_rate()
                     .map_or_else(|| "none".to_owned(), |b| b.to_string())
             ),
             Variant::Clipped { .. } => format!("nominal clamped to the box, {gs}"),
@@ -744,7 +753,9 @@ impl SelectConfig {
                         d.max_iter(),
                     )
                     .and_then(|f| f.with_hard_beta(Some(c.hard_beta.unwrap_or(DEFAULT_HARD_BETA))))
-                    .map_err(|e| invalid(text, cand, &key("alpha"), e.to_string()))?;
+                    .map_err(|e| invalid(text, cand, &key("alpha"), e.to_string()))?
+                    .with_range_rate(Some(c.range_rate.unwrap_or(DEFAULT_RANGE_RATE)))
+                    .map_err(|e| invalid(text, cand, &key("range_rate"), e.to_string()))?;
                     Variant::Saturated {
                         bounds,
                         config: cfg,
@@ -756,6 +767,7 @@ impl SelectConfig {
                         ("kappa", c.kappa.is_some()),
                         ("h", c.h.is_some()),
                         ("hard_beta", c.hard_beta.is_some()),
+                        ("range_rate", c.range_rate.is_some()),
                     ] {
                         if set {
                             return Err(invalid(
