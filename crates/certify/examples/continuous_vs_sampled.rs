@@ -100,7 +100,7 @@ fn main() {
         }
     }
     // The same controller as flown: sampled at 1 kHz, input held.
-    let held = variant.for_sampled_data();
+    let held = variant.for_sampled_data(DEFAULT_CONTROL_RATE);
     let Ok(mut ctl) = Controller::new(&held) else {
         return;
     };

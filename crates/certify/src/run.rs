@@ -615,13 +615,12 @@ pub fn run_sample_variant(
         max_v_increase: f64::NEG_INFINITY,
         paths: PathCounts::default(),
     };
-    // A sampled-data run holds r~: see `Variant::for_sampled_data`.
-    let held_variant = variant.for_sampled_data();
-    let variant = if !nominal && cfg.control_rate.is_some() {
-        &held_variant
-    } else {
-        variant
+    // A sampled-data run holds r~ and checks the hold: `Variant::for_sampled_data`.
+    let held_variant = match cfg.control_rate {
+        Some(rate) if !nominal => variant.for_sampled_data(rate),
+        _ => *variant,
     };
+    let variant = &held_variant;
     let ctl = match Controller::new(variant) {
         Ok(c) => RefCell::new(c),
         Err(e) => {

@@ -74,27 +74,53 @@ impl Variant {
         Ok(Variant::Saturated { bounds, config })
     }
 
-    /// The form of the variant run as a sampled-data loop: the held `r~`
-    /// must satisfy `|r~ cos theta(t)| <= r_max` for every pitch the vehicle
-    /// passes through during the hold, which `|r~| <= r_max` guarantees; the
-    /// bounds' `r_tilde_max` becomes `min(r_tilde_max, r_max)`. (In continuous
-    /// time the filter may use `|r~| <= r_max / |cos theta|`.) The nominal law
-    /// is returned unchanged.
+    /// The form of the variant run as a sampled-data loop at `rate_hz`:
+    /// - the held `r~` must satisfy `|r~ cos theta(t)| <= r_max` for every
+    ///   pitch the vehicle passes through during the hold, which
+    ///   `|r~| <= r_max` guarantees: the bounds' `r_tilde_max` becomes
+    ///   `min(r_tilde_max, r_max)` (in continuous time the filter may use
+    ///   `|r~| <= r_max / |cos theta|`);
+    /// - the saturated filter gets the hold check for the period `1/rate_hz`
+    ///   ([`Variant::with_hold`], `FilterConfig::with_hold`): the input is
+    ///   halved until the predicted hold keeps `V` non-increasing.
+    ///
+    /// The nominal law is returned unchanged; so is a variant whose rate is
+    /// not finite and positive.
     #[must_use]
-    pub fn for_sampled_data(&self) -> Variant {
+    pub fn for_sampled_data(&self, rate_hz: f64) -> Variant {
         let hold = |b: &Bounds| {
             let rt = b.r_tilde_max().map_or(b.r_max(), |rt| rt.min(b.r_max()));
             Bounds::new(b.v_min(), b.v_max(), b.q_max(), b.r_max(), Some(rt)).unwrap_or(*b)
         };
+        let period = 1.0 / rate_hz;
+        if !(period.is_finite() && period > 0.0) {
+            return *self;
+        }
         match self {
             Variant::Nominal => Variant::Nominal,
             Variant::Saturated { bounds, config } => Variant::Saturated {
                 bounds: hold(bounds),
-                config: *config,
+                config: config.with_hold(Some(period)).unwrap_or(*config),
             },
             Variant::Clipped { bounds } => Variant::Clipped {
                 bounds: hold(bounds),
             },
+        }
+    }
+
+    /// The saturated variant with the filter's hold check for a sampled loop
+    /// of period `period` s (`FilterConfig::with_hold`); other variants and
+    /// `None` unchanged in kind.
+    ///
+    /// # Errors
+    /// [`nh3d_saturate::ConfigError::Hold`] for a non-positive period.
+    pub fn with_hold(&self, period: Option<f64>) -> Result<Variant, nh3d_saturate::ConfigError> {
+        match self {
+            Variant::Saturated { bounds, config } => Ok(Variant::Saturated {
+                bounds: *bounds,
+                config: config.with_hold(period)?,
+            }),
+            other => Ok(*other),
         }
     }
 
@@ -178,6 +204,10 @@ pub struct PathCounts {
     pub fallback: u64,
     /// Clipped nominal inputs (clipped variant).
     pub clipped: u64,
+    /// Evaluations whose input the sampled-data hold check scaled down
+    /// (saturated variant run as a sampled loop; counted on top of the path).
+    #[serde(default)]
+    pub hold_scaled: u64,
 }
 
 impl core::ops::Add for PathCounts {
@@ -190,6 +220,7 @@ impl core::ops::Add for PathCounts {
             qp: self.qp + o.qp,
             fallback: self.fallback + o.fallback,
             clipped: self.clipped + o.clipped,
+            hold_scaled: self.hold_scaled + o.hold_scaled,
         }
     }
 }
@@ -309,6 +340,9 @@ impl Controller {
                     Path::Passthrough => self.counts.passthrough += 1,
                     Path::Qp(_) => self.counts.qp += 1,
                     Path::Fallback(_) => self.counts.fallback += 1,
+                }
+                if out.hold_scale < 1.0 {
+                    self.counts.hold_scaled += 1;
                 }
                 Ok(out.u)
             }

@@ -241,10 +241,14 @@ fn bounded_horizon_grows_with_range_and_sampled_data_caps_r_tilde() {
         60.0 + HORIZON_PER_RANGE * 100.0
     );
     // Held r~ must satisfy |r~ cos theta| <= r_max at every pitch: |r~| <= r_max.
-    let held = sat.for_sampled_data();
+    let held = sat.for_sampled_data(1000.0);
     assert_eq!(held.bounds().unwrap().r_tilde_max(), Some(1.0));
+    let Variant::Saturated { config, .. } = held else {
+        panic!("saturated expected");
+    };
+    assert_eq!(config.hold(), Some(1e-3));
     let b = Bounds::new(0.0, 1.0, 1.0, 2.0, Some(1.5)).unwrap();
-    let clipped = Variant::Clipped { bounds: b }.for_sampled_data();
+    let clipped = Variant::Clipped { bounds: b }.for_sampled_data(100.0);
     assert_eq!(clipped.bounds().unwrap().r_tilde_max(), Some(1.5));
-    assert_eq!(Variant::Nominal.for_sampled_data(), Variant::Nominal);
+    assert_eq!(Variant::Nominal.for_sampled_data(1000.0), Variant::Nominal);
 }

@@ -386,11 +386,10 @@ fn run_variant_one(
         rtol: RTOL,
         ..Options::default()
     };
-    // A sampled-data run holds r~: see `Variant::for_sampled_data`.
-    let variant = if st.rate.is_some() {
-        st.variant.for_sampled_data()
-    } else {
-        st.variant
+    // A sampled-data run holds r~ and checks the hold: `Variant::for_sampled_data`.
+    let variant = match st.rate {
+        Some(rate) => st.variant.for_sampled_data(rate),
+        None => st.variant,
     };
     let ctl = core::cell::RefCell::new(Controller::new(&variant).map_err(|e| e.to_string())?);
     let s0 = ic.sph;

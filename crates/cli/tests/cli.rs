@@ -540,31 +540,36 @@ fn certify_saturated_small_run_no_violations() {
     assert!(j.contains("\"name\": \"saturated\"") || j.contains("\"name\":\"saturated\""));
 }
 
-/// Companion: the same run without the range-rate cap lets V increase
-/// between samples on some trajectories, and the monitor reports it.
+/// Without the range-rate cap the hold check has to act (it scales the held
+/// input down), and V still never increases; with the cap it never acts on
+/// these starts (`paths.hold_scaled` in summary.json).
 #[test]
-fn certify_saturated_without_range_rate_reports_v_increases() {
-    let out = tmp("cert-saturated-no-range-rate");
-    let o = run(
-        &[
+fn certify_saturated_hold_check_acts_without_range_rate() {
+    let hold_scaled = |extra: &[&str], name: &str| {
+        let out = tmp(name);
+        let mut a = vec![
             "certify",
             "--variant",
             "saturated",
-            "--range-rate",
-            "none",
             "--samples",
             "12",
             "--max-steps",
             "20000",
             "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-        ],
-        b"",
-    );
-    let so = text(&o.stdout);
-    assert_eq!(o.status.code(), Some(1), "{so}\n{}", text(&o.stderr));
-    assert!(!so.contains("V increases 0 trajectories"), "{so}");
+        ];
+        a.extend(extra);
+        a.extend(["--out", out.to_str().unwrap()]);
+        let o = run(&a, b"");
+        let so = text(&o.stdout);
+        assert!(o.status.success(), "{so}\n{}", text(&o.stderr));
+        assert!(so.contains("V increases 0 trajectories"), "{so}");
+        let j: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        j["paths"]["hold_scaled"].as_u64().unwrap()
+    };
+    assert!(hold_scaled(&["--range-rate", "none"], "cert-sat-no-cap") > 0);
+    assert_eq!(hold_scaled(&[], "cert-sat-cap"), 0);
 }
 
 #[test]
@@ -662,7 +667,10 @@ fn clipped_runs_and_reports() {
         text(&o.stderr)
     );
     assert!(so.contains("variant clipped"), "{so}");
+    // Companion of the saturated runs' "V increases 0": the same monitor
+    // catches the clipped baseline's increases.
     assert!(so.contains("V increases"), "{so}");
+    assert!(!so.contains("V increases 0 trajectories"), "{so}");
     assert!(out.join("report.html").exists());
 }
 

@@ -272,6 +272,8 @@ pub enum ConfigError {
     HardBeta(f64),
     /// `range_rate` must be finite and `> 0` when set.
     RangeRate(f64),
+    /// `hold` must be finite and `> 0` when set.
+    Hold(f64),
 }
 
 impl fmt::Display for ConfigError {
@@ -288,6 +290,7 @@ impl fmt::Display for ConfigError {
             ConfigError::MaxIter => write!(f, "max_iter must be > 0"),
             ConfigError::HardBeta(x) => write!(f, "hard_beta = {x} must be finite and > 0"),
             ConfigError::RangeRate(x) => write!(f, "range_rate = {x} must be finite and > 0"),
+            ConfigError::Hold(x) => write!(f, "hold = {x} s must be finite and > 0"),
         }
     }
 }
@@ -307,6 +310,7 @@ pub struct FilterConfig {
     max_iter: u32,
     hard_beta: Option<f64>,
     range_rate: Option<f64>,
+    hold: Option<f64>,
 }
 
 impl FilterConfig {
@@ -321,6 +325,7 @@ impl FilterConfig {
         max_iter: 50,
         hard_beta: None,
         range_rate: None,
+        hold: None,
     };
 
     /// Validated configuration.
@@ -360,6 +365,7 @@ impl FilterConfig {
             max_iter,
             hard_beta: None,
             range_rate: None,
+            hold: None,
         })
     }
 
@@ -409,6 +415,38 @@ impl FilterConfig {
             range_rate: lambda,
             ..self
         })
+    }
+
+    /// The same configuration for a sampled-data loop that holds each input
+    /// for `period` seconds (`Some`), or continuous use (`None`). With a
+    /// period, the filter predicts the hold (RK4, [`HOLD_SUBSTEPS`] substeps of
+    /// the open-loop field with the input held) and halves the input until
+    /// `V` is non-increasing at every substep (at most [`HOLD_HALVINGS`]
+    /// times, else it returns `u = 0`: the kinematics are driftless, so the
+    /// vehicle holding still keeps `V` constant). See the crate docs,
+    /// finding 5: the hard row only guarantees the decrease at the sample
+    /// instant, and near the singular set a held corner input can make `V`
+    /// rise before the next sample.
+    ///
+    /// # Errors
+    ///
+    /// [`ConfigError::Hold`] if `period` is not finite and `> 0`.
+    pub fn with_hold(self, period: Option<f64>) -> Result<FilterConfig, ConfigError> {
+        if let Some(h) = period {
+            if !(h.is_finite() && h > 0.0) {
+                return Err(ConfigError::Hold(h));
+            }
+        }
+        Ok(FilterConfig {
+            hold: period,
+            ..self
+        })
+    }
+
+    /// The hold period of the sampled-data check, if any.
+    #[must_use]
+    pub fn hold(&self) -> Option<f64> {
+        self.hold
     }
 
     /// `lambda` of the range-rate speed cap `|v| <= lambda rho`, if any.
@@ -510,6 +548,9 @@ pub struct Filtered {
     pub v: f64,
     /// The input row `a(Theta)`.
     pub a: [f64; 3],
+    /// Factor the hold check applied to the input (1 when it passed as
+    /// computed or without a hold check; 0 when the vehicle is held still).
+    pub hold_scale: f64,
 }
 
 /// Why a filter step failed.
@@ -643,12 +684,55 @@ fn hard_ok(au: f64, level: f64, cfg: &FilterConfig) -> bool {
     au <= -cfg.kappa * (1.0 - HARD_REL_TOL) * level
 }
 
+/// True if holding `u` for `h` seconds from `state` keeps `V` non-increasing
+/// at every RK4 substep ([`HOLD_SUBSTEPS`]); false if a substep leaves D.
+fn hold_keeps_v(state: &Spherical, gains: &Gains, u: [f64; 3], h: f64, v0: f64) -> bool {
+    use nh3d_generated::{lyapunov, open_loop_field};
+    let field = |x: &[f64; 5]| open_loop_field(&Spherical::from_array(*x), u).ok();
+    let along = |x: &[f64; 5], k: &[f64; 5], c: f64| {
+        let mut y = *x;
+        for i in 0..5 {
+            y[i] += c * k[i];
+        }
+        y
+    };
+    let dt = h / HOLD_SUBSTEPS as f64;
+    let mut x = state.to_array();
+    let mut v_prev = v0;
+    for _ in 0..HOLD_SUBSTEPS {
+        let Some(k1) = field(&x) else { return false };
+        let Some(k2) = field(&along(&x, &k1, 0.5 * dt)) else {
+            return false;
+        };
+        let Some(k3) = field(&along(&x, &k2, 0.5 * dt)) else {
+            return false;
+        };
+        let Some(k4) = field(&along(&x, &k3, dt)) else {
+            return false;
+        };
+        for i in 0..5 {
+            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        match lyapunov(&Spherical::from_array(x), gains) {
+            Ok(v) if v <= v_prev => v_prev = v,
+            _ => return false,
+        }
+    }
+    true
+}
+
 // ---------------------------------------------------------------- polish ---
 
 /// Relative tolerance of the polish step's optimality check (primal rows and
 /// multiplier signs, in the solver's scaled units where the data are of order
 /// one).
 pub const POLISH_TOL: f64 = 1e-10;
+
+/// RK4 substeps of the hold prediction ([`FilterConfig::with_hold`]).
+pub const HOLD_SUBSTEPS: usize = 4;
+
+/// Most halvings of the input by the hold check ([`FilterConfig::with_hold`]).
+pub const HOLD_HALVINGS: u32 = 12;
 
 /// Most equality-constrained solves of one polish ([`ScaledQp::polish`]).
 pub const POLISH_ROUNDS: usize = 8;
@@ -983,7 +1067,7 @@ impl SafetyFilter {
         let t = nh3d_generated::law_and_filter_terms(state, gains)?;
         let n = t.inputs;
         let data = self.data_at(state, [n.v, n.q, n.r_tilde], t.input_row, t.lyapunov);
-        Ok(self.filter_data(state, &data))
+        Ok(self.filter_data(state, gains, &data))
     }
 
     /// Filter an arbitrary finite nominal input `u_nom = [v, q, r~]`.
@@ -1001,11 +1085,19 @@ impl SafetyFilter {
             return Err(FilterError::NonFiniteNominal);
         }
         let data = self.qp_data(state, gains, u_nom)?;
-        Ok(self.filter_data(state, &data))
+        Ok(self.filter_data(state, gains, &data))
     }
 
-    /// The filter proper, on the problem data at `state`.
-    fn filter_data(&mut self, state: &Spherical, data: &QpData) -> Filtered {
+    /// The filter proper, on the problem data at `state`, then the hold check.
+    fn filter_data(&mut self, state: &Spherical, gains: &Gains, data: &QpData) -> Filtered {
+        let out = self.filter_instant(state, data);
+        match self.cfg.hold {
+            Some(h) => self.hold_check(state, gains, data, out, h),
+            None => out,
+        }
+    }
+
+    fn filter_instant(&mut self, state: &Spherical, data: &QpData) -> Filtered {
         let u_nom = data.u_nom;
         if data.admits(u_nom, &self.cfg) {
             return self.finish(data, u_nom, Path::Passthrough);
@@ -1024,9 +1116,36 @@ impl SafetyFilter {
         }
     }
 
+    /// Halve `out.u` until the predicted hold keeps `V` non-increasing
+    /// ([`FilterConfig::with_hold`]). Scaled inputs stay in the box: it is
+    /// convex and contains 0.
+    fn hold_check(
+        &self,
+        state: &Spherical,
+        gains: &Gains,
+        data: &QpData,
+        out: Filtered,
+        h: f64,
+    ) -> Filtered {
+        let mut scale = 1.0;
+        for _ in 0..=HOLD_HALVINGS {
+            let u = out.u.map(|x| x * scale);
+            if hold_keeps_v(state, gains, u, h, data.v) {
+                let mut o = self.finish(data, u, out.path);
+                o.hold_scale = scale;
+                return o;
+            }
+            scale *= 0.5;
+        }
+        let mut o = self.finish(data, [0.0; 3], out.path);
+        o.hold_scale = 0.0;
+        o
+    }
+
     fn finish(&self, data: &QpData, u: [f64; 3], path: Path) -> Filtered {
         let au = dot(data.a, u);
         Filtered {
+            hold_scale: 1.0,
             u,
             path,
             slack: (au + self.cfg.alpha * data.v).max(0.0),

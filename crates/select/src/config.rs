@@ -216,7 +216,7 @@ pub enum ControlRate {
     /// A sampled-data loop at this rate (Hz): the input is computed from the
     /// sampled state every `1 / rate` s and held (zero-order hold), the
     /// plant is integrated between samples, with the variant's held form
-    /// (`nh3d_certify::Variant::for_sampled_data`: `|r~| <= r_max`).
+    /// (`nh3d_certify::Variant::for_sampled_data`: `|r~| <= r_max`, and the hold check).
     Hz(f64),
     /// Continuous time: the input is recomputed at every integrator stage
     /// (the evaluation before sampled-data runs existed). From

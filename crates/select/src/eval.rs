@@ -209,7 +209,7 @@ impl Monitor<'_> {
 /// `s.method_nominal` (`Method::Auto`: DOP853, switching to RODAS when
 /// stiff). The bounded candidates (saturated, clipped) run as flown when
 /// `s.control_rate` is set: a sampled-data loop in which the input of
-/// `variant.for_sampled_data()` (held `|r~| <= r_max`) is computed from the
+/// `variant.for_sampled_data(rate)` (held `|r~| <= r_max`, hold check) is computed from the
 /// sampled state every `1 / rate` s and held while `open_loop_field` is
 /// integrated by DOPRI5 (`nh3d_sim::simulate_zoh`); the input checked at a
 /// step end is the one actually held over that step. With
@@ -429,7 +429,7 @@ fn integrate_sampled(
     mon: &mut Monitor<'_>,
     tr: &mut Trajectory,
 ) -> Result<(), (String, String)> {
-    let variant = cand.variant.for_sampled_data();
+    let variant = cand.variant.for_sampled_data(rate);
     let ctl = RefCell::new(Controller::new(&variant).map_err(|e| (e.kind(), e.to_string()))?);
     let s0 = Spherical::from_array(start.ic);
     let v0 = lyapunov(&s0, g).map_err(|e| (format!("law:{}", e.kind()), e.to_string()))?;
