@@ -50,29 +50,21 @@ fn main() {
         }
         assert!(k < 1_000_000, "could not collect states");
     }
-    let mut qp_times = Vec::new();
-    for _ in 0..5 {
-        for s in &qp_states {
-            let t0 = Instant::now();
-            let o = f.filter(black_box(s), &g);
-            qp_times.push(t0.elapsed().as_secs_f64());
-            black_box(o.ok());
-        }
-    }
     let cfg = FilterConfig::new(0.0, 1e-3, [1.0; 3], 100.0, 50).expect("cfg");
     let mut fp =
         SafetyFilter::new(Bounds::new(-1e3, 1e3, 1e3, 1e3, None).expect("b"), cfg).expect("filter");
-    let mut pass_times = Vec::new();
-    const REP: u32 = 1000;
-    for _ in 0..20 {
-        for s in &pass {
-            let t0 = Instant::now();
-            for _ in 0..REP {
-                black_box(fp.filter(black_box(s), &g).ok());
-            }
-            pass_times.push(t0.elapsed().as_secs_f64() / f64::from(REP));
-        }
-    }
+    // The configuration nh3d-certify flies at 1 kHz: hard level min(d*, 0.5 V),
+    // range-rate cap 10 1/s, |r~| <= r_max, hold check over 1 ms.
+    let certified = FilterConfig::DEFAULT
+        .with_hard_beta(Some(0.5))
+        .and_then(|c| c.with_range_rate(Some(10.0)))
+        .and_then(|c| c.with_hold(Some(1e-3)))
+        .expect("cfg");
+    let mut fc = SafetyFilter::new(
+        Bounds::new(0.0, 1.0, 1.0, 1.0, Some(1.0)).expect("b"),
+        certified,
+    )
+    .expect("filter");
     // The filter's own cost on the passthrough path, the nominal input being
     // given (the vehicle computes it anyway): input row + V + admissibility.
     let noms: Vec<[f64; 3]> = pass
@@ -82,47 +74,76 @@ fn main() {
             [n.v, n.q, n.r_tilde]
         })
         .collect();
-    let mut overhead_times = Vec::new();
-    for _ in 0..20 {
-        for (s, u) in pass.iter().zip(&noms) {
+    const REP: u32 = 200;
+    const ROUNDS: usize = 15;
+    // Rounds interleave every measurement, so a slow period of the shared
+    // machine hits all of them alike; each figure is the median over rounds
+    // of the per-round median.
+    let mut r_qp = Vec::new();
+    let mut r_qp_cert = Vec::new();
+    let mut r_pass = Vec::new();
+    let mut r_nominal = Vec::new();
+    let mut r_terms = Vec::new();
+    let mut r_fused = Vec::new();
+    let per_call = |t0: Instant, n: u32| t0.elapsed().as_secs_f64() / f64::from(n);
+    for _ in 0..ROUNDS {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for s in &qp_states {
+            let t0 = Instant::now();
+            black_box(f.filter(black_box(s), &g).ok());
+            a.push(per_call(t0, 1));
+            let t0 = Instant::now();
+            black_box(fc.filter(black_box(s), &g).ok());
+            b.push(per_call(t0, 1));
+        }
+        r_qp.push(median(a));
+        r_qp_cert.push(median(b));
+        let (mut p, mut n, mut t, mut u) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (s, un) in pass.iter().zip(&noms) {
             let t0 = Instant::now();
             for _ in 0..REP {
-                black_box(fp.filter_nominal(black_box(s), &g, black_box(*u)).ok());
+                black_box(fp.filter(black_box(s), &g).ok());
             }
-            overhead_times.push(t0.elapsed().as_secs_f64() / f64::from(REP));
-        }
-    }
-    // The generated evaluations alone, for the breakdown.
-    let mut terms_times = Vec::new();
-    let mut fused_times = Vec::new();
-    for _ in 0..20 {
-        for s in &pass {
+            p.push(per_call(t0, REP));
+            let t0 = Instant::now();
+            for _ in 0..REP {
+                black_box(fp.filter_nominal(black_box(s), &g, black_box(*un)).ok());
+            }
+            n.push(per_call(t0, REP));
             let t0 = Instant::now();
             for _ in 0..REP {
                 black_box(nh3d_generated::filter_terms(black_box(s), &g).ok());
             }
-            terms_times.push(t0.elapsed().as_secs_f64() / f64::from(REP));
+            t.push(per_call(t0, REP));
             let t0 = Instant::now();
             for _ in 0..REP {
                 black_box(nh3d_generated::law_and_filter_terms(black_box(s), &g).ok());
             }
-            fused_times.push(t0.elapsed().as_secs_f64() / f64::from(REP));
+            u.push(per_call(t0, REP));
         }
+        r_pass.push(median(p));
+        r_nominal.push(median(n));
+        r_terms.push(median(t));
+        r_fused.push(median(u));
     }
     assert_eq!(
         fp.qp_solves(),
         0,
         "passthrough states must not call the solver"
     );
-    let overhead_ns = median(overhead_times) * 1e9;
-    let qp_us = median(qp_times) * 1e6;
-    let pass_ns = median(pass_times) * 1e9;
+    let qp_us = median(r_qp) * 1e6;
+    let pass_ns = median(r_pass) * 1e9;
+    let overhead_ns = median(r_nominal) * 1e9;
     println!(
-        "states: {} QP-path, {} passthrough (paper gains)",
+        "states: {} QP-path, {} passthrough (paper gains); {ROUNDS} interleaved rounds, medians",
         qp_states.len(),
         pass.len()
     );
-    println!("median QP-path step (law + row + V + Clarabel, reused): {qp_us:.2} us");
+    println!("median QP-path step (law + row + V + Clarabel + polish, reused): {qp_us:.2} us");
+    println!(
+        "median step of the certified configuration on the same states (hold check included): {:.2} us",
+        median(r_qp_cert) * 1e6
+    );
     println!(
         "median passthrough step, paper law filtered (law + row + V + checks): {pass_ns:.1} ns"
     );
@@ -131,8 +152,8 @@ fn main() {
     );
     println!(
         "of which generated: law_and_filter_terms {:.1} ns, filter_terms {:.1} ns",
-        median(fused_times) * 1e9,
-        median(terms_times) * 1e9
+        median(r_fused) * 1e9,
+        median(r_terms) * 1e9
     );
     println!("qp_step_us: {qp_us:.2}");
     println!("passthrough_ns: {pass_ns:.1}");
