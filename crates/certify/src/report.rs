@@ -419,12 +419,12 @@ fn html(
                 Some(hz) => format!(
                     "nominal law: nh3d_sim::solve, Method::Auto (DOP853, switching to Rodas4 when stiff), continuous time; \
                      bounded variants: sampled-data loop at {hz} Hz (nh3d_sim::simulate_zoh: input computed from the sampled state and held, |r~| <= r_max while held; plant DOPRI5), \
-                     horizon t_end + {} rho0 / v_max; dense output",
+                     horizon t_end + ({} + |delta0|) rho0 / v_max; dense output",
                     crate::run::HORIZON_PER_RANGE
                 ),
                 None => format!(
                     "nh3d_sim::solve: nominal law Method::Auto (DOP853, switching to Rodas4 when stiff); bounded variants DOPRI5 in continuous time, \
-                     horizon t_end + {} rho0 / v_max; dense output",
+                     horizon t_end + ({} + |delta0|) rho0 / v_max; dense output",
                     crate::run::HORIZON_PER_RANGE
                 ),
             },

@@ -708,7 +708,7 @@ pub fn run_sample_variant(
         (
             V_CONVERGED / v0,
             V_CONVERGED / v0,
-            bounded_horizon(cfg.t_end, variant, sample.ic[0]),
+            bounded_horizon(cfg.t_end, variant, &sample.ic),
         )
     };
     rec.t_end = t_end;
@@ -951,18 +951,21 @@ pub fn run_sample_variant(
 pub const HORIZON_PER_RANGE: f64 = 10.0;
 
 /// Horizon of a bounded-variant trajectory:
-/// `t_end + HORIZON_PER_RANGE rho0 / v_max`. A vehicle limited to `v_max`
-/// needs at least `rho0 / v_max` to arrive, and a fixed horizon would count
-/// far starts (`rho0` up to 1e3 m in the sampler) as not converged for want
-/// of time; the run stops at convergence, so a generous horizon costs only
-/// the trajectories that need it. Measured (200 samples): `rho0 = 351` m
-/// still at `V/V(0) = 7e-3` after `2 rho0 / v_max`; an unwound start
-/// (`rho0 = 429` m, `delta0 = 9.8`) needs a long loop.
+/// `t_end + (HORIZON_PER_RANGE + |delta0|) rho0 / v_max`. A vehicle limited
+/// to `v_max` needs at least `rho0 / v_max` to arrive, and a wound bearing
+/// (the sampler's unwound stratum has `|delta0|` up to 20) is undone by
+/// circling the target, an arc of about `|delta0| rho0`; a fixed horizon
+/// would count such starts as not converged for want of time. The run stops
+/// at convergence, so a generous horizon costs only the trajectories that
+/// need it. Measured (500 samples, `--variant saturated`): with
+/// `10 rho0 / v_max` alone, `rho0 = 834` m, `delta0 = -19.5` was at
+/// `V/V(0) = 0.017` when its horizon ended.
 #[must_use]
-pub fn bounded_horizon(t_end: f64, variant: &Variant, rho0: f64) -> f64 {
+pub fn bounded_horizon(t_end: f64, variant: &Variant, ic: &[f64; 5]) -> f64 {
+    let (rho0, delta0) = (ic[0].max(0.0), ic[1].abs());
     match variant.bounds() {
-        Some(b) => t_end + HORIZON_PER_RANGE * rho0.max(0.0) / b.v_max(),
-        None => t_end,
+        Some(b) if delta0.is_finite() => t_end + (HORIZON_PER_RANGE + delta0) * rho0 / b.v_max(),
+        _ => t_end,
     }
 }
 

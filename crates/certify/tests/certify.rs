@@ -235,10 +235,11 @@ fn invalid_configs_are_typed_errors() {
 fn bounded_horizon_grows_with_range_and_sampled_data_caps_r_tilde() {
     use nh3d_certify::{bounded_horizon, Bounds, Variant, HORIZON_PER_RANGE};
     let sat = Variant::saturated(Bounds::DEFAULT, None).unwrap();
-    assert_eq!(bounded_horizon(60.0, &Variant::Nominal, 100.0), 60.0);
+    let ic = [100.0, -3.0, 0.0, 0.0, 0.0];
+    assert_eq!(bounded_horizon(60.0, &Variant::Nominal, &ic), 60.0);
     assert_eq!(
-        bounded_horizon(60.0, &sat, 100.0),
-        60.0 + HORIZON_PER_RANGE * 100.0
+        bounded_horizon(60.0, &sat, &ic),
+        60.0 + (HORIZON_PER_RANGE + 3.0) * 100.0
     );
     // Held r~ must satisfy |r~ cos theta| <= r_max at every pitch: |r~| <= r_max.
     let held = sat.for_sampled_data(1000.0);

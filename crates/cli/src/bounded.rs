@@ -272,7 +272,7 @@ fn section_html(b: &Bounded, prefix: &str) -> String {
     let _ = writeln!(
         h,
         "<h3>Side-by-side certification</h3>\n<p>The same {} seeded starts (seed {}, every stratum including the near-singular shells) for each variant, \
-         t<sub>end</sub> = {} s (bounded variants: + {} &rho;<sub>0</sub>/v<sub>max</sub>, {}), at most {CERT_MAX_STEPS} attempted steps per trajectory (sampled runs: on top of two per sample) (nh3d-certify <code>run_variant</code>). \
+         t<sub>end</sub> = {} s (bounded variants: + ({} + |&delta;<sub>0</sub>|) &rho;<sub>0</sub>/v<sub>max</sub>, {}), at most {CERT_MAX_STEPS} attempted steps per trajectory (sampled runs: on top of two per sample) (nh3d-certify <code>run_variant</code>). \
          Input violations and V increases are checked at every accepted step end (bounded variants only: the nominal law has no box). \
          &ldquo;Peak outside box&rdquo; counts the trajectories whose peak |v|, |q| or |r| exceeds the box limit (all variants).</p>",
         c0.map_or(0, |c| c.samples),

@@ -365,6 +365,16 @@ pub fn simulate_one(ic: &Ic, st: &Setup) -> Trajectory {
     }
 }
 
+/// The integrator takes at least one step per control period: a sampled run
+/// gets its budget on top of two per period (as in nh3d-certify).
+fn zoh_options(opts: &Options, t_end: f64, rate: f64) -> Options {
+    let periods = (t_end * rate).ceil().max(0.0) as u64;
+    Options {
+        max_steps: opts.max_steps.saturating_add(periods.saturating_mul(2)),
+        ..*opts
+    }
+}
+
 fn ctl_msg(e: &SimError<ControlError>) -> String {
     match e {
         SimError::Field { t, source } => format!("controller failed at t = {t:e}: {source}"),
@@ -424,6 +434,7 @@ fn run_variant_one(
             let period = 1.0 / rate;
             let grid = Grid::new(0.0, st.t_end, period).map_err(|e| e.to_string())?;
             let every = ((st.dt_out / period).round() as usize).max(1);
+            let opts = zoh_options(&opts, st.t_end, rate);
             let plant_fn = |_t: f64, y: &[f64; 5], u: &[f64; 3]| {
                 law::open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([f64::NAN; 5])
             };
@@ -520,6 +531,7 @@ fn run_one(ic: &Ic, st: &Setup, rows: &mut Vec<Row>) -> Result<Outcome, String> 
             let period = 1.0 / rate;
             let grid = Grid::new(0.0, st.t_end, period).map_err(|e| e.to_string())?;
             let every = ((st.dt_out / period).round() as usize).max(1);
+            let opts = zoh_options(&opts, st.t_end, rate);
             let mut unwrap_ctl = Unwrapper::new(&s0);
             let mut unwrap_event = Unwrapper::new(&s0);
             let mut events = [
