@@ -5,9 +5,11 @@ expressions it was made from)."""
 from __future__ import annotations
 
 import json
+import random
 from collections import Counter
 from dataclasses import dataclass
 
+import mpmath
 import sympy as sp
 
 from . import atoms
@@ -35,6 +37,10 @@ class FunctionSpec:
     # A fused function: the IR of these functions (same inputs), merged by
     # `fuse_functions`; `outputs` are theirs in order, possibly renamed.
     fuse: tuple[str, ...] = ()
+    # Fused functions only: also replace subexpressions of the later parts by
+    # earlier, provably equal ones (`proved_merges`); the first part's outputs
+    # stay bit-identical, the later parts' outputs change in the last bits.
+    merge: bool = False
 
 
 def _state_inputs():
@@ -112,30 +118,39 @@ def function_specs() -> list[FunctionSpec]:
             "filter_terms",
             "V and the input row a(Theta) together, for a CLF safety filter.",
             [
-                "V_lyap is V (as lyapunov), a_v, a_q, a_r_tilde are the input row (as input_row):",
-                "the IR of lyapunov and input_row merged, identical subexpressions computed once,",
-                "so every output is bit-identical to the separate function's.",
+                "V_lyap is V, a_v, a_q, a_r_tilde are the input row: the IR of lyapunov and",
+                "input_row merged, identical subexpressions computed once (V_lyap is bit-identical",
+                "to lyapunov's), and input_row's two arctangents, its square root and the",
+                "subexpressions around them replaced by lyapunov's forms of the same values, each",
+                "replacement proved exactly (`merges` in ir.json, re-proved in P8), so the input row",
+                "differs from input_row's in the last bits (tests/tests/fused.rs bounds it).",
                 "a_v contains 1/rho (only a_v * v is smooth at rho = 0).",
             ],
             ["eq:V_def", "eq:spheric_3d_sys"],
             _state_inputs(),
             filter_out,
             fuse=("lyapunov", "input_row"),
+            merge=True,
         ),
         FunctionSpec(
             "law_and_filter_terms",
             "The law, V and the input row a(Theta) together, for a CLF safety filter.",
             [
-                "v, q, r_tilde, r are the law's trig-eliminated stable forms (as law, proved in P6);",
-                "V_lyap, a_v, a_q, a_r_tilde are V and the input row (as filter_terms): the IR of",
-                "law, lyapunov and input_row merged, identical subexpressions computed once, so",
-                "every output is bit-identical to the separate function's.",
+                "v, q, r_tilde, r are the law's trig-eliminated stable forms, bit-identical to law's",
+                "(proved in P6); V_lyap, a_v, a_q, a_r_tilde are V and the input row: the IR of law,",
+                "lyapunov and input_row merged, identical subexpressions computed once, and the",
+                "arctangents atan(k2 delta cos zeta) and atan(eta), the square root N and the",
+                "subexpressions around them that lyapunov and input_row write in other algebraic",
+                "forms replaced by the law's bindings, each replacement proved exactly (`merges` in",
+                "ir.json, re-proved in P8): 2 atan calls instead of 5. So V_lyap and the input row",
+                "differ from lyapunov's and input_row's in the last bits (tests/tests/fused.rs).",
                 "a_v contains 1/rho (only a_v * v is smooth at rho = 0).",
             ],
             ["eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl", "eq:omega_actual", "eq:V_def", "eq:spheric_3d_sys"],
             _state_inputs(),
             law_out + filter_out,
             fuse=("law", "lyapunov", "input_row"),
+            merge=True,
         ),
         FunctionSpec(
             "decay",
@@ -276,7 +291,13 @@ def from_ir(x, env: dict):
     op, *args = x
     if op == "num":
         return sp.Rational(args[0])
-    a = [from_ir(y, env) for y in args] if op not in ("powi",) else None
+    if op == "powi":
+        return from_ir(args[0], env) ** int(args[1])
+    return _apply(op, [from_ir(y, env) for y in args], args)
+
+
+def _apply(op: str, a: list, raw=None):
+    """The sympy value of `op` applied to operand values `a` (not num, powi)."""
     if op == "add":
         return sp.Add(*a)
     if op == "mul":
@@ -285,8 +306,6 @@ def from_ir(x, env: dict):
         return -a[0]
     if op == "div":
         return a[0] / a[1]
-    if op == "powi":
-        return from_ir(args[0], env) ** int(args[1])
     if op == "sqrt":
         return sp.sqrt(a[0])
     if op == "atan2":
@@ -296,7 +315,8 @@ def from_ir(x, env: dict):
     if op == "sinc_of":
         # sinc(x) given s = sin(x): valid only if s really is sin(x).
         if a[1] != sp.sin(a[0]):
-            raise IrError(f"sinc_of({args[0]}, {args[1]}): {args[1]} is not sin({args[0]})")
+            x, y = (raw[0], raw[1]) if raw else (a[0], a[1])
+            raise IrError(f"sinc_of({x}, {y}): {y} is not sin({x})")
         return atoms.sinc(a[0])
     inv = {v: k for k, v in UNARY.items()}
     if op in inv:
@@ -388,57 +408,52 @@ def fuse_functions(spec: FunctionSpec, parts: list[dict]) -> dict:
 
     Nothing is regrouped: each output is the same tree of floating-point
     operations as in its part (n-ary add/mul keep their operand order), so
-    the printed code computes it bit for bit as the part's function does. A
+    the printed code computes it bit for bit as the part's function does
+    (with `spec.merge`, the first part's outputs only; see below). A
     node is a binding if it was one in some part or if it is now used in more
     than one place; the rest stays inline. Bindings are renamed t0, t1, ...
     in the order they are first needed. The outputs are the parts' outputs in
-    order, renamed to `spec.outputs`."""
+    order, renamed to `spec.outputs`.
+
+    With `spec.merge`, subexpressions of the later parts that are equal to an
+    earlier subexpression in value but not in structure (the same arctangent
+    written in two algebraic forms) are then replaced by the earlier one when
+    the equality is proved exactly (`proved_merges`); the result carries the
+    list of merges under "merges" (docs/ir-schema.md), re-proved by P8."""
     input_names = [n for n, _ in spec.inputs]
     for f in parts:
         if f["inputs"] != input_names:
             raise IrError(f"{spec.name}: {f['name']} has inputs {f['inputs']}, not {input_names}")
-    nodes: list[tuple] = []  # node id -> key
-    ids: dict[tuple, int] = {}
-
-    def node(key: tuple) -> int:
-        if key not in ids:
-            ids[key] = len(nodes)
-            nodes.append(key)
-        return ids[key]
-
-    def intern(e, env) -> int:
-        if isinstance(e, str):
-            return env[e] if e in env else node(("var", e))
-        op, *args = e
-        if op == "num":
-            return node(("num", args[0]))
-        if op == "powi":
-            return node(("powi", intern(args[0], env), args[1]))
-        return node((op, *[intern(a, env) for a in args]))
-
+    dag = _Dag()
     bound: set[int] = set()
     roots: list[int] = []  # part bindings then outputs, in part order
     outputs: list[int] = []
+    part_outputs: list[list[int]] = []
+    part_envs: list[dict[str, int]] = []
     for f in parts:
         env: dict[str, int] = {}
         for name, e in f["body"]:
             if name in input_names:
                 raise IrError(f"{spec.name}: binding {name} of {f['name']} shadows an input")
-            env[name] = intern(e, env)
+            env[name] = dag.intern(e, env)
             bound.add(env[name])
             roots.append(env[name])
-        for _, e in f["results"]:
-            outputs.append(intern(e, env))
+        part_outputs.append([dag.intern(e, env) for _, e in f["results"]])
+        outputs += part_outputs[-1]
+        part_envs.append(env)
     out_names = [n for n, _ in spec.outputs]
     if len(outputs) != len(out_names):
         raise IrError(f"{spec.name}: the parts have {len(outputs)} outputs, the spec {len(out_names)}")
 
-    def children(k: tuple) -> list[int]:
-        if k[0] in ("var", "num"):
-            return []
-        if k[0] == "powi":
-            return [k[1]]
-        return list(k[1:])
+    merges: list[Merge] = []
+    if spec.merge:
+        merges = proved_merges(dag, part_outputs, dict(spec.inputs))
+        new_id = dag.substitute({mg.replaced: mg.kept for mg in merges})
+        bound = {new_id[i] for i in bound}
+        roots = [new_id[i] for i in roots]
+        outputs = [new_id[i] for i in outputs]
+    nodes = dag.nodes
+    children = dag.children
 
     # Uses over the DAG reachable from the outputs (each node's operands counted once per node).
     reachable: set[int] = set()
@@ -455,7 +470,9 @@ def fuse_functions(spec: FunctionSpec, parts: list[dict]) -> dict:
             uses[c] += 1
             stack.append(c)
     trivial = lambda i: nodes[i][0] in ("var", "num")  # noqa: E731
-    binding = {i for i in reachable if not trivial(i) and (i in bound or uses[i] > 1)}
+    # The node that replaces another is a binding (the merge list names it).
+    kept = {new_id[mg.kept] for mg in merges} if merges else set()
+    binding = {i for i in reachable if not trivial(i) and (i in bound or uses[i] > 1 or i in kept)}
 
     names: dict[int, str] = {}
     body: list = []
@@ -494,7 +511,315 @@ def fuse_functions(spec: FunctionSpec, parts: list[dict]) -> dict:
         if i in reachable:
             emit(i)
     results = [[n, expr(o)] for n, o in zip(out_names, outputs)]
-    return _meta(spec, body, results)
+    fn = _meta(spec, body, results)
+    if spec.merge:
+        # A call merge whose kept call ended up unused (its only uses were
+        # replaced by other merges) changes nothing and is not listed.
+        fn["merges"] = [
+            mg.record(dag, parts, part_envs, names[new_id[mg.kept]])
+            for mg in merges
+            if new_id[mg.kept] in reachable
+        ]
+    return fn
+
+
+class _Dag:
+    """Hash-consed expression nodes: ("var", name), ("num", "p/q"),
+    ("powi", child, n), (op, child, ...); children always have smaller ids."""
+
+    def __init__(self):
+        self.nodes: list[tuple] = []
+        self.ids: dict[tuple, int] = {}
+
+    def node(self, key: tuple) -> int:
+        if key not in self.ids:
+            self.ids[key] = len(self.nodes)
+            self.nodes.append(key)
+        return self.ids[key]
+
+    def intern(self, e, env) -> int:
+        if isinstance(e, str):
+            return env[e] if e in env else self.node(("var", e))
+        op, *args = e
+        if op == "num":
+            return self.node(("num", args[0]))
+        if op == "powi":
+            return self.node(("powi", self.intern(args[0], env), args[1]))
+        return self.node((op, *[self.intern(a, env) for a in args]))
+
+    @staticmethod
+    def children(k: tuple) -> list[int]:
+        if k[0] in ("var", "num"):
+            return []
+        if k[0] == "powi":
+            return [k[1]]
+        return list(k[1:])
+
+    def substitute(self, rep: dict[int, int]) -> dict[int, int]:
+        """Re-intern every node with `rep` (old id -> earlier old id) applied
+        below it; returns old id -> new id. Replacing a node can make two
+        parents structurally identical, and they become one node."""
+        new_id: dict[int, int] = {}
+        for i, k in enumerate(list(self.nodes)):
+            if i in rep:
+                new_id[i] = new_id[rep[i]]
+            elif k[0] in ("var", "num"):
+                new_id[i] = self.node(k)
+            elif k[0] == "powi":
+                new_id[i] = self.node(("powi", new_id[k[1]], k[2]))
+            else:
+                new_id[i] = self.node((k[0], *[new_id[c] for c in k[1:]]))
+        return new_id
+
+    def sympy(self, inputs: dict) -> list:
+        """The sympy value of every node (sinc_of checked as in `from_ir`)."""
+        out: list = []
+        for k in self.nodes:
+            op = k[0]
+            if op == "var":
+                out.append(inputs[k[1]])
+            elif op == "num":
+                out.append(sp.Rational(k[1]))
+            elif op == "powi":
+                out.append(out[k[1]] ** int(k[2]))
+            else:
+                out.append(_apply(op, [out[c] for c in k[1:]]))
+        return out
+
+    def numeric(self, point: dict) -> list:
+        """Every node's value at `point` (mpmath, at the working precision)."""
+        out: list = []
+        for k in self.nodes:
+            op = k[0]
+            if op == "var":
+                out.append(point[k[1]])
+            elif op == "num":
+                out.append(mpmath.mpf(sp.Rational(k[1]).p) / sp.Rational(k[1]).q)
+            elif op == "powi":
+                out.append(out[k[1]] ** int(k[2]))
+            else:
+                a = [out[c] for c in k[1:]]
+                if op == "add":
+                    out.append(mpmath.fsum(a))
+                elif op == "mul":
+                    out.append(mpmath.fprod(a))
+                elif op == "neg":
+                    out.append(-a[0])
+                elif op == "div":
+                    out.append(a[0] / a[1])
+                elif op == "sinc_of":
+                    out.append(a[1] / a[0] if a[0] != 0 else mpmath.mpf(1))
+                elif op == "atan2":
+                    out.append(mpmath.atan2(a[0], a[1]))
+                elif op == "sinc":
+                    out.append(mpmath.sin(a[0]) / a[0] if a[0] != 0 else mpmath.mpf(1))
+                else:
+                    out.append(getattr(mpmath, op)(a[0]))
+        return out
+
+
+# Merges. A library call is replaced only by the same call of an argument
+# proved equal; an algebraic node (add, mul, neg, div, powi) by a node of
+# proved equal value that needs no library call the replaced one did not
+# need (so sin(theta) cos(gamma) is not replaced by the law's half-angle form
+# of it: that would swap two correctly rounded libm values for a longer
+# computation, accurate only to an absolute eps).
+MERGE_CALLS = ("atan", "sqrt", "sin", "cos", "tan")
+MERGE_ALGEBRAIC = ("add", "mul", "neg", "div", "powi")
+_FINGERPRINT_DPS = 50
+_FINGERPRINT_POINTS = 3
+
+
+@dataclass
+class Merge:
+    """Node `replaced` (of part `part`) is replaced by the earlier node `kept`."""
+
+    replaced: int
+    kept: int
+    part: int
+    proof: str  # "equal arguments" (a call) | "equal values" (algebraic)
+
+    def record(self, dag: _Dag, parts: list[dict], envs: list[dict], kept_name: str) -> dict:
+        """The JSON record (docs/ir-schema.md): the replaced subexpression as
+        written in its part (over that part's bindings), the fused binding
+        that replaces it, and what was proved."""
+        env = envs[self.part]
+        by_node = {}
+        for name, i in env.items():
+            by_node.setdefault(i, name)
+
+        def write(i: int, top: bool = False):
+            k = dag.nodes[i]
+            if not top and i in by_node:
+                return by_node[i]
+            if k[0] == "var":
+                return k[1]
+            if k[0] == "num":
+                return ["num", k[1]]
+            if k[0] == "powi":
+                return ["powi", write(k[1]), k[2]]
+            return [k[0], *[write(c) for c in k[1:]]]
+
+        return {
+            "part": parts[self.part]["name"],
+            "binding": by_node.get(self.replaced),
+            "replaced": write(self.replaced, top=True),
+            "by": kept_name,
+            "proof": self.proof,
+        }
+
+
+def _fingerprint_points(inputs: dict) -> list[dict]:
+    """Seeded points of D (rho > 0, |zeta| < pi/2, positive gains) at which
+    every node is evaluated: nodes whose values agree at all of them are the
+    candidates for a merge (only a proof makes one)."""
+    rng = random.Random(20261213)
+    pts = []
+    for _ in range(_FINGERPRINT_POINTS):
+        p = {}
+        for name in inputs:
+            if name == "rho" or name.startswith("k"):
+                p[name] = mpmath.mpf(rng.uniform(0.2, 3.0))
+            elif name == "zeta":
+                p[name] = mpmath.mpf(rng.uniform(-1.4, 1.4))
+            else:
+                p[name] = mpmath.mpf(rng.uniform(-3.0, 3.0))
+        pts.append(p)
+    return pts
+
+
+def prove_merge(op_kept: str, kept, op_replaced: str, replaced) -> tuple[bool, str]:
+    """Exact check that a node with operation `op_replaced` may be replaced by
+    one with `op_kept`. For two library calls `kept` and `replaced` are their
+    arguments (sympy): the calls must be the same function and the arguments
+    proved equal. Otherwise they are the two nodes' values, which must be
+    proved equal. The proof is the atom reduction of `atoms.identity` (zero
+    remainder, for all positive gains); anything it cannot prove is refused.
+    Returns (proved, "equal arguments" | "equal values" | the reason)."""
+    if op_kept in MERGE_CALLS or op_replaced in MERGE_CALLS:
+        if op_kept != op_replaced:
+            return False, "a library call and another operation"
+        how = "equal arguments"
+    else:
+        how = "equal values"
+    if kept == replaced or sp.expand(kept - replaced) == 0:
+        return True, how
+    try:
+        return atoms.identity(kept, replaced)[0], how
+    except atoms.AtomizeError:
+        return False, how
+
+
+def proved_merges(dag: _Dag, part_outputs: list[list[int]], inputs: dict) -> list[Merge]:
+    """Replacements for the nodes of the parts after the first.
+
+    The first part's nodes are never replaced (its outputs stay bit-identical
+    to its own function); a node is only ever replaced by an earlier one (the
+    first part's come first, so its forms are preferred). Candidates are
+    nodes with the same value at seeded points (50 digits); a candidate is
+    taken only if `prove_merge` proves it, exactly. First every library call
+    of the later parts is matched with an earlier call; then, walking down
+    from the later parts' outputs, every algebraic node is matched with an
+    earlier node whose library calls (after the first step) are among its
+    own. The result lists every call merge and the algebraic merges that are
+    used (an algebraic node whose parent is replaced too is not)."""
+    nodes = dag.nodes
+    protected = _reach(dag, part_outputs[0])
+    with mpmath.workdps(_FINGERPRINT_DPS):
+        vals = [dag.numeric(p) for p in _fingerprint_points(inputs)]
+        tol = mpmath.mpf(10) ** (10 - _FINGERPRINT_DPS)
+
+    def same_value(a: int, b: int) -> bool:
+        """Whether nodes a and b agree at every point to 40 of the 50 digits."""
+        with mpmath.workdps(_FINGERPRINT_DPS):
+            return all(abs(v[a] - v[b]) <= tol * max(1, abs(v[a]), abs(v[b])) for v in vals)
+
+    syms = dag.sympy(inputs)
+
+    def part_of(b: int) -> int:
+        return next(j for j in range(1, len(part_outputs)) if b in later[j])
+
+    later = {j: _reach(dag, outs) for j, outs in enumerate(part_outputs) if j > 0}
+    todo = sorted(set().union(*later.values()) - protected)
+    rep: dict[int, Merge] = {}
+    # 1. Library calls: the same function of a proved-equal argument.
+    for b in todo:
+        op = nodes[b][0]
+        if op not in MERGE_CALLS:
+            continue
+        for a in range(b):
+            if nodes[a][0] == op and a not in rep and same_value(a, b):
+                if prove_merge(op, syms[nodes[a][1]], op, syms[nodes[b][1]]) == (True, "equal arguments"):
+                    rep[b] = Merge(b, a, part_of(b), "equal arguments")
+                    break
+
+    calls_memo: dict[int, frozenset] = {}
+
+    def calls(i: int) -> frozenset:
+        """The library calls node i needs (a replaced call: its replacement's)."""
+        if i not in calls_memo:
+            k = nodes[i]
+            if i in rep:
+                calls_memo[i] = calls(rep[i].kept)
+            else:
+                own = frozenset([i]) if k[0] in MERGE_CALLS else frozenset()
+                calls_memo[i] = own.union(*[calls(c) for c in dag.children(k)])
+        return calls_memo[i]
+
+    # 2. Algebraic nodes, from the outputs down.
+    seen: set[int] = set()
+    for j in sorted(later):
+        stack = list(reversed(part_outputs[j]))
+        while stack:
+            b = stack.pop()
+            if b in seen or b in protected or b in rep:
+                continue
+            seen.add(b)
+            op = nodes[b][0]
+            if op in MERGE_ALGEBRAIC:
+                need = calls(b)
+                for a in range(b):
+                    if nodes[a][0] in ("var", "num") or a in rep or not same_value(a, b):
+                        continue
+                    if not calls(a) <= need:
+                        continue
+                    if prove_merge(nodes[a][0], syms[a], op, syms[b]) == (True, "equal values"):
+                        rep[b] = Merge(b, a, j, "equal values")
+                        break
+                if b in rep:
+                    continue
+            if op != "sinc_of":
+                stack.extend(reversed(dag.children(nodes[b])))
+    # 3. The list: every call merge (each is a library call the parts no
+    # longer make in their own form), and the algebraic merges that are used
+    # (reached from the outputs without passing through another replaced
+    # node; a replaced node's operands are not needed there any more).
+    used = [mg for mg in rep.values() if mg.proof == "equal arguments"]
+    seen = set()
+    stack = [o for outs in part_outputs for o in outs]
+    while stack:
+        i = stack.pop()
+        if i in seen:
+            continue
+        seen.add(i)
+        if i in rep:
+            if rep[i].proof == "equal values":
+                used.append(rep[i])
+            stack.append(rep[i].kept)
+            continue
+        stack.extend(dag.children(nodes[i]))
+    return sorted(used, key=lambda mg: (mg.proof, mg.replaced))
+
+
+def _reach(dag: _Dag, roots: list[int]) -> set[int]:
+    out: set[int] = set()
+    stack = list(roots)
+    while stack:
+        i = stack.pop()
+        if i not in out:
+            out.add(i)
+            stack.extend(dag.children(dag.nodes[i]))
+    return out
 
 
 def build_ir(sources_sha256: str, specs: list[FunctionSpec] | None = None) -> dict:
@@ -534,6 +859,12 @@ def dumps(ir: dict) -> str:
             for j, row in enumerate(rows):
                 out.append("        " + c(row) + ("," if j + 1 < len(rows) else ""))
             out.append("      ],")
+        if "merges" in f:
+            out.append('      "merges": [')
+            rows = f["merges"]
+            for j, row in enumerate(rows):
+                out.append("        " + c(row) + ("," if j + 1 < len(rows) else ""))
+            out.append("      ],")
         out.append(f'      "op_counts": {c(f["op_counts"])}')
         out.append("    }" + ("," if i + 1 < len(ir["functions"]) else ""))
     out.append("  ]")
@@ -544,14 +875,69 @@ def dumps(ir: dict) -> str:
 # --- P8 --------------------------------------------------------------------------
 
 
-def rebuild(fn: dict, inputs: dict) -> dict:
-    """Evaluate an IR function symbolically: output name -> sympy expression."""
+def rebuild_env(fn: dict, inputs: dict) -> dict:
+    """Evaluate an IR function's bindings symbolically: name -> sympy expression."""
     env = dict(inputs)
     for name, e in fn["body"]:
         if name in env:
             raise IrError(f"{fn['name']}: name {name} bound twice")
         env[name] = from_ir(e, env)
+    return env
+
+
+def rebuild(fn: dict, inputs: dict) -> dict:
+    """Evaluate an IR function symbolically: output name -> sympy expression."""
+    env = rebuild_env(fn, inputs)
     return {name: from_ir(e, env) for name, e in fn["results"]}
+
+
+def infix(e) -> str:
+    """An IR expression as a one-line formula (for the certificate)."""
+    if isinstance(e, str):
+        return e
+    op, *a = e
+    if op == "num":
+        return a[0] if "/" not in a[0] and not a[0].startswith("-") else f"({a[0]})"
+    if op == "powi":
+        return f"{infix(a[0])}^{a[1]}"
+    if op in ("add", "mul"):
+        return "(" + (" + " if op == "add" else "*").join(infix(x) for x in a) + ")"
+    if op == "neg":
+        return f"-{infix(a[0])}"
+    if op == "div":
+        return f"({infix(a[0])}/{infix(a[1])})"
+    return f"{op}({', '.join(infix(x) for x in a)})"
+
+
+def check_merges(fn: dict, by_name: dict, inputs: dict) -> list[dict]:
+    """P8 detail of a fused function: re-prove each recorded merge from the IR
+    text (the replaced subexpression rebuilt in its part, the binding that
+    replaces it rebuilt in the fused function)."""
+    checks = []
+    try:
+        fused_env = rebuild_env(fn, inputs)
+    except (IrError, KeyError, TypeError, ValueError) as err:
+        return [{"what": f"{fn['name']}: merges: {err}", "status": "failed"}]
+    fused_body = dict(fn["body"])
+    for mg in fn.get("merges", []):
+        what = (
+            f"{fn['name']}: {mg['part']}'s {infix(mg['replaced'])}"
+            + (f" ({mg['binding']})" if mg.get("binding") else "")
+            + f" computed as {mg['by']} = {infix(fused_body.get(mg['by'], '?'))}"
+        )
+        try:
+            part_env = rebuild_env(by_name[mg["part"]], inputs)
+            kept_ir, replaced_ir = fused_body[mg["by"]], mg["replaced"]
+            if kept_ir[0] in MERGE_CALLS and replaced_ir[0] in MERGE_CALLS:
+                kept, replaced = from_ir(kept_ir[1], fused_env), from_ir(replaced_ir[1], part_env)
+            else:
+                kept, replaced = fused_env[mg["by"]], from_ir(replaced_ir, part_env)
+            ok, how = prove_merge(kept_ir[0], kept, replaced_ir[0], replaced)
+            ok = ok and how == mg["proof"]
+        except (IrError, KeyError, TypeError, ValueError) as err:
+            ok, how = False, str(err)
+        checks.append({"what": f"{what} ({how})", "status": "proved" if ok else "failed"})
+    return checks
 
 
 def p8_ir_matches(ir_text: str, specs: list[FunctionSpec] | None = None) -> Result:
@@ -562,7 +948,11 @@ def p8_ir_matches(ir_text: str, specs: list[FunctionSpec] | None = None) -> Resu
         ["(all of the above)"],
         "each IR function is parsed from the emitted JSON text and rebuilt by substituting its "
         "bindings; the rebuilt outputs must equal the source expressions exactly (sympy structural "
-        "equality after canonicalisation, else the exact atom reduction); any difference fails",
+        "equality after canonicalisation, else the exact atom reduction); any difference fails. "
+        "In a fused function every recorded merge (a subexpression of a later part, rebuilt in "
+        "that part, computed instead by a binding of the fused function) is re-proved first: a "
+        "library call must be the same call of an argument proved equal, an algebraic "
+        "subexpression must have a value proved equal",
         "failed",
     )
     ir = json.loads(ir_text)
@@ -573,6 +963,8 @@ def p8_ir_matches(ir_text: str, specs: list[FunctionSpec] | None = None) -> Resu
             res.checks.append({"what": f"{spec.name}: missing from the IR", "status": "failed"})
             continue
         inputs = {n: s for n, s in spec.inputs}
+        if spec.fuse:
+            res.checks += check_merges(fn, by_name, inputs)
         try:
             rebuilt = rebuild(fn, inputs)
         except (IrError, KeyError, TypeError, ValueError) as err:

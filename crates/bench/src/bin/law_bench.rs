@@ -277,15 +277,28 @@ fn main() {
     println!();
 
     // ------------------------------------------------ fused vs separate
-    // Sanity: the fused calls are bit-identical to the separate ones here.
+    // Sanity: the fused calls compute the same values here: the law's outputs
+    // (and filter_terms' V) bit for bit, V and the input row of the fused
+    // functions up to rounding (they use the law's arctangents and square
+    // root; tests/tests/fused.rs bounds that tightly, this only catches a
+    // gross error).
     let g = gains();
+    let close = |a: &FilterOut, b: &FilterOut, exact: usize| {
+        let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        (0..8).all(|i| {
+            if i < exact {
+                a[i].to_bits() == b[i].to_bits()
+            } else {
+                (a[i] - b[i]).abs() <= 1e-12 * scale
+            }
+        })
+    };
     for s in &states {
-        let a = separate_terms(*s, &g).map(f64::to_bits);
-        assert!(a.iter().all(|&x| f64::from_bits(x).is_finite()), "{s:?}");
-        assert_eq!(a, fused_terms(*s, &g).map(f64::to_bits), "{s:?}");
-        assert_eq!(
-            separate_filter(*s, &g).map(f64::to_bits),
-            fused_filter(*s, &g).map(f64::to_bits),
+        let a = separate_terms(*s, &g);
+        assert!(a.iter().all(|x| x.is_finite()), "{s:?}");
+        assert!(close(&fused_terms(*s, &g), &a, 4), "{s:?}");
+        assert!(
+            close(&fused_filter(*s, &g), &separate_filter(*s, &g), 5),
             "{s:?}"
         );
     }
@@ -303,7 +316,7 @@ fn main() {
     ];
     let fns = run_rounds(&fimpls, &states, rounds);
     let fmed: Vec<f64> = fns.iter().map(|v| median(v)).collect();
-    println!("safety-filter terms, checked calls (outputs bit-identical, checked above):");
+    println!("safety-filter terms, checked calls (outputs checked above):");
     println!(
         "{:<32} {:>9} {:>9} {:>9}   {:>22}",
         "calls per state", "median", "p10", "p90", "median per-round ratio"
