@@ -1056,8 +1056,9 @@ impl SafetyFilter {
 
     /// Filter the paper's nominal law (Theorem 1) at `state`. The law, `V`
     /// and the input row come from one generated call
-    /// (`nh3d_generated::law_and_filter_terms`, bit-identical to the three
-    /// separate functions, shared subexpressions computed once).
+    /// (`nh3d_generated::law_and_filter_terms`: the law bit-identical to
+    /// `law`, `V` and the input row equal to `lyapunov` / `input_row` up to
+    /// rounding; shared and proved-equal subexpressions computed once).
     ///
     /// # Errors
     ///
