@@ -139,6 +139,9 @@ impl Config {
             if !(hz.is_finite() && (1e-3..=1e6).contains(&hz)) {
                 return bad("control_rate", "must be finite and in [1e-3, 1e6] Hz");
             }
+            if hz * self.t_end < 1.0 {
+                return bad("control_rate", "must give at least one period within t_end");
+            }
         }
         Ok(())
     }

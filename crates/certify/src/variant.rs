@@ -208,6 +208,12 @@ pub struct PathCounts {
     /// (saturated variant run as a sampled loop; counted on top of the path).
     #[serde(default)]
     pub hold_scaled: u64,
+    /// Of those, evaluations where it found no scale that keeps V from rising
+    /// and held the vehicle still (`u = 0`). The kinematics are driftless, so
+    /// a run can stay there: such a trajectory ends not converged, and this
+    /// count says why.
+    #[serde(default)]
+    pub hold_stopped: u64,
 }
 
 impl core::ops::Add for PathCounts {
@@ -221,6 +227,7 @@ impl core::ops::Add for PathCounts {
             fallback: self.fallback + o.fallback,
             clipped: self.clipped + o.clipped,
             hold_scaled: self.hold_scaled + o.hold_scaled,
+            hold_stopped: self.hold_stopped + o.hold_stopped,
         }
     }
 }
@@ -343,6 +350,9 @@ impl Controller {
                 }
                 if out.hold_scale < 1.0 {
                     self.counts.hold_scaled += 1;
+                }
+                if out.hold_scale == 0.0 {
+                    self.counts.hold_stopped += 1;
                 }
                 Ok(out.u)
             }

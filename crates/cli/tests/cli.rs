@@ -536,6 +536,12 @@ fn certify_saturated_small_run_no_violations() {
         "{so}"
     );
     assert!(out.join("report.html").exists());
+    // Stricter than the monitor's tolerance (1e-5): V never rose at all.
+    let sj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let rise = sj["max_v_increase"].as_f64().unwrap();
+    assert!(rise <= 0.0, "largest relative V step change {rise:e}");
+    assert_eq!(sj["paths"]["hold_stopped"].as_u64(), Some(0));
     let j: String = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(j.contains("\"name\": \"saturated\"") || j.contains("\"name\":\"saturated\""));
 }

@@ -522,7 +522,7 @@ pub enum FallbackReason {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Path {
     /// The nominal input met every constraint; returned bit-for-bit, the solver
-    /// was not called.
+    /// was not called (with the hold check, times [`Filtered::hold_scale`]).
     Passthrough,
     /// The Clarabel QP answer (status `Solved` or `AlmostSolved`).
     Qp(SolverStatus),
@@ -548,8 +548,12 @@ pub struct Filtered {
     pub v: f64,
     /// The input row `a(Theta)`.
     pub a: [f64; 3],
-    /// Factor the hold check applied to the input (1 when it passed as
-    /// computed or without a hold check; 0 when the vehicle is held still).
+    /// Factor the hold check ([`FilterConfig::with_hold`]) applied to the
+    /// path's answer: 1 when it passed as computed or without a hold check,
+    /// `2^-k` after `k` halvings, 0 when the vehicle is held still. Below 1
+    /// the hard row holds only scaled: `a.u <= -hold_scale kappa L` (and
+    /// `a.u = 0` at 0); what the check ensures instead is that `V` does not
+    /// rise over the predicted hold.
     pub hold_scale: f64,
 }
 
@@ -686,7 +690,7 @@ fn hard_ok(au: f64, level: f64, cfg: &FilterConfig) -> bool {
 
 /// True if holding `u` for `h` seconds from `state` keeps `V` non-increasing
 /// at every RK4 substep ([`HOLD_SUBSTEPS`]); false if a substep leaves D.
-fn hold_keeps_v(state: &Spherical, gains: &Gains, u: [f64; 3], h: f64, v0: f64) -> bool {
+fn hold_keeps_v(state: &Spherical, gains: &Gains, u: [f64; 3], h: f64) -> bool {
     use nh3d_generated::{lyapunov, open_loop_field};
     let field = |x: &[f64; 5]| open_loop_field(&Spherical::from_array(*x), u).ok();
     let along = |x: &[f64; 5], k: &[f64; 5], c: f64| {
@@ -698,7 +702,12 @@ fn hold_keeps_v(state: &Spherical, gains: &Gains, u: [f64; 3], h: f64, v0: f64) 
     };
     let dt = h / HOLD_SUBSTEPS as f64;
     let mut x = state.to_array();
-    let mut v_prev = v0;
+    // The substeps' V come from `lyapunov`; start from the same function (the
+    // fused V the filter used differs from it by rounding, which the last
+    // halvings could not outweigh).
+    let Ok(mut v_prev) = lyapunov(state, gains) else {
+        return false;
+    };
     for _ in 0..HOLD_SUBSTEPS {
         let Some(k1) = field(&x) else { return false };
         let Some(k2) = field(&along(&x, &k1, 0.5 * dt)) else {
@@ -1131,7 +1140,7 @@ impl SafetyFilter {
         let mut scale = 1.0;
         for _ in 0..=HOLD_HALVINGS {
             let u = out.u.map(|x| x * scale);
-            if hold_keeps_v(state, gains, u, h, data.v) {
+            if hold_keeps_v(state, gains, u, h) {
                 let mut o = self.finish(data, u, out.path);
                 o.hold_scale = scale;
                 return o;

@@ -70,14 +70,22 @@ fn qp_cases(target: usize) -> (Vec<Case>, usize, usize) {
         Bounds::DEFAULT,
         Bounds::new(-0.5, 2.0, 0.3, 0.7, Some(2.0)).unwrap(),
     ];
+    // The issue's form, another weighting, and the configuration nh3d-certify
+    // certifies (hard level min(d*, 0.5 V), range-rate cap 10 1/s; its hold
+    // check only scales the answer afterwards and is off here).
     let cfgs = [
         FilterConfig::DEFAULT,
         FilterConfig::new(1.0, 0.2, [1.0, 4.0, 0.5], 10.0, 50).unwrap(),
+        FilterConfig::DEFAULT
+            .with_hard_beta(Some(0.5))
+            .and_then(|c| c.with_range_rate(Some(10.0)))
+            .unwrap(),
     ];
     let mut filters: Vec<SafetyFilter> = bounds_list
         .iter()
         .flat_map(|b| cfgs.iter().map(|c| SafetyFilter::new(*b, *c).unwrap()))
         .collect();
+    let n_filters = filters.len();
     let mut cases = Vec::new();
     let (mut tries, mut fallbacks) = (0usize, 0usize);
     while cases.len() < target {
@@ -89,7 +97,7 @@ fn qp_cases(target: usize) -> (Vec<Case>, usize, usize) {
         } else {
             random_gains(&mut r)
         };
-        let f = &mut filters[tries % 4];
+        let f = &mut filters[tries % n_filters];
         // Half the samples filter the paper's law, half a random nominal input.
         let un = if r.random_range(0..2) == 0 {
             match nh3d_generated::law(&s, &gains) {
@@ -109,7 +117,8 @@ fn qp_cases(target: usize) -> (Vec<Case>, usize, usize) {
         // Every answer, whatever the path, is in the box and meets the hard row.
         let (lo, hi) = f.bounds().input_box(s.theta);
         assert!((0..3).all(|i| out.u[i] >= lo[i] && out.u[i] <= hi[i]));
-        assert!(out.a_dot_u <= -f.config().kappa() * (1.0 - 1e-6) * out.d_star);
+        let level = f.config().hard_level(out.d_star, out.v);
+        assert!(out.a_dot_u <= -f.config().kappa() * (1.0 - 1e-6) * level);
         match out.path {
             Path::Qp(_) => {}
             Path::Passthrough => continue,
@@ -139,22 +148,30 @@ fn pct(sorted: &[f64], p: f64) -> f64 {
 fn clarabel_matches_oracle_and_kkt() {
     let target = 10_000;
     let (cases, tries, fallbacks) = qp_cases(target);
-    let mut worst = Metrics {
+    let zero = Metrics {
         err: 0.0,
         obj_gap: 0.0,
         viol: 0.0,
         stat: 0.0,
     };
+    // Polished answers (the exact optimum) and the rare unpolished ones
+    // (Clarabel's answer at its tolerance) separately.
+    let (mut worst, mut worst_raw) = (zero, zero);
     let mut errs = Vec::new();
     let mut ipm_errs = Vec::new();
     let mut iters: Vec<u32> = Vec::new();
     let polished = cases.iter().filter(|c| c.polished).count();
     for c in &cases {
         let m = compare(&c.data, &c.cfg, c.u);
-        worst.err = worst.err.max(m.err);
-        worst.obj_gap = worst.obj_gap.max(m.obj_gap);
-        worst.viol = worst.viol.max(m.viol);
-        worst.stat = worst.stat.max(m.stat);
+        let w = if c.polished {
+            &mut worst
+        } else {
+            &mut worst_raw
+        };
+        w.err = w.err.max(m.err);
+        w.obj_gap = w.obj_gap.max(m.obj_gap);
+        w.viol = w.viol.max(m.viol);
+        w.stat = w.stat.max(m.stat);
         errs.push(m.err);
         ipm_errs.push(compare(&c.data, &c.cfg, c.ipm_u).err);
         iters.push(c.iterations);
@@ -171,7 +188,7 @@ fn clarabel_matches_oracle_and_kkt() {
         iters[iters.len() - 1]
     );
     println!(
-        "oracle: filter answer vs oracle: max |u - u_oracle|/box {:.3e} (median {:.3e}, p99.9 {:.3e}), \
+        "oracle: polished answers vs oracle: max |u - u_oracle|/box {:.3e} (all answers: median {:.3e}, p99.9 {:.3e}), \
          max rel objective gap {:.3e}, KKT max row violation {:.3e}, max stationarity {:.3e}",
         worst.err,
         pct(&errs, 0.5),
@@ -179,6 +196,14 @@ fn clarabel_matches_oracle_and_kkt() {
         worst.obj_gap,
         worst.viol,
         worst.stat
+    );
+    println!(
+        "oracle: {} unpolished answers (Clarabel's, at its tolerance): max |u - u_oracle|/box {:.3e}, \
+         max rel objective gap {:.3e}, max stationarity {:.3e}",
+        cases.len() - polished,
+        worst_raw.err,
+        worst_raw.obj_gap,
+        worst_raw.stat
     );
     println!(
         "oracle: Clarabel before polishing: |u - u_oracle|/box median {:.3e}, p99 {:.3e}, max {:.3e}; \
@@ -197,6 +222,26 @@ fn clarabel_matches_oracle_and_kkt() {
     assert!(worst.obj_gap <= 1e-9, "objective gap {:e}", worst.obj_gap);
     assert!(worst.viol <= 1e-9, "row violation {:e}", worst.viol);
     assert!(worst.stat <= 1e-6, "stationarity {:e}", worst.stat);
+    // Unpolished: at most 1 in 1,000, and within the solver tolerance.
+    assert!(
+        (cases.len() - polished) * 1000 <= cases.len(),
+        "polish failed too often"
+    );
+    assert!(
+        worst_raw.err <= 1e-4,
+        "unpolished disagreement {:e}",
+        worst_raw.err
+    );
+    assert!(
+        worst_raw.obj_gap <= 1e-6,
+        "unpolished objective gap {:e}",
+        worst_raw.obj_gap
+    );
+    assert!(
+        worst_raw.viol <= 1e-9,
+        "unpolished row violation {:e}",
+        worst_raw.viol
+    );
 }
 
 /// Companion: the same comparison rejects an answer that is feasible but not

@@ -85,6 +85,29 @@ fn main() {
     let mut r_nominal = Vec::new();
     let mut r_terms = Vec::new();
     let mut r_fused = Vec::new();
+    let mut r_pass_cert = Vec::new();
+    // Passthrough states of the certified configuration (near the target,
+    // where the nominal law passes): the hold check runs there too.
+    let mut pass_cert = Vec::new();
+    'scan: for scale in [0.3, 0.1, 0.03, 0.01, 0.003] {
+        for s in qp_states.iter().chain(&pass) {
+            let near = Spherical {
+                rho: scale * s.rho,
+                delta: scale * s.delta,
+                gamma: scale * s.gamma,
+                zeta: scale * s.zeta,
+                theta: scale * s.theta,
+            };
+            if let Ok(o) = fc.filter(&near, &g) {
+                if o.path == Path::Passthrough {
+                    pass_cert.push(near);
+                    if pass_cert.len() == 50 {
+                        break 'scan;
+                    }
+                }
+            }
+        }
+    }
     let per_call = |t0: Instant, n: u32| t0.elapsed().as_secs_f64() / f64::from(n);
     for _ in 0..ROUNDS {
         let (mut a, mut b) = (Vec::new(), Vec::new());
@@ -122,6 +145,17 @@ fn main() {
             u.push(per_call(t0, REP));
         }
         r_pass.push(median(p));
+        let mut c = Vec::new();
+        for s in &pass_cert {
+            let t0 = Instant::now();
+            for _ in 0..REP {
+                black_box(fc.filter(black_box(s), &g).ok());
+            }
+            c.push(per_call(t0, REP));
+        }
+        if !c.is_empty() {
+            r_pass_cert.push(median(c));
+        }
         r_nominal.push(median(n));
         r_terms.push(median(t));
         r_fused.push(median(u));
@@ -150,6 +184,13 @@ fn main() {
     println!(
         "median passthrough step, nominal input given (row + V + checks): {overhead_ns:.1} ns"
     );
+    if !r_pass_cert.is_empty() {
+        println!(
+            "median passthrough step of the certified configuration ({} states; hold check included): {:.1} ns",
+            pass_cert.len(),
+            median(r_pass_cert) * 1e9
+        );
+    }
     println!(
         "of which generated: law_and_filter_terms {:.1} ns, filter_terms {:.1} ns",
         median(r_fused) * 1e9,

@@ -79,7 +79,7 @@ pub fn dense(d: &QpData, cfg: &FilterConfig) -> Dense {
     g.push([0.0, 0.0, 0.0, -1.0]);
     h.push(0.0);
     g.push([ah[0], ah[1], ah[2], 0.0]);
-    h.push(-cfg.kappa() * d.d_star / n);
+    h.push(-cfg.kappa() * cfg.hard_level(d.d_star, d.v) / n);
     // Unit rows (same feasible set, better conditioned KKT systems).
     for (gc, hc) in g.iter_mut().zip(h.iter_mut()) {
         let n = dot4(*gc, *gc).sqrt();
