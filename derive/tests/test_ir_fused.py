@@ -33,14 +33,14 @@ FUSED = {
 # functions (before the merges: 4 and 5 atan, 2 and 4 sqrt).
 CALLS = {
     "filter_terms": {"atan": 2, "cos": 3, "sin": 3, "sqrt": 1, "tan": 1},
-    "law_and_filter_terms": {"atan": 2, "cos": 5, "sin": 5, "sqrt": 2, "tan": 1},
+    "law_and_filter_terms": {"atan": 2, "cos": 5, "sin": 5, "sqrt": 2},
 }
 CALLS_UNMERGED = {
     "filter_terms": {"atan": 4, "cos": 3, "sin": 3, "sqrt": 2, "tan": 1},
     "law_and_filter_terms": {"atan": 5, "cos": 5, "sin": 5, "sqrt": 4, "tan": 1},
 }
 # All operations (op_counts summed): structural sharing only, with the merges.
-TOTALS = {"filter_terms": (104, 95), "law_and_filter_terms": (268, 247)}
+TOTALS = {"filter_terms": (104, 95), "law_and_filter_terms": (268, 244)}
 
 
 @pytest.fixture(scope="module")
@@ -173,7 +173,10 @@ def test_the_merges_replace_the_arctangents_by_the_first_parts(by_name, name):
     for mg in atan_merges:
         assert mg["proof"] == "equal arguments" and body[mg["by"]][0] == "atan"
         assert mg["part"] != FUSED[name][0][0]
-    assert {mg["proof"] for mg in fn["merges"]} == {"equal arguments", "equal values"}
+    # law_and_filter_terms also computes the later parts' tan(zeta) from the law's
+    # sin(zeta) and 1/cos(zeta) (test_the_tangent_is_merged_only_where...).
+    tan = {ir.TAN_AS_QUOTIENT} if name == "law_and_filter_terms" else set()
+    assert {mg["proof"] for mg in fn["merges"]} == {"equal arguments", "equal values"} | tan
 
 
 @pytest.mark.parametrize("name", sorted(FUSED))
@@ -263,6 +266,20 @@ def test_the_merge_check_refuses_unequal_arguments():
     # never replaced by the algebraic value of something else, nor cos by sin.
     assert ir.prove_merge("sin", m.zeta, "cos", m.zeta)[0] is False
     assert ir.prove_merge("mul", sp.tan(m.zeta), "tan", m.zeta)[0] is False
+    # tan(zeta) as sin(zeta) (1/cos(zeta)) (step 1b of proved_merges): only a
+    # value calling nothing but the sine and cosine of the same argument.
+    sz, cz = sp.sin(m.zeta), sp.cos(m.zeta)
+    assert ir.prove_merge("mul", sz * (1 / cz), "tan", m.zeta) == (True, ir.TAN_AS_QUOTIENT)
+    for kept, arg in [
+        (cz * (1 / sz), m.zeta),  # cot
+        (sz * (1 / sp.cos(2 * m.zeta)), m.zeta),  # another cosine
+        (sz / cz, 2 * m.zeta),  # another argument
+        (-sz / cz, m.zeta),  # a sign
+        (sp.tan(m.zeta) * 1, m.zeta),  # a tangent is not a quotient
+        (sz / cz + sp.atan(m.zeta) / 10**20, m.zeta),  # equal to 1e-20, calls atan
+    ]:
+        ok, how = ir.prove_merge("mul", kept, "tan", arg)
+        assert not ok and how == ir.TAN_AS_QUOTIENT, kept
     # Algebraic values: proved or refused the same way.
     assert ir.prove_merge("div", 1 / N**2, "div", 1 / (1 + m.k2**2 * m.delta**2 * cz**2)) == (True, "equal values")
     assert ir.prove_merge("div", 1 / N**2, "div", 1 / (1 + m.k2**2 * m.delta * cz**2))[0] is False
@@ -330,3 +347,45 @@ def test_a_constant_residual_is_a_failed_identity_not_a_crash():
 
     assert not atoms.identity(m.theta + sp.Rational(1, 10**6), m.theta)[0]
     assert atoms.identity(m.theta, m.theta)[0]
+
+
+def test_the_tangent_is_merged_only_where_its_sine_and_cosine_are_computed(by_name):
+    # law_and_filter_terms: the law computes sin(zeta) and 1/cos(zeta), so
+    # lyapunov's and input_row's tan(zeta) is their product (one merge, P8).
+    f = by_name["law_and_filter_terms"]
+    tans = [mg for mg in f["merges"] if mg["proof"] == ir.TAN_AS_QUOTIENT]
+    assert len(tans) == 1 and tans[0]["replaced"] == ["tan", "zeta"]
+    assert "tan" not in f["op_counts"]
+    # filter_terms: its first part (lyapunov) computes tan(zeta) itself and is
+    # never rewritten, so the tangent stays.
+    assert by_name["filter_terms"]["op_counts"].get("tan") == 1
+
+    # A first part without the cosine: the tangent of the later part stays.
+    def fused(first):
+        specs = [
+            ir.FunctionSpec("a", "", [], [], ir._state_inputs(), [("x", first)]),
+            ir.FunctionSpec("b", "", [], [], ir._state_inputs(), [("y", sp.tan(m.zeta) + m.rho)]),
+        ]
+        fuse = ir.FunctionSpec("ab", "", [], [], ir._state_inputs(), [("x", first), ("y", sp.tan(m.zeta) + m.rho)],
+                               fuse=("a", "b"), merge=True)
+        return ir.fuse_functions(fuse, [ir.build_function(s) for s in specs])
+
+    with_both = fused(m.k3 * sp.sin(m.zeta) + sp.sin(m.zeta) / sp.cos(m.zeta))
+    assert "tan" not in with_both["op_counts"]
+    assert [mg["proof"] for mg in with_both["merges"]] == [ir.TAN_AS_QUOTIENT]
+    sine_only = fused(m.k3 * sp.sin(m.zeta) + sp.sin(m.zeta) / (1 + m.rho))
+    assert sine_only["op_counts"]["tan"] == 1 and sine_only["merges"] == []
+
+
+def test_p8_fails_on_a_tampered_tangent_merge(ir_text):
+    # Companion: the tangent "computed as" a binding that is not sin/cos of zeta
+    # (the law's 1/cos(zeta)) fails P8, and only that check does.
+    doc = json.loads(ir_text)
+    f = next(f for f in doc["functions"] if f["name"] == "law_and_filter_terms")
+    body = dict(f["body"])
+    k = next(i for i, mg in enumerate(f["merges"]) if mg["proof"] == ir.TAN_AS_QUOTIENT)
+    recip = next(n for n, e in f["body"] if e[0] == "div" and e[1] == ["num", "1"] and body.get(e[2], [None])[0] == "cos")
+    f["merges"][k]["by"] = recip
+    res = ir.p8_ir_matches(json.dumps(doc))
+    failed = [c["what"] for c in res.checks if c["status"] != "proved"]
+    assert not res.ok and len(failed) == 1 and "tan(zeta)" in failed[0]

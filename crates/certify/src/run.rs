@@ -1009,11 +1009,16 @@ fn run_zoh(r: &ZohRun<'_>) -> Result<ZohOut, Failure> {
     // The integrator takes at least one step per period: the budget is
     // `max_steps` on top of that floor.
     let periods = (r.t_end * r.rate).ceil() as u64;
+    // Every step end is checked by the recorded event below; the solution
+    // keeps only the instants of the output grid (dt_out), not one per period
+    // (a 9,000 s horizon at 1 kHz would be 650 MB of samples).
+    let every = ((r.cfg.dt_out * r.rate).round() as usize).max(1);
     let opts = Options {
         rtol: r.cfg.rtol,
         atol: r.cfg.rtol * 1e-3,
         max_steps: r.cfg.max_steps.saturating_add(2 * periods),
         method: Method::Dopri5,
+        zoh_keep_every: every,
         ..Options::default()
     };
     let held = core::cell::Cell::new([0.0f64; 3]);
@@ -1047,15 +1052,11 @@ fn run_zoh(r: &ZohRun<'_>) -> Result<ZohOut, Failure> {
         f.t = r.mon.borrow().t_last;
         f
     })?;
-    let every = ((r.cfg.dt_out * r.rate).round() as usize).max(1);
-    let n = sol.samples.len();
-    let mut checked = Vec::with_capacity(n / every + 2);
+    let mut checked = Vec::with_capacity(sol.samples.len());
     let mut m = r.mon.borrow_mut();
-    for (k, smp) in sol.samples.iter().enumerate() {
-        if k % every == 0 || k + 1 == n {
-            m.check(smp.t, &smp.x, &g, None);
-            checked.push((smp.t, smp.x));
-        }
+    for smp in &sol.samples {
+        m.check(smp.t, &smp.x, &g, None);
+        checked.push((smp.t, smp.x));
     }
     let mut t_settle = None;
     let mut t_stop = None;

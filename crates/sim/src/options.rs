@@ -74,6 +74,12 @@ pub struct Options {
     pub max_steps: u64,
     /// The integration method. Default [`Method::Dopri5`].
     pub method: Method,
+    /// [`simulate_zoh`](crate::simulate_zoh) only: keep every `k`-th control
+    /// instant in [`ZohSolution::samples`](crate::ZohSolution::samples) (the
+    /// first and the last are always kept), so a long run at a high control
+    /// rate does not hold every sample in memory. At least 1. Default `1`
+    /// (every instant). Events and the controller are unaffected.
+    pub zoh_keep_every: usize,
 }
 
 impl Default for Options {
@@ -85,6 +91,7 @@ impl Default for Options {
             h_min: 0.0,
             max_steps: 1_000_000,
             method: Method::Dopri5,
+            zoh_keep_every: 1,
         }
     }
 }
@@ -123,6 +130,9 @@ impl Options {
         }
         if self.max_steps == 0 {
             return Err(InvalidInput::new("max_steps must be at least 1"));
+        }
+        if self.zoh_keep_every == 0 {
+            return Err(InvalidInput::new("zoh_keep_every must be at least 1"));
         }
         Ok(())
     }

@@ -24,7 +24,8 @@ pub struct ZohSample<const N: usize, const M: usize> {
 /// Result of [`simulate_zoh`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ZohSolution<const N: usize, const M: usize> {
-    /// One sample per control instant up to the end of the run; when a
+    /// One sample per control instant up to the end of the run (every
+    /// [`Options::zoh_keep_every`]-th instant, and the last); when a
     /// terminal event stops the run inside a period, the event point is the
     /// last sample.
     pub samples: Vec<ZohSample<N, M>>,
@@ -79,8 +80,12 @@ where
     };
     let mut u = control(t0, &x0, &mut stats)?;
     let mut tracker = Tracker::new(events, t0, &x0, &mut stats);
-    let mut samples = Vec::with_capacity(grid.len());
+    let keep = opts.zoh_keep_every.max(1);
+    // Reserve for the kept instants, but not gigabytes up front: a run that a
+    // terminal event stops early never needs them.
+    let mut samples = Vec::with_capacity((grid.len() / keep + 2).min(1 << 16));
     samples.push(ZohSample { t: t0, x: x0, u });
+    let last = grid.len() - 1;
     let mut hits = Vec::new();
     let mut terminal = None;
     'periods: for k in 1..grid.len() {
@@ -107,7 +112,9 @@ where
         }
         let x = *integ.y();
         u = control(t_next, &x, &mut stats)?;
-        samples.push(ZohSample { t: t_next, x, u });
+        if k % keep == 0 || k == last {
+            samples.push(ZohSample { t: t_next, x, u });
+        }
     }
     stats.take_integrator(&integ.stats());
     Ok(ZohSolution {

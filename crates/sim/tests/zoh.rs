@@ -127,3 +127,31 @@ fn double_integrator_pd() {
     }
     assert!(worst < 1e-9, "{worst:e}");
 }
+
+/// `zoh_keep_every = k` keeps instants 0, k, 2k, ... and the last, each equal
+/// to the full run's sample there (the integration is the same); 0 is refused.
+#[test]
+fn keep_every_decimates_the_samples_without_changing_them() {
+    let run = |keep: usize| {
+        simulate_zoh(
+            |_t, x: &[f64; 1], u: &[f64; 1]| [-x[0] + u[0]],
+            |_t, x: &[f64; 1]| Ok::<_, Infallible>([-2.5 * x[0]]),
+            [1.0],
+            Grid::new(0.0, 5.0, 0.01).unwrap(),
+            &Options {
+                zoh_keep_every: keep,
+                ..Options::default()
+            },
+            &mut [],
+        )
+    };
+    let full = run(1).unwrap();
+    let kept = run(7).unwrap();
+    let want: Vec<usize> = (0..501).filter(|k| k % 7 == 0 || *k == 500).collect();
+    assert_eq!(kept.samples.len(), want.len());
+    for (s, &k) in kept.samples.iter().zip(&want) {
+        assert_eq!(*s, full.samples[k], "instant {k}");
+    }
+    assert_eq!(kept.stats.controller_evals, full.stats.controller_evals);
+    assert!(matches!(run(0), Err(SimError::Invalid(_))));
+}
