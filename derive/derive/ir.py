@@ -69,6 +69,10 @@ def function_specs() -> list[FunctionSpec]:
     # In the fused functions V is named V_lyap: `V` and `v` would both become the
     # Rust field `v` in law_and_filter_terms (docs/ir-schema.md).
     filter_out = [("V_lyap", P.V)] + row_out
+    # cos(theta) bounds the yaw input of a filter (|r~ cos theta| <= r_max,
+    # eq:omega_actual); input_row computes it already, so the fused functions
+    # return it at no cost.
+    pitch_out = [("cos_theta", sp.cos(m.theta))]
     return [
         FunctionSpec(
             "law",
@@ -115,6 +119,17 @@ def function_specs() -> list[FunctionSpec]:
             row_out,
         ),
         FunctionSpec(
+            "pitch_cosine",
+            "cos(theta): the physical yaw rate is r = r~ cos(theta).",
+            [
+                "A part of the fused functions below (a filter bounds |r~ cos theta|); on its own",
+                "it is the library cosine.",
+            ],
+            ["eq:omega_actual"],
+            _state_inputs(),
+            pitch_out,
+        ),
+        FunctionSpec(
             "filter_terms",
             "V and the input row a(Theta) together, for a CLF safety filter.",
             [
@@ -124,12 +139,13 @@ def function_specs() -> list[FunctionSpec]:
                 "subexpressions around them replaced by lyapunov's forms of the same values, each",
                 "replacement proved exactly (`merges` in ir.json, re-proved in P8), so the input row",
                 "differs from input_row's in the last bits (tests/tests/fused.rs bounds it).",
-                "a_v contains 1/rho (only a_v * v is smooth at rho = 0).",
+                "a_v contains 1/rho (only a_v * v is smooth at rho = 0). cos_theta is input_row's",
+                "cos(theta), returned for the filter's bound on |r~ cos theta| (pitch_cosine).",
             ],
             ["eq:V_def", "eq:spheric_3d_sys"],
             _state_inputs(),
-            filter_out,
-            fuse=("lyapunov", "input_row"),
+            filter_out + pitch_out,
+            fuse=("lyapunov", "input_row", "pitch_cosine"),
             merge=True,
         ),
         FunctionSpec(
@@ -144,12 +160,13 @@ def function_specs() -> list[FunctionSpec]:
                 "forms replaced by the law's bindings, each replacement proved exactly (`merges` in",
                 "ir.json, re-proved in P8): 2 atan calls instead of 5. So V_lyap and the input row",
                 "differ from lyapunov's and input_row's in the last bits (tests/tests/fused.rs).",
-                "a_v contains 1/rho (only a_v * v is smooth at rho = 0).",
+                "a_v contains 1/rho (only a_v * v is smooth at rho = 0). cos_theta is input_row's",
+                "cos(theta), returned for the filter's bound on |r~ cos theta| (pitch_cosine).",
             ],
             ["eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl", "eq:omega_actual", "eq:V_def", "eq:spheric_3d_sys"],
             _state_inputs(),
-            law_out + filter_out,
-            fuse=("law", "lyapunov", "input_row"),
+            law_out + filter_out + pitch_out,
+            fuse=("law", "lyapunov", "input_row", "pitch_cosine"),
             merge=True,
         ),
         FunctionSpec(

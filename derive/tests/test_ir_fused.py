@@ -21,10 +21,10 @@ from derive import model as m
 
 # name -> (parts, outputs, number of outputs of the first part, which stay bit-identical)
 FUSED = {
-    "filter_terms": (["lyapunov", "input_row"], ["V_lyap", "a_v", "a_q", "a_r_tilde"], 1),
+    "filter_terms": (["lyapunov", "input_row", "pitch_cosine"], ["V_lyap", "a_v", "a_q", "a_r_tilde", "cos_theta"], 1),
     "law_and_filter_terms": (
-        ["law", "lyapunov", "input_row"],
-        ["v", "q", "r_tilde", "r", "V_lyap", "a_v", "a_q", "a_r_tilde"],
+        ["law", "lyapunov", "input_row", "pitch_cosine"],
+        ["v", "q", "r_tilde", "r", "V_lyap", "a_v", "a_q", "a_r_tilde", "cos_theta"],
         4,
     ),
 }
@@ -186,10 +186,12 @@ def test_fused_outputs_are_the_parts_operation_trees(by_name, unmerged, name):
     # Structural sharing alone keeps every output's tree.
     assert tree_signatures(unmerged[name]) == want
     # With the merges, the first part's outputs keep theirs; the later parts'
-    # are rewritten (P8 proves them).
+    # are rewritten (P8 proves them), except pitch_cosine's cos(theta), a
+    # library call no merge touches (shared with input_row's).
     got = tree_signatures(by_name[name])
     assert got[:first] == want[:first]
-    assert all(g != w for g, w in zip(got[first:], want[first:]))
+    assert all(g != w for g, w in zip(got[first:-1], want[first:-1]))
+    assert parts[-1] == "pitch_cosine" and got[-1] == want[-1]
 
 
 @pytest.mark.parametrize("name", sorted(FUSED))

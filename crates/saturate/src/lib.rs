@@ -183,7 +183,14 @@ impl Bounds {
     /// Always finite and `> 0`.
     #[must_use]
     pub fn r_tilde_bound(&self, theta: f64) -> f64 {
-        let c = theta.cos().abs().max(COS_THETA_FLOOR);
+        self.r_tilde_bound_from_cos(theta.cos())
+    }
+
+    /// [`Bounds::r_tilde_bound`] from `cos(theta)` (the filter takes it from
+    /// the generated call that computes it anyway).
+    #[must_use]
+    pub fn r_tilde_bound_from_cos(&self, cos_theta: f64) -> f64 {
+        let c = cos_theta.abs().max(COS_THETA_FLOOR);
         let phys = self.r_max / c;
         match self.r_tilde_max {
             Some(rt) => rt.min(phys),
@@ -195,7 +202,13 @@ impl Bounds {
     /// the input box at pitch `theta`.
     #[must_use]
     pub fn input_box(&self, theta: f64) -> ([f64; 3], [f64; 3]) {
-        let r = self.r_tilde_bound(theta);
+        self.input_box_from_cos(theta.cos())
+    }
+
+    /// [`Bounds::input_box`] from `cos(theta)`.
+    #[must_use]
+    pub fn input_box_from_cos(&self, cos_theta: f64) -> ([f64; 3], [f64; 3]) {
+        let r = self.r_tilde_bound_from_cos(cos_theta);
         ([self.v_min, -self.q_max, -r], [self.v_max, self.q_max, r])
     }
 }
@@ -205,6 +218,10 @@ impl Bounds {
 #[must_use]
 pub fn clipped(u_nom: [f64; 3], bounds: &Bounds, theta: f64) -> [f64; 3] {
     let (lo, hi) = bounds.input_box(theta);
+    clamp_to_box(u_nom, lo, hi)
+}
+
+fn clamp_to_box(u_nom: [f64; 3], lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
     [
         u_nom[0].clamp(lo[0], hi[0]),
         u_nom[1].clamp(lo[1], hi[1]),
@@ -228,24 +245,23 @@ pub fn d_star(a: [f64; 3], bounds: &Bounds, theta: f64) -> f64 {
 /// `0` for `q`, `r~` and `v_min` ... `0` for `v` (`0` is in `[v_min, v_max]`).
 #[must_use]
 pub fn steepest_vertex(a: [f64; 3], bounds: &Bounds, theta: f64) -> [f64; 3] {
-    let r = bounds.r_tilde_bound(theta);
-    let v = if a[0] < 0.0 {
-        bounds.v_max
-    } else if a[0] > 0.0 {
-        bounds.v_min
-    } else {
-        0.0
-    };
-    let sgn = |x: f64| {
-        if x > 0.0 {
-            -1.0
-        } else if x < 0.0 {
-            1.0
+    let (lo, hi) = bounds.input_box(theta);
+    box_steepest_vertex(a, lo, hi)
+}
+
+/// [`steepest_vertex`] of the box `[lo, hi]` (which contains 0).
+fn box_steepest_vertex(a: [f64; 3], lo: [f64; 3], hi: [f64; 3]) -> [f64; 3] {
+    let mut w = [0.0; 3];
+    for i in 0..3 {
+        w[i] = if a[i] < 0.0 {
+            hi[i]
+        } else if a[i] > 0.0 {
+            lo[i]
         } else {
             0.0
-        }
-    };
-    [v, sgn(a[1]) * bounds.q_max, sgn(a[2]) * r]
+        };
+    }
+    w
 }
 
 // ---------------------------------------------------------------- config ---
@@ -612,7 +628,19 @@ impl QpData {
     /// Problem data from the nominal input, the row, `V`, the bounds and pitch.
     #[must_use]
     pub fn new(u_nom: [f64; 3], a: [f64; 3], v: f64, bounds: &Bounds, theta: f64) -> QpData {
-        let (lo, hi) = bounds.input_box(theta);
+        QpData::from_cos(u_nom, a, v, bounds, theta.cos())
+    }
+
+    /// [`QpData::new`] from `cos(theta)` instead of `theta`.
+    #[must_use]
+    pub fn from_cos(
+        u_nom: [f64; 3],
+        a: [f64; 3],
+        v: f64,
+        bounds: &Bounds,
+        cos_theta: f64,
+    ) -> QpData {
+        let (lo, hi) = bounds.input_box_from_cos(cos_theta);
         // d* from the box just built (one cos(theta), not two): the steepest
         // vertex's decrease, as in `d_star`.
         let d_star = (-a[0] * lo[0]).max(-a[0] * hi[0]) + a[1].abs() * hi[1] + a[2].abs() * hi[2];
@@ -657,9 +685,9 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// meets the hard decrease and, when the box allows it, the soft decay.
 /// If rounding makes the check fail, the vertex itself (`t = 1`) is returned.
 #[must_use]
-pub fn fallback(data: &QpData, cfg: &FilterConfig, bounds: &Bounds, theta: f64) -> [f64; 3] {
-    let c = clipped(data.u_nom, bounds, theta);
-    let w = steepest_vertex(data.a, bounds, theta);
+pub fn fallback(data: &QpData, cfg: &FilterConfig) -> [f64; 3] {
+    let c = clamp_to_box(data.u_nom, data.lo, data.hi);
+    let w = box_steepest_vertex(data.a, data.lo, data.hi);
     let ac = dot(data.a, c);
     let aw = dot(data.a, w);
     let level = cfg.hard_level(data.d_star, data.v);
@@ -1056,11 +1084,20 @@ impl SafetyFilter {
         u_nom: [f64; 3],
     ) -> Result<QpData, FilterError> {
         let t = nh3d_generated::filter_terms(state, gains)?;
-        Ok(self.data_at(state, u_nom, t.input_row, t.lyapunov))
+        Ok(self.data_at(state, u_nom, t.input_row, t.lyapunov, t.cos_theta))
     }
 
-    fn data_at(&self, state: &Spherical, u_nom: [f64; 3], a: [f64; 3], v: f64) -> QpData {
-        QpData::new(u_nom, a, v, &self.effective_bounds(state.rho), state.theta)
+    /// The problem data; `cos_theta` is the generated call's `cos(theta)`
+    /// (the same library cosine as `theta.cos()`, not computed twice).
+    fn data_at(
+        &self,
+        state: &Spherical,
+        u_nom: [f64; 3],
+        a: [f64; 3],
+        v: f64,
+        cos_theta: f64,
+    ) -> QpData {
+        QpData::from_cos(u_nom, a, v, &self.effective_bounds(state.rho), cos_theta)
     }
 
     /// Filter the paper's nominal law (Theorem 1) at `state`. The law, `V`
@@ -1076,7 +1113,13 @@ impl SafetyFilter {
     pub fn filter(&mut self, state: &Spherical, gains: &Gains) -> Result<Filtered, FilterError> {
         let t = nh3d_generated::law_and_filter_terms(state, gains)?;
         let n = t.inputs;
-        let data = self.data_at(state, [n.v, n.q, n.r_tilde], t.input_row, t.lyapunov);
+        let data = self.data_at(
+            state,
+            [n.v, n.q, n.r_tilde],
+            t.input_row,
+            t.lyapunov,
+            t.cos_theta,
+        );
         Ok(self.filter_data(state, gains, &data))
     }
 
@@ -1100,27 +1143,26 @@ impl SafetyFilter {
 
     /// The filter proper, on the problem data at `state`, then the hold check.
     fn filter_data(&mut self, state: &Spherical, gains: &Gains, data: &QpData) -> Filtered {
-        let out = self.filter_instant(state, data);
+        let out = self.filter_instant(data);
         match self.cfg.hold {
             Some(h) => self.hold_check(state, gains, data, out, h),
             None => out,
         }
     }
 
-    fn filter_instant(&mut self, state: &Spherical, data: &QpData) -> Filtered {
+    fn filter_instant(&mut self, data: &QpData) -> Filtered {
         let u_nom = data.u_nom;
         if data.admits(u_nom, &self.cfg) {
             return self.finish(data, u_nom, Path::Passthrough);
         }
-        let eff = self.effective_bounds(state.rho);
         if data.d_star.is_nan() || data.d_star <= 0.0 {
-            let u = clipped(u_nom, &eff, state.theta);
+            let u = clamp_to_box(u_nom, data.lo, data.hi);
             return self.finish(data, u, Path::Fallback(FallbackReason::NoDecreaseAvailable));
         }
         match self.solve_qp(data) {
             Ok((u, status)) => self.finish(data, u, Path::Qp(status)),
             Err(reason) => {
-                let u = fallback(data, &self.cfg, &eff, state.theta);
+                let u = fallback(data, &self.cfg);
                 self.finish(data, u, Path::Fallback(reason))
             }
         }

@@ -553,6 +553,7 @@ pub const CONTRACT: &[(&str, &[&str], &[&str])] = &[
         &["dV_drho", "dV_ddelta", "dV_dgamma", "dV_dzeta", "dV_dtheta"],
     ),
     ("input_row", STATE_GAINS, &["a_v", "a_q", "a_r_tilde"]),
+    ("pitch_cosine", STATE_GAINS, &["cos_theta"]),
     ("filter_terms", STATE_GAINS, FILTER_TERMS),
     (
         "law_and_filter_terms",
@@ -566,6 +567,7 @@ pub const CONTRACT: &[(&str, &[&str], &[&str])] = &[
             "a_v",
             "a_q",
             "a_r_tilde",
+            "cos_theta",
         ],
     ),
     ("decay", STATE_GAINS, &["W"]),
@@ -597,7 +599,7 @@ const STATE_GAINS: &[&str] = &[
     "rho", "delta", "gamma", "zeta", "theta", "k1", "k2", "k3", "k4", "k5",
 ];
 /// `V` is `V_lyap` here: `V` and the law's `v` would both be the field `v`.
-const FILTER_TERMS: &[&str] = &["V_lyap", "a_v", "a_q", "a_r_tilde"];
+const FILTER_TERMS: &[&str] = &["V_lyap", "a_v", "a_q", "a_r_tilde", "cos_theta"];
 const FIELD: &[&str] = &["rho_dot", "delta_dot", "gamma_dot", "zeta_dot", "theta_dot"];
 
 /// Check that the IR provides every contract function with exactly the

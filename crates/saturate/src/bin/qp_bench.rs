@@ -2,6 +2,13 @@
 //! [`nh3d_saturate::SafetyFilter`]. Run with
 //! `cargo run --release -p nh3d-saturate --bin qp_bench`.
 //! Ends with `qp_step_us: X` and `passthrough_ns: Y`.
+//!
+//! `X` is a QP-path step of `SafetyFilter::filter` (the paper law, `V`, the
+//! row, Clarabel and the polish). `Y` is the passthrough path proper: the
+//! filter given the nominal input (`filter_nominal`: `V`, the row and
+//! `cos theta` from one generated call, the box, `d*` and the admissibility
+//! checks, `u_nom` returned unchanged). The step that also evaluates the
+//! law in the same generated call (`filter`) is printed above it.
 
 use nh3d_generated::{Gains, Spherical};
 use nh3d_saturate::{Bounds, FilterConfig, Path, SafetyFilter};
@@ -166,8 +173,8 @@ fn main() {
         "passthrough states must not call the solver"
     );
     let qp_us = median(r_qp) * 1e6;
-    let pass_ns = median(r_pass) * 1e9;
-    let overhead_ns = median(r_nominal) * 1e9;
+    let with_law_ns = median(r_pass) * 1e9;
+    let pass_ns = median(r_nominal) * 1e9;
     println!(
         "states: {} QP-path, {} passthrough (paper gains); {ROUNDS} interleaved rounds, medians",
         qp_states.len(),
@@ -179,10 +186,10 @@ fn main() {
         median(r_qp_cert) * 1e6
     );
     println!(
-        "median passthrough step, paper law filtered (law + row + V + checks): {pass_ns:.1} ns"
+        "median passthrough step with the paper law in the same call (law + row + V + checks): {with_law_ns:.1} ns"
     );
     println!(
-        "median passthrough step, nominal input given (row + V + checks): {overhead_ns:.1} ns"
+        "median passthrough step, nominal input given (row + V + checks; the filter's own cost): {pass_ns:.1} ns"
     );
     if !r_pass_cert.is_empty() {
         println!(
