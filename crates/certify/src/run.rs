@@ -1395,7 +1395,12 @@ pub fn run_variant(
             tolerance_study_s,
             threads: rayon::current_num_threads(),
         },
-        variant: variant.info(),
+        // The variant as flown: at a control rate, with the held-r~ bound and
+        // the hold check (`Variant::for_sampled_data`), as every sample ran it.
+        variant: match cfg.control_rate {
+            Some(rate) if !nominal => variant.for_sampled_data(rate).info(),
+            _ => variant.info(),
+        },
         input_violations,
         input_violation_steps,
         max_input_excess,

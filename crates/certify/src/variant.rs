@@ -162,6 +162,7 @@ impl Variant {
             kappa: cfg.map(FilterConfig::kappa),
             hard_beta: cfg.and_then(FilterConfig::hard_beta),
             range_rate: cfg.and_then(FilterConfig::range_rate),
+            hold_period: cfg.and_then(FilterConfig::hold),
         }
     }
 }
@@ -190,6 +191,10 @@ pub struct VariantInfo {
     /// `lambda` of the range-rate speed cap `|v| <= lambda rho`, if any.
     #[serde(default)]
     pub range_rate: Option<f64>,
+    /// Hold-check period in seconds (the saturated variant flown as a
+    /// sampled loop, `FilterConfig::with_hold`), if any.
+    #[serde(default)]
+    pub hold_period: Option<f64>,
 }
 
 /// How often each code path produced the input (over every controller

@@ -542,6 +542,10 @@ fn certify_saturated_small_run_no_violations() {
     let rise = sj["max_v_increase"].as_f64().unwrap();
     assert!(rise <= 0.0, "largest relative V step change {rise:e}");
     assert_eq!(sj["paths"]["hold_stopped"].as_u64(), Some(0));
+    // The summary describes the variant as flown at the default 1 kHz: the
+    // held r~ bounded by r_max, the hold check over one period.
+    assert_eq!(sj["variant"]["r_tilde_max"].as_f64(), Some(1.0));
+    assert_eq!(sj["variant"]["hold_period"].as_f64(), Some(1e-3));
     let j: String = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(j.contains("\"name\": \"saturated\"") || j.contains("\"name\":\"saturated\""));
 }
