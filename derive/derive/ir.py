@@ -41,6 +41,11 @@ class FunctionSpec:
     # earlier, provably equal ones (`proved_merges`); the first part's outputs
     # stay bit-identical, the later parts' outputs change in the last bits.
     merge: bool = False
+    # Emit tan(x) as sin(x)/cos(x) (the outputs stay the proved tan forms; P8
+    # proves the emitted ones equal to them by the atom reduction). For the
+    # parts of the fused functions: their sin(zeta), cos(zeta) are computed
+    # anyway, a tangent call is not.
+    tan_as_quotient: bool = False
 
 
 def _state_inputs():
@@ -101,6 +106,7 @@ def function_specs() -> list[FunctionSpec]:
             ["eq:V_def"],
             _state_inputs(),
             [("V", P.V)],
+            tan_as_quotient=True,
         ),
         FunctionSpec(
             "lyapunov_gradient",
@@ -117,6 +123,7 @@ def function_specs() -> list[FunctionSpec]:
             ["eq:spheric_3d_sys", "eq:V_def"],
             _state_inputs(),
             row_out,
+            tan_as_quotient=True,
         ),
         FunctionSpec(
             "pitch_cosine",
@@ -357,6 +364,8 @@ def count_ops(x, counts: Counter):
 
 def build_function(spec: FunctionSpec) -> dict:
     exprs = [e for _, e in spec.outputs]
+    if spec.tan_as_quotient:
+        exprs = [e.replace(sp.tan, lambda x: sp.sin(x) / sp.cos(x)) for e in exprs]
     temps = sp.numbered_symbols("t")
     replacements, reduced = sp.cse(exprs, symbols=temps)
     names = {sym: name for name, sym in spec.inputs}

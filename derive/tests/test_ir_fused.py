@@ -32,15 +32,15 @@ FUSED = {
 # The op counts docs/ir-schema.md states for the library calls of the fused
 # functions (before the merges: 4 and 5 atan, 2 and 4 sqrt).
 CALLS = {
-    "filter_terms": {"atan": 2, "cos": 3, "sin": 3, "sqrt": 1, "tan": 1},
+    "filter_terms": {"atan": 2, "cos": 3, "sin": 3, "sqrt": 1},
     "law_and_filter_terms": {"atan": 2, "cos": 5, "sin": 5, "sqrt": 2},
 }
 CALLS_UNMERGED = {
-    "filter_terms": {"atan": 4, "cos": 3, "sin": 3, "sqrt": 2, "tan": 1},
-    "law_and_filter_terms": {"atan": 5, "cos": 5, "sin": 5, "sqrt": 4, "tan": 1},
+    "filter_terms": {"atan": 4, "cos": 3, "sin": 3, "sqrt": 2},
+    "law_and_filter_terms": {"atan": 5, "cos": 5, "sin": 5, "sqrt": 3},
 }
 # All operations (op_counts summed): structural sharing only, with the merges.
-TOTALS = {"filter_terms": (104, 95), "law_and_filter_terms": (268, 244)}
+TOTALS = {"filter_terms": (109, 98), "law_and_filter_terms": (264, 245)}
 
 
 @pytest.fixture(scope="module")
@@ -173,10 +173,7 @@ def test_the_merges_replace_the_arctangents_by_the_first_parts(by_name, name):
     for mg in atan_merges:
         assert mg["proof"] == "equal arguments" and body[mg["by"]][0] == "atan"
         assert mg["part"] != FUSED[name][0][0]
-    # law_and_filter_terms also computes the later parts' tan(zeta) from the law's
-    # sin(zeta) and 1/cos(zeta) (test_the_tangent_is_merged_only_where...).
-    tan = {ir.TAN_AS_QUOTIENT} if name == "law_and_filter_terms" else set()
-    assert {mg["proof"] for mg in fn["merges"]} == {"equal arguments", "equal values"} | tan
+    assert {mg["proof"] for mg in fn["merges"]} == {"equal arguments", "equal values"}
 
 
 @pytest.mark.parametrize("name", sorted(FUSED))
@@ -351,43 +348,50 @@ def test_a_constant_residual_is_a_failed_identity_not_a_crash():
     assert atoms.identity(m.theta, m.theta)[0]
 
 
-def test_the_tangent_is_merged_only_where_its_sine_and_cosine_are_computed(by_name):
-    # law_and_filter_terms: the law computes sin(zeta) and 1/cos(zeta), so
-    # lyapunov's and input_row's tan(zeta) is their product (one merge, P8).
-    f = by_name["law_and_filter_terms"]
-    tans = [mg for mg in f["merges"] if mg["proof"] == ir.TAN_AS_QUOTIENT]
-    assert len(tans) == 1 and tans[0]["replaced"] == ["tan", "zeta"]
-    assert "tan" not in f["op_counts"]
-    # filter_terms: its first part (lyapunov) computes tan(zeta) itself and is
-    # never rewritten, so the tangent stays.
-    assert by_name["filter_terms"]["op_counts"].get("tan") == 1
+def test_no_part_of_the_fused_functions_calls_the_tangent(by_name):
+    # lyapunov and input_row are emitted with tan(zeta) as sin(zeta)/cos(zeta)
+    # (FunctionSpec.tan_as_quotient; P8 proves the emitted outputs equal to the
+    # proved tan forms), so neither fused function calls tan.
+    for name, (parts, _, _) in FUSED.items():
+        for f in [name, *parts]:
+            assert "tan" not in by_name[f]["op_counts"], f
 
-    # A first part without the cosine: the tangent of the later part stays.
-    def fused(first):
-        specs = [
-            ir.FunctionSpec("a", "", [], [], ir._state_inputs(), [("x", first)]),
-            ir.FunctionSpec("b", "", [], [], ir._state_inputs(), [("y", sp.tan(m.zeta) + m.rho)]),
-        ]
-        fuse = ir.FunctionSpec("ab", "", [], [], ir._state_inputs(), [("x", first), ("y", sp.tan(m.zeta) + m.rho)],
-                               fuse=("a", "b"), merge=True)
-        return ir.fuse_functions(fuse, [ir.build_function(s) for s in specs])
 
-    with_both = fused(m.k3 * sp.sin(m.zeta) + sp.sin(m.zeta) / sp.cos(m.zeta))
+def _tan_fusion(first, specs_only=False):
+    """A fused function whose second part calls tan(zeta) (merge rule 1b)."""
+    later = sp.tan(m.zeta) + m.rho
+    specs = [
+        ir.FunctionSpec("a", "", [], [], ir._state_inputs(), [("x", first)]),
+        ir.FunctionSpec("b", "", [], [], ir._state_inputs(), [("y", later)]),
+        ir.FunctionSpec("ab", "", [], [], ir._state_inputs(), [("x", first), ("y", later)],
+                        fuse=("a", "b"), merge=True),
+    ]
+    return specs if specs_only else ir.build_ir("t", specs)["functions"][2]
+
+
+def test_the_tangent_is_merged_only_where_its_sine_and_cosine_are_computed():
+    # A first part computing sin(zeta) and 1/cos(zeta): the later tan(zeta) is
+    # their product (one merge, re-proved by P8).
+    with_both = _tan_fusion(m.k3 * sp.sin(m.zeta) + sp.sin(m.zeta) / sp.cos(m.zeta))
     assert "tan" not in with_both["op_counts"]
     assert [mg["proof"] for mg in with_both["merges"]] == [ir.TAN_AS_QUOTIENT]
-    sine_only = fused(m.k3 * sp.sin(m.zeta) + sp.sin(m.zeta) / (1 + m.rho))
+    # A first part without the cosine: the tangent of the later part stays.
+    sine_only = _tan_fusion(m.k3 * sp.sin(m.zeta) + sp.sin(m.zeta) / (1 + m.rho))
     assert sine_only["op_counts"]["tan"] == 1 and sine_only["merges"] == []
 
 
-def test_p8_fails_on_a_tampered_tangent_merge(ir_text):
+def test_p8_fails_on_a_tampered_tangent_merge():
     # Companion: the tangent "computed as" a binding that is not sin/cos of zeta
-    # (the law's 1/cos(zeta)) fails P8, and only that check does.
-    doc = json.loads(ir_text)
-    f = next(f for f in doc["functions"] if f["name"] == "law_and_filter_terms")
-    body = dict(f["body"])
+    # (1/cos(zeta)) fails P8, and only that check does.
+    specs = _tan_fusion(m.k3 * sp.sin(m.zeta) + sp.sin(m.zeta) / sp.cos(m.zeta), specs_only=True)
+    doc = json.loads(ir.dumps(ir.build_ir("t", specs)))
+    assert ir.p8_ir_matches(json.dumps(doc), specs).ok
+    f = doc["functions"][2]
     k = next(i for i, mg in enumerate(f["merges"]) if mg["proof"] == ir.TAN_AS_QUOTIENT)
-    recip = next(n for n, e in f["body"] if e[0] == "div" and e[1] == ["num", "1"] and body.get(e[2], [None])[0] == "cos")
-    f["merges"][k]["by"] = recip
-    res = ir.p8_ir_matches(json.dumps(doc))
-    failed = [c["what"] for c in res.checks if c["status"] != "proved"]
-    assert not res.ok and len(failed) == 1 and "tan(zeta)" in failed[0]
+    others = [n for n, _ in f["body"] if n != f["merges"][k]["by"]]
+    assert others  # sin(zeta), cos(zeta)
+    for wrong in others:
+        f["merges"][k]["by"] = wrong
+        res = ir.p8_ir_matches(json.dumps(doc), specs)
+        failed = [c["what"] for c in res.checks if c["status"] != "proved"]
+        assert not res.ok and len(failed) == 1 and "tan(zeta)" in failed[0], wrong
