@@ -816,12 +816,22 @@ impl ScaledQp {
     /// within the solver tolerance of it in objective, which on near-LP
     /// instances (nominal inputs ~1e11 near the singular set, where one input's
     /// linear cost is 1e-9 of the others') is a visible distance along a flat
-    /// edge. `None` if no round passes.
+    /// edge. A degenerate guess (more than four active rows, or dependent
+    /// ones, as at a vertex where more rows meet than there are variables) is
+    /// first cut to its largest subset with a regular KKT system; the rows
+    /// left out must then hold at the answer like any inactive row. `None` if
+    /// no round passes.
     #[must_use]
     pub fn polish(&self, guess: &[bool; N_CON]) -> Option<[f64; 4]> {
         let mut active = *guess;
         for _ in 0..POLISH_ROUNDS {
-            let (x, lambda) = self.solve_equality(&active)?;
+            let (x, lambda) = match self.solve_equality(&active) {
+                Some(sol) => sol,
+                None => {
+                    active = self.regular_subset(&active)?;
+                    continue;
+                }
+            };
             // Most violated inactive row (relative to its magnitude).
             let mut worst_row = None;
             let mut worst_viol = 0.0;
@@ -849,8 +859,43 @@ impl ScaledQp {
             }
             match (worst_row, worst_dual) {
                 (None, None) => return x.iter().all(|v| v.is_finite()).then_some(x),
-                (Some(i), _) => active[i] = true,
+                (Some(i), dual) => {
+                    active[i] = true;
+                    // A row that makes the set dependent (a degenerate vertex)
+                    // comes in with the most negative multiplier going out,
+                    // or the rounds would cycle between the two sets.
+                    if let Some(j) = dual {
+                        if self.solve_equality(&active).is_none() {
+                            active[j] = false;
+                        }
+                    }
+                }
                 (None, Some(j)) => active[j] = false,
+            }
+        }
+        None
+    }
+
+    /// The largest subset of the `active` rows (at most four; among subsets
+    /// of one size the first by bit mask over the rows) whose
+    /// equality-constrained KKT system is regular. The empty set always is
+    /// (`P` is a positive diagonal), so `None` only if `P` is not.
+    fn regular_subset(&self, active: &[bool; N_CON]) -> Option<[bool; N_CON]> {
+        let rows: Vec<usize> = (0..N_CON).filter(|&i| active[i]).collect();
+        let n = rows.len();
+        for size in (0..=n.min(4)).rev() {
+            // Subsets of `size` rows as bit masks over `rows`, in increasing order.
+            for mask in 0u32..(1 << n) {
+                if mask.count_ones() as usize != size {
+                    continue;
+                }
+                let mut sub = [false; N_CON];
+                for (k, &r) in rows.iter().enumerate() {
+                    sub[r] = mask & (1 << k) != 0;
+                }
+                if self.solve_equality(&sub).is_some() {
+                    return Some(sub);
+                }
             }
         }
         None

@@ -131,14 +131,20 @@ fn polish_finds_the_optimum_from_any_guess() {
 }
 
 #[test]
-fn polish_refuses_what_it_cannot_certify() {
-    // More than four active rows: no exact solve.
-    assert_eq!(
-        toy_qp(0.0).polish(&[true, false, true, false, true, false, true, true]),
-        None
-    );
-    // Infeasible (0 <= -1): no point passes the KKT test.
+fn polish_cuts_a_degenerate_guess_and_refuses_what_it_cannot_certify() {
+    // Five active rows, one of them the zero row 0 <= 0 (dependent): cut to a
+    // regular subset of four, then corrected to the optimum; the row left out
+    // holds there.
+    let x = toy_qp(0.0)
+        .polish(&[true, false, true, false, true, false, true, true])
+        .expect("polish from a degenerate guess");
+    let exact = [1.0, 0.0, 0.0, 0.0];
+    for i in 0..4 {
+        assert!((x[i] - exact[i]).abs() <= 1e-15, "{x:?}");
+    }
+    // Infeasible (0 <= -1): no point passes the KKT test, whatever the guess.
     assert_eq!(toy_qp(-1.0).polish(&[false; 8]), None);
+    assert_eq!(toy_qp(-1.0).polish(&[true; 8]), None);
 }
 
 #[test]
@@ -171,4 +177,79 @@ fn range_rate_caps_the_speed_near_the_target() {
             .map(|c| c.range_rate()),
         Err(ConfigError::RangeRate(f64::INFINITY))
     );
+}
+
+/// Two QPs of the oracle run (tests/oracle.rs) at degenerate vertices: the
+/// interior-point guess, corrected by adding the violated hard row, became a
+/// dependent set, and the polish used to cycle and give up. Now the row with
+/// the most negative multiplier leaves as the dependent row comes in; the
+/// answer is the unique optimum, the same from the empty guess.
+#[test]
+fn polish_leaves_a_degenerate_vertex_instead_of_cycling() {
+    let cases = [
+        nh3d_saturate::ScaledQp {
+            p: [0.01, 0.01, 0.01, 1.0],
+            q: [
+                0.00047490186749760355,
+                0.0029439227039526994,
+                0.011653186669349353,
+                0.0,
+            ],
+            g: [
+                -0.9999999969778149,
+                2.920961689275249e-9,
+                9.991427592902906e-11,
+            ],
+            h: [
+                1.0,
+                -0.0,
+                1.0,
+                1.0,
+                1.0131028939362543,
+                1.0131028939362543,
+                -3.2096583003901976e-5,
+                -8.024145750975493e-5,
+            ],
+        },
+        nh3d_saturate::ScaledQp {
+            p: [0.01, 0.01, 0.01, 1.0],
+            q: [
+                0.02604010670371258,
+                0.009654287682453728,
+                -0.0012622811305751601,
+                0.0,
+            ],
+            g: [
+                -0.999999999833968,
+                -1.631557630716316e-10,
+                2.6010147541098844e-12,
+            ],
+            h: [
+                1.0,
+                -0.0,
+                1.0,
+                1.0,
+                1.1057837005491382,
+                1.1057837005491382,
+                -7.2140696404089594e-6,
+                -1.8035174101022396e-5,
+            ],
+        },
+    ];
+    let guesses = [
+        [false, true, false, false, false, true, false, true],
+        [false, true, false, false, false, false, false, true],
+    ];
+    for (qp, guess) in cases.iter().zip(guesses) {
+        let x = qp.polish(&guess).expect("polish at a degenerate vertex");
+        let y = qp.polish(&[false; 8]).expect("polish from the empty guess");
+        for i in 0..4 {
+            assert!((x[i] - y[i]).abs() <= 1e-12, "{x:?} vs {y:?}");
+        }
+        for i in 0..8 {
+            let r = qp.row(i);
+            let gx: f64 = (0..4).map(|l| r[l] * x[l]).sum();
+            assert!(gx <= qp.h[i] + 1e-12, "row {i}: {gx} > {}", qp.h[i]);
+        }
+    }
 }
