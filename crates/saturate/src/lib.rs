@@ -1104,6 +1104,17 @@ impl SafetyFilter {
         self.last
     }
 
+    /// Run Clarabel again on the QP it solved last (its data are still
+    /// loaded; no update, no polish) and return the status and iterations.
+    /// A diagnostic for benchmarks: the solver's own share of a QP step
+    /// (`qp_bench`). Clarabel does not warm-start, so this is a full solve.
+    /// Counted in [`SafetyFilter::qp_solves`].
+    pub fn resolve_last_qp(&mut self) -> (SolverStatus, u32) {
+        self.solves += 1;
+        self.solver.solve();
+        (self.solver.solution.status, self.solver.solution.iterations)
+    }
+
     /// How many times Clarabel's `solve` has been called by this filter.
     #[must_use]
     pub fn qp_solves(&self) -> u64 {

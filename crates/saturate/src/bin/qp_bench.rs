@@ -87,6 +87,7 @@ fn main() {
     // machine hits all of them alike; each figure is the median over rounds
     // of the per-round median.
     let mut r_qp = Vec::new();
+    let mut r_clarabel = Vec::new();
     let mut r_qp_cert = Vec::new();
     let mut r_pass = Vec::new();
     let mut r_nominal = Vec::new();
@@ -127,6 +128,16 @@ fn main() {
             b.push(per_call(t0, 1));
         }
         r_qp.push(median(a));
+        // Clarabel alone on the same QPs: load a state's data with one filter
+        // step, then time a bare re-solve of it (no update, no polish, no law).
+        let mut c = Vec::new();
+        for s in &qp_states {
+            black_box(f.filter(black_box(s), &g).ok());
+            let t0 = Instant::now();
+            black_box(f.resolve_last_qp());
+            c.push(per_call(t0, 1));
+        }
+        r_clarabel.push(median(c));
         r_qp_cert.push(median(b));
         let (mut p, mut n, mut t, mut u) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (s, un) in pass.iter().zip(&noms) {
@@ -181,6 +192,11 @@ fn main() {
         pass.len()
     );
     println!("median QP-path step (law + row + V + Clarabel + polish, reused): {qp_us:.2} us");
+    let clarabel_us = median(r_clarabel) * 1e6;
+    println!(
+        "median Clarabel solve alone on the same QPs (data loaded, reused solver): {clarabel_us:.2} us; step / solve: {:.3}",
+        qp_us / clarabel_us
+    );
     println!(
         "median step of the certified configuration on the same states (hold check included): {:.2} us",
         median(r_qp_cert) * 1e6
