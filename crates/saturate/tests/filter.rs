@@ -253,3 +253,25 @@ fn polish_leaves_a_degenerate_vertex_instead_of_cycling() {
         }
     }
 }
+
+/// `resolve_last_qp` (the benchmark's Clarabel-alone figure) solves the QP
+/// the last step loaded: the same status, the same iteration count, one more
+/// solve counted.
+#[test]
+fn resolve_last_qp_repeats_the_last_solve() {
+    let mut f = SafetyFilter::new(Bounds::DEFAULT, FilterConfig::DEFAULT).unwrap();
+    let s = Spherical {
+        rho: 1.0,
+        delta: 0.3,
+        gamma: -0.2,
+        zeta: 1.47,
+        theta: 0.1,
+    };
+    let out = f.filter(&s, &Gains::PAPER).unwrap();
+    let Path::Qp(status) = out.path else {
+        panic!("expected the QP path, got {:?}", out.path)
+    };
+    let (n, it) = (f.qp_solves(), f.last_qp().iterations);
+    assert_eq!(f.resolve_last_qp(), (status, it));
+    assert_eq!(f.qp_solves(), n + 1);
+}
