@@ -661,8 +661,6 @@ class _Dag:
 # of it: that would swap two correctly rounded libm values for a longer
 # computation, accurate only to an absolute eps).
 MERGE_CALLS = ("atan", "sqrt", "sin", "cos", "tan")
-# The proof of a tangent replaced by sin(x) (1/cos(x)) (step 1b of `proved_merges`).
-TAN_AS_QUOTIENT = "tan as sin over cos"
 MERGE_ALGEBRAIC = ("add", "mul", "neg", "div", "powi")
 _FINGERPRINT_DPS = 50
 _FINGERPRINT_POINTS = 3
@@ -734,15 +732,7 @@ def prove_merge(op_kept: str, kept, op_replaced: str, replaced) -> tuple[bool, s
     proved equal. The proof is the atom reduction of `atoms.identity` (zero
     remainder, for all positive gains); anything it cannot prove is refused.
     Returns (proved, "equal arguments" | "equal values" | the reason)."""
-    if op_replaced == "tan" and op_kept in MERGE_ALGEBRAIC:
-        # `kept` is a value, `replaced` the tangent's argument; `kept` may
-        # call nothing but the sine and the cosine of that argument.
-        how = TAN_AS_QUOTIENT
-        allowed = {sp.sin(replaced), sp.cos(replaced)}
-        if not kept.atoms(sp.Function) <= allowed or not kept.atoms(sp.Function):
-            return False, how
-        replaced = sp.tan(replaced)
-    elif op_kept in MERGE_CALLS or op_replaced in MERGE_CALLS:
+    if op_kept in MERGE_CALLS or op_replaced in MERGE_CALLS:
         if op_kept != op_replaced:
             return False, "a library call and another operation"
         how = "equal arguments"
@@ -799,29 +789,6 @@ def proved_merges(dag: _Dag, part_outputs: list[list[int]], inputs: dict) -> lis
                     rep[b] = Merge(b, a, part_of(b), "equal arguments")
                     break
 
-    # 1b. tan(x) as sin(x) (1/cos(x)): a tangent whose argument's sine and
-    # cosine the fused function computes anyway (the first part's calls, or
-    # calls kept for a merge above) is replaced by an earlier node of proved
-    # equal value that needs only those two calls. The quotient of two
-    # correctly rounded values is accurate to a few ulps relative, like the
-    # library tangent, so this is not the half-angle case refused below.
-    protected_calls = {i for i in protected if nodes[i][0] in MERGE_CALLS}
-    for b in todo:
-        if nodes[b][0] != "tan" or b in rep:
-            continue
-        arg = nodes[b][1]
-        trig = {i for i in protected_calls if nodes[i][0] in ("sin", "cos") and nodes[i][1] == arg}
-        if len(trig) != 2:
-            continue
-        for a in range(b):
-            if nodes[a][0] not in MERGE_ALGEBRAIC or a in rep or not same_value(a, b):
-                continue
-            if not _calls_in(dag, a) <= trig:
-                continue
-            if prove_merge(nodes[a][0], syms[a], "tan", syms[arg]) == (True, TAN_AS_QUOTIENT):
-                rep[b] = Merge(b, a, part_of(b), TAN_AS_QUOTIENT)
-                break
-
     calls_memo: dict[int, frozenset] = {}
 
     def calls(i: int) -> frozenset:
@@ -863,7 +830,7 @@ def proved_merges(dag: _Dag, part_outputs: list[list[int]], inputs: dict) -> lis
     # longer make in their own form), and the algebraic merges that are used
     # (reached from the outputs without passing through another replaced
     # node; a replaced node's operands are not needed there any more).
-    used = [mg for mg in rep.values() if mg.proof in ("equal arguments", TAN_AS_QUOTIENT)]
+    used = [mg for mg in rep.values() if mg.proof == "equal arguments"]
     seen = set()
     stack = [o for outs in part_outputs for o in outs]
     while stack:
@@ -878,11 +845,6 @@ def proved_merges(dag: _Dag, part_outputs: list[list[int]], inputs: dict) -> lis
             continue
         stack.extend(dag.children(nodes[i]))
     return sorted(used, key=lambda mg: (mg.proof, mg.replaced))
-
-
-def _calls_in(dag: _Dag, root: int) -> frozenset:
-    """The library-call nodes below (and at) `root`."""
-    return frozenset(i for i in _reach(dag, [root]) if dag.nodes[i][0] in MERGE_CALLS)
 
 
 def _reach(dag: _Dag, roots: list[int]) -> set[int]:
@@ -1004,9 +966,6 @@ def check_merges(fn: dict, by_name: dict, inputs: dict) -> list[dict]:
             kept_ir, replaced_ir = fused_body[mg["by"]], mg["replaced"]
             if kept_ir[0] in MERGE_CALLS and replaced_ir[0] in MERGE_CALLS:
                 kept, replaced = from_ir(kept_ir[1], fused_env), from_ir(replaced_ir[1], part_env)
-            elif replaced_ir[0] == "tan":
-                # tan as sin over cos: the kept value against the tangent's argument.
-                kept, replaced = fused_env[mg["by"]], from_ir(replaced_ir[1], part_env)
             else:
                 kept, replaced = fused_env[mg["by"]], from_ir(replaced_ir, part_env)
             ok, how = prove_merge(kept_ir[0], kept, replaced_ir[0], replaced)

@@ -265,20 +265,6 @@ def test_the_merge_check_refuses_unequal_arguments():
     # never replaced by the algebraic value of something else, nor cos by sin.
     assert ir.prove_merge("sin", m.zeta, "cos", m.zeta)[0] is False
     assert ir.prove_merge("mul", sp.tan(m.zeta), "tan", m.zeta)[0] is False
-    # tan(zeta) as sin(zeta) (1/cos(zeta)) (step 1b of proved_merges): only a
-    # value calling nothing but the sine and cosine of the same argument.
-    sz, cz = sp.sin(m.zeta), sp.cos(m.zeta)
-    assert ir.prove_merge("mul", sz * (1 / cz), "tan", m.zeta) == (True, ir.TAN_AS_QUOTIENT)
-    for kept, arg in [
-        (cz * (1 / sz), m.zeta),  # cot
-        (sz * (1 / sp.cos(2 * m.zeta)), m.zeta),  # another cosine
-        (sz / cz, 2 * m.zeta),  # another argument
-        (-sz / cz, m.zeta),  # a sign
-        (sp.tan(m.zeta) * 1, m.zeta),  # a tangent is not a quotient
-        (sz / cz + sp.atan(m.zeta) / 10**20, m.zeta),  # equal to 1e-20, calls atan
-    ]:
-        ok, how = ir.prove_merge("mul", kept, "tan", arg)
-        assert not ok and how == ir.TAN_AS_QUOTIENT, kept
     # Algebraic values: proved or refused the same way.
     assert ir.prove_merge("div", 1 / N**2, "div", 1 / (1 + m.k2**2 * m.delta**2 * cz**2)) == (True, "equal values")
     assert ir.prove_merge("div", 1 / N**2, "div", 1 / (1 + m.k2**2 * m.delta * cz**2))[0] is False
@@ -355,43 +341,3 @@ def test_no_part_of_the_fused_functions_calls_the_tangent(by_name):
     for name, (parts, _, _) in FUSED.items():
         for f in [name, *parts]:
             assert "tan" not in by_name[f]["op_counts"], f
-
-
-def _tan_fusion(first, specs_only=False):
-    """A fused function whose second part calls tan(zeta) (merge rule 1b)."""
-    later = sp.tan(m.zeta) + m.rho
-    specs = [
-        ir.FunctionSpec("a", "", [], [], ir._state_inputs(), [("x", first)]),
-        ir.FunctionSpec("b", "", [], [], ir._state_inputs(), [("y", later)]),
-        ir.FunctionSpec("ab", "", [], [], ir._state_inputs(), [("x", first), ("y", later)],
-                        fuse=("a", "b"), merge=True),
-    ]
-    return specs if specs_only else ir.build_ir("t", specs)["functions"][2]
-
-
-def test_the_tangent_is_merged_only_where_its_sine_and_cosine_are_computed():
-    # A first part computing sin(zeta) and 1/cos(zeta): the later tan(zeta) is
-    # their product (one merge, re-proved by P8).
-    with_both = _tan_fusion(m.k3 * sp.sin(m.zeta) + sp.sin(m.zeta) / sp.cos(m.zeta))
-    assert "tan" not in with_both["op_counts"]
-    assert [mg["proof"] for mg in with_both["merges"]] == [ir.TAN_AS_QUOTIENT]
-    # A first part without the cosine: the tangent of the later part stays.
-    sine_only = _tan_fusion(m.k3 * sp.sin(m.zeta) + sp.sin(m.zeta) / (1 + m.rho))
-    assert sine_only["op_counts"]["tan"] == 1 and sine_only["merges"] == []
-
-
-def test_p8_fails_on_a_tampered_tangent_merge():
-    # Companion: the tangent "computed as" a binding that is not sin/cos of zeta
-    # (1/cos(zeta)) fails P8, and only that check does.
-    specs = _tan_fusion(m.k3 * sp.sin(m.zeta) + sp.sin(m.zeta) / sp.cos(m.zeta), specs_only=True)
-    doc = json.loads(ir.dumps(ir.build_ir("t", specs)))
-    assert ir.p8_ir_matches(json.dumps(doc), specs).ok
-    f = doc["functions"][2]
-    k = next(i for i, mg in enumerate(f["merges"]) if mg["proof"] == ir.TAN_AS_QUOTIENT)
-    others = [n for n, _ in f["body"] if n != f["merges"][k]["by"]]
-    assert others  # sin(zeta), cos(zeta)
-    for wrong in others:
-        f["merges"][k]["by"] = wrong
-        res = ir.p8_ir_matches(json.dumps(doc), specs)
-        failed = [c["what"] for c in res.checks if c["status"] != "proved"]
-        assert not res.ok and len(failed) == 1 and "tan(zeta)" in failed[0], wrong

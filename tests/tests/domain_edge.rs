@@ -8,12 +8,9 @@
 use core::f64::consts::FRAC_PI_2;
 
 fn documented(zeta: f64) -> bool {
-    zeta.abs() < FRAC_PI_2 && libm_cos(zeta) > nh3d_generated::COS_ZETA_MIN
-}
-
-// The libm cosine the generated check uses (std's may differ in the last bit).
-fn libm_cos(x: f64) -> f64 {
-    libm::cos(x)
+    // libm's cosine, the one the generated check uses (std's may differ in
+    // the last bit).
+    zeta.abs() < FRAC_PI_2 && libm::cos(zeta) > nh3d_generated::COS_ZETA_MIN
 }
 
 fn state(zeta: f64) -> nh3d_generated::Spherical {
