@@ -10,6 +10,7 @@ mod variant;
 pub use config::{CertifyError, Config, DEFAULT_CONTROL_RATE};
 /// Re-exported input box and filter configuration of nh3d-saturate.
 pub use nh3d_saturate::{Bounds, BoundsError, FilterConfig};
+pub use report::esc as html_escape;
 pub use report::{
     register_fonts, verdict, write_report, write_report_with_figures, write_report_with_sections,
     HtmlSection, LinkedFigure, FIGURE_FILES,

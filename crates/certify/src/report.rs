@@ -60,7 +60,10 @@ pub fn register_fonts() {
     });
 }
 
-fn esc(s: &str) -> String {
+/// `s` escaped for HTML text and attribute values (exported as
+/// `html_escape`, for callers that build an [`HtmlSection`]).
+#[must_use]
+pub fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")

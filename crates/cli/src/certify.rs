@@ -207,11 +207,26 @@ fn certify_into(
     let summary = run_variant(cfg, variant, &|done| bar.set_position(done as u64))
         .map_err(|e| CliError::Failure(e.to_string()))?;
     bar.finish_and_clear();
-    write_report_with_sections(&summary, Some(CERTIFICATE_JSON), out, extra, sections)
+    let bounded = (!matches!(variant, Variant::Nominal)).then(|| bounded_line(&summary));
+    // A bounded variant's own checks (inputs in the box, V never rising,
+    // paths) go into the report too, not only to stdout: the header's
+    // verdict covers the bound and barrier checks only.
+    let mut all = sections.to_vec();
+    if let Some(line) = &bounded {
+        let text = nh3d_certify::html_escape(line);
+        all.push(HtmlSection {
+            id: "bounded-checks".into(),
+            title: format!("Bounded-variant checks ({})", summary.variant.name),
+            html: format!(
+                "<p>Checked at every accepted integration step (sampled runs: the held input).</p>\n<pre>{text}</pre>\n"
+            ),
+        });
+    }
+    write_report_with_sections(&summary, Some(CERTIFICATE_JSON), out, extra, &all)
         .map_err(|e| CliError::Failure(e.to_string()))?;
     let clean = clean(&summary);
-    if !matches!(variant, Variant::Nominal) {
-        println!("nh3d certify: {}", bounded_line(&summary));
+    if let Some(line) = &bounded {
+        println!("nh3d certify: {line}");
     }
     println!(
         "nh3d certify: {} ({:.1} s, {} threads; K estimate {:.4}, max bound ratio {:.9})",

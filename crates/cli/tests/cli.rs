@@ -535,7 +535,13 @@ fn certify_saturated_small_run_no_violations() {
         so.contains("failures 0; converged (V <= 1e-6) 12/12"),
         "{so}"
     );
-    assert!(out.join("report.html").exists());
+    // The bounded checks are in the report, not only on stdout.
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("id=\"bounded-checks\""), "no bounded section");
+    assert!(
+        html.contains("input violations 0 trajectories / 0 steps"),
+        "bounded section lacks the input check"
+    );
     // Stricter than the monitor's tolerance (1e-5): V never rose at all.
     let sj: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
