@@ -1,12 +1,17 @@
 //! Offline licence check of the pinned dependency graph, an equivalent of
 //! `cargo deny check licenses`: `cargo metadata --format-version 1 --locked`
 //! lists every package of `Cargo.lock` (no network once the crates are
-//! fetched), and each package's SPDX `license` expression must be satisfied
-//! by [`ALLOWED`]: `A OR B` passes if either side does, `A AND B` if both,
-//! `A WITH E` if `A` is allowed and `E` is in [`ALLOWED_EXCEPTIONS`];
-//! parentheses group, and the legacy `A/B` spelling is read as `A OR B` (as
-//! cargo-deny does). A package without a `license` field fails, except the
-//! workspace's own members.
+//! fetched), and each package's SPDX `license` expression, parsed by the
+//! `spdx` crate (cargo-deny's own parser) in its crates.io-compatible lax mode
+//! (`A/B` read as `A OR B`, deprecated identifiers such as `GPL-3.0` known),
+//! must be satisfiable by [`ALLOWED`] licences and [`ALLOWED_EXCEPTIONS`]
+//! after `WITH`. `X+` ("or any later version") is accepted iff `X` is.
+//!
+//! A package that declares only `license-file` (a licence text, no SPDX
+//! expression) cannot be checked by machine and fails with the file named, as
+//! does a package with neither field. Workspace members must declare an
+//! expression too (they inherit `MIT OR Apache-2.0`, whose texts ship as
+//! `LICENSE-MIT` and `LICENSE-APACHE`).
 //!
 //! Advisory checks (`cargo deny check advisories`, `cargo audit`) need the
 //! RustSec advisory database, which cannot be fetched in this offline
@@ -18,7 +23,7 @@ use std::process::Command;
 
 use crate::Error;
 
-/// Licences accepted (SPDX identifiers).
+/// Licences accepted (SPDX identifiers; each is checked to be one in the tests).
 pub const ALLOWED: &[&str] = &[
     "MIT",
     "Apache-2.0",
@@ -38,154 +43,32 @@ pub const ALLOWED: &[&str] = &[
 /// Licence exceptions accepted after `WITH`.
 pub const ALLOWED_EXCEPTIONS: &[&str] = &["LLVM-exception"];
 
-#[derive(Clone, Debug, PartialEq, Eq)]
-enum Tok {
-    Id(String),
-    And,
-    Or,
-    With,
-    Open,
-    Close,
-}
-
-fn lex(s: &str) -> Result<Vec<Tok>, String> {
-    let mut out = Vec::new();
-    let mut cur = String::new();
-    let flush = |cur: &mut String, out: &mut Vec<Tok>| {
-        if !cur.is_empty() {
-            out.push(match cur.as_str() {
-                "AND" => Tok::And,
-                "OR" => Tok::Or,
-                "WITH" => Tok::With,
-                _ => Tok::Id(cur.clone()),
-            });
-            cur.clear();
-        }
+/// Whether one licence requirement (`id`, `id+`, `id WITH exception`) is
+/// accepted.
+fn requirement_allowed(req: &spdx::LicenseReq) -> bool {
+    let licence = match &req.license {
+        // `or_later` needs no extra test: a later version of an accepted
+        // licence is acceptable only through the base identifier itself.
+        spdx::LicenseItem::Spdx { id, .. } => ALLOWED.contains(&id.name),
+        // `LicenseRef-...` names a text outside the SPDX list: review by hand.
+        spdx::LicenseItem::Other(_) => false,
     };
-    for ch in s.chars() {
-        match ch {
-            '(' | ')' | '/' => {
-                flush(&mut cur, &mut out);
-                out.push(match ch {
-                    '(' => Tok::Open,
-                    ')' => Tok::Close,
-                    _ => Tok::Or,
-                });
-            }
-            c if c.is_whitespace() => flush(&mut cur, &mut out),
-            c if c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '+' | ':') => cur.push(c),
-            c => return Err(format!("unexpected character `{c}`")),
-        }
-    }
-    flush(&mut cur, &mut out);
-    Ok(out)
-}
-
-/// A parsed SPDX licence expression.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum Expr {
-    /// A licence identifier (a trailing `+` kept).
-    Licence(String),
-    /// `licence WITH exception`.
-    With(Box<Expr>, String),
-    /// Conjunction.
-    And(Box<Expr>, Box<Expr>),
-    /// Disjunction.
-    Or(Box<Expr>, Box<Expr>),
-}
-
-struct Parser {
-    toks: Vec<Tok>,
-    pos: usize,
-}
-
-impl Parser {
-    fn peek(&self) -> Option<&Tok> {
-        self.toks.get(self.pos)
-    }
-    fn next(&mut self) -> Option<Tok> {
-        let t = self.toks.get(self.pos).cloned();
-        self.pos += 1;
-        t
-    }
-    fn or(&mut self) -> Result<Expr, String> {
-        let mut e = self.and()?;
-        while self.peek() == Some(&Tok::Or) {
-            self.pos += 1;
-            e = Expr::Or(Box::new(e), Box::new(self.and()?));
-        }
-        Ok(e)
-    }
-    fn and(&mut self) -> Result<Expr, String> {
-        let mut e = self.with()?;
-        while self.peek() == Some(&Tok::And) {
-            self.pos += 1;
-            e = Expr::And(Box::new(e), Box::new(self.with()?));
-        }
-        Ok(e)
-    }
-    fn with(&mut self) -> Result<Expr, String> {
-        let e = self.atom()?;
-        if self.peek() == Some(&Tok::With) {
-            self.pos += 1;
-            return match self.next() {
-                Some(Tok::Id(x)) => Ok(Expr::With(Box::new(e), x)),
-                t => Err(format!("expected an exception after WITH, found {t:?}")),
-            };
-        }
-        Ok(e)
-    }
-    fn atom(&mut self) -> Result<Expr, String> {
-        match self.next() {
-            Some(Tok::Id(x)) => Ok(Expr::Licence(x)),
-            Some(Tok::Open) => {
-                let e = self.or()?;
-                match self.next() {
-                    Some(Tok::Close) => Ok(e),
-                    t => Err(format!("expected `)`, found {t:?}")),
-                }
-            }
-            t => Err(format!("expected a licence or `(`, found {t:?}")),
-        }
-    }
-}
-
-/// Parses an SPDX expression.
-///
-/// # Errors
-/// A message describing the syntax error.
-pub fn parse(s: &str) -> Result<Expr, String> {
-    let mut p = Parser {
-        toks: lex(s)?,
-        pos: 0,
+    let addition = match &req.addition {
+        None => true,
+        Some(spdx::AdditionItem::Spdx(e)) => ALLOWED_EXCEPTIONS.contains(&e.name),
+        Some(spdx::AdditionItem::Other(_)) => false,
     };
-    let e = p.or()?;
-    if p.pos != p.toks.len() {
-        return Err(format!("trailing input after position {}", p.pos));
-    }
-    Ok(e)
-}
-
-impl Expr {
-    /// Whether the expression is satisfiable with [`ALLOWED`] licences and
-    /// [`ALLOWED_EXCEPTIONS`].
-    pub fn allowed(&self) -> bool {
-        match self {
-            // `X+` ("X or any later version"): accepted iff X is.
-            Expr::Licence(id) => ALLOWED.contains(&id.strip_suffix('+').unwrap_or(id)),
-            Expr::With(e, x) => e.allowed() && ALLOWED_EXCEPTIONS.contains(&x.as_str()),
-            Expr::And(a, b) => a.allowed() && b.allowed(),
-            Expr::Or(a, b) => a.allowed() || b.allowed(),
-        }
-    }
+    licence && addition
 }
 
 /// Whether the SPDX expression `s` is acceptable.
 ///
 /// # Errors
-/// The parse error of a malformed expression.
+/// The parse error of a malformed expression (or of an identifier that is
+/// not on the SPDX list).
 pub fn expression_allowed(s: &str) -> Result<bool, String> {
-    parse(s).map(|e| e.allowed())
+    let expr = spdx::Expression::parse_mode(s, spdx::ParseMode::LAX).map_err(|e| e.to_string())?;
+    Ok(expr.evaluate(requirement_allowed))
 }
 
 /// A package that failed the check.
@@ -233,14 +116,25 @@ pub fn check_metadata(json: &str) -> Result<(usize, Vec<Offender>), Error> {
             p["version"].as_str().unwrap_or("?")
         );
         let member = p["id"].as_str().is_some_and(|id| members.contains(&id));
-        match p["license"].as_str() {
-            None if member => {}
-            None => offenders.push(Offender {
+        match (p["license"].as_str(), p["license_file"].as_str()) {
+            (None, Some(file)) => offenders.push(Offender {
                 package: name,
                 license: None,
-                reason: "a dependency must declare an SPDX licence".into(),
+                reason: format!(
+                    "licence given only as a file (`license-file = \"{file}\"`): \
+                     not machine-checkable, review it by hand"
+                ),
             }),
-            Some(l) => match expression_allowed(l) {
+            (None, None) => offenders.push(Offender {
+                package: name,
+                license: None,
+                reason: if member {
+                    "a workspace member must declare `license` (inherit the workspace's)".into()
+                } else {
+                    "a dependency must declare an SPDX licence".into()
+                },
+            }),
+            (Some(l), _) => match expression_allowed(l) {
                 Ok(true) => {}
                 Ok(false) => offenders.push(Offender {
                     package: name,
@@ -317,7 +211,7 @@ mod tests {
             "MIT AND GPL-3.0",
             "(MIT OR Apache-2.0) AND LGPL-2.1",
             "GPL-2.0 WITH Classpath-exception-2.0",
-            "Apache-2.0 WITH Some-other-exception",
+            "Apache-2.0 WITH Classpath-exception-2.0",
         ] {
             assert_eq!(expression_allowed(bad), Ok(false), "{bad}");
         }
@@ -328,31 +222,66 @@ mod tests {
             "MIT Apache-2.0",
             "MIT WITH",
             "MIT, Apache-2.0",
+            // Not on the SPDX exception list: refused, not silently ignored.
+            "Apache-2.0 WITH Some-other-exception",
         ] {
             assert!(expression_allowed(malformed).is_err(), "{malformed}");
         }
+        // Precedence: AND binds tighter than OR.
         assert_eq!(
-            parse("A OR B AND C").unwrap(),
-            Expr::Or(
-                Box::new(Expr::Licence("A".into())),
-                Box::new(Expr::And(
-                    Box::new(Expr::Licence("B".into())),
-                    Box::new(Expr::Licence("C".into()))
-                ))
-            )
+            expression_allowed("GPL-3.0 OR MIT AND Apache-2.0"),
+            Ok(true)
         );
+        assert_eq!(
+            expression_allowed("MIT OR Apache-2.0 AND GPL-3.0"),
+            Ok(true)
+        );
+        assert_eq!(
+            expression_allowed("(MIT OR Apache-2.0) AND GPL-3.0"),
+            Ok(false)
+        );
+        // `X+` follows `X`; an unknown identifier or a LicenseRef is not accepted.
+        assert_eq!(expression_allowed("MPL-2.0+"), Ok(true));
+        assert_eq!(expression_allowed("LGPL-2.1+"), Ok(false));
+        assert_eq!(expression_allowed("LicenseRef-Proprietary"), Ok(false));
+        assert!(expression_allowed("Not-A-Licence-1.0").is_err());
+    }
+
+    /// A typo in the allowlist would silently never match: every entry must
+    /// be an identifier on the SPDX list.
+    #[test]
+    fn allowlist_is_spdx() {
+        for id in ALLOWED {
+            assert!(
+                spdx::license_id(id).is_some(),
+                "{id} is not an SPDX licence id"
+            );
+        }
+        for id in ALLOWED_EXCEPTIONS {
+            assert!(
+                spdx::exception_id(id).is_some(),
+                "{id} is not an SPDX exception id"
+            );
+        }
+        assert!(spdx::license_id("MIT-but-typo").is_none());
     }
 
     #[test]
     fn metadata_offenders() {
-        let json = r#"{"workspace_members":["m 0.1.0"],"packages":[
-            {"id":"m 0.1.0","name":"m","version":"0.1.0","license":null},
+        let json = r#"{"workspace_members":["m 0.1.0","u 0.1.0"],"packages":[
+            {"id":"m 0.1.0","name":"m","version":"0.1.0","license":"MIT OR Apache-2.0"},
+            {"id":"u 0.1.0","name":"u","version":"0.1.0","license":null},
             {"id":"a 1.0.0","name":"a","version":"1.0.0","license":"MIT OR Apache-2.0"},
             {"id":"g 2.0.0","name":"g","version":"2.0.0","license":"GPL-3.0"},
+            {"id":"f 4.0.0","name":"f","version":"4.0.0","license":null,
+             "license_file":"LICENSE.txt"},
+            {"id":"b 5.0.0","name":"b","version":"5.0.0","license":"MIT",
+             "license_file":"LICENSE"},
             {"id":"n 3.0.0","name":"n","version":"3.0.0","license":null}]}"#;
         let (n, off) = check_metadata(json).unwrap();
-        assert_eq!(n, 4);
+        assert_eq!(n, 7);
         let names: Vec<&str> = off.iter().map(|o| o.package.as_str()).collect();
-        assert_eq!(names, ["g 2.0.0", "n 3.0.0"]);
+        assert_eq!(names, ["u 0.1.0", "g 2.0.0", "f 4.0.0", "n 3.0.0"]);
+        assert!(off[2].reason.contains("LICENSE.txt"), "{}", off[2].reason);
     }
 }
