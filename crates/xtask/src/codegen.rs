@@ -133,6 +133,11 @@ pub fn codegen(root: &Path, opts: CodegenOptions) -> Result<(), Error> {
         files.push((crate::cheader::HEADER_PATH.to_owned(), header));
     }
 
+    // Semver: an API change must come with a version bump, in both modes.
+    if let Some((_, listing)) = files.iter().find(|(r, _)| r == render::API_PATH) {
+        check_api_version(root, listing)?;
+    }
+
     let mut stale = Vec::new();
     for (rel, contents) in &files {
         match ensure_file_contents(root, rel, contents, opts.check)? {
@@ -163,6 +168,20 @@ pub fn codegen(root: &Path, opts: CodegenOptions) -> Result<(), Error> {
     } else {
         Err(Error::msg(stale.join("\n")))
     }
+}
+
+/// Compares the new public-API listing with the committed one
+/// ([`crate::api::check_version`]); no committed listing is the first one.
+fn check_api_version(root: &Path, new_listing: &str) -> Result<(), Error> {
+    let Ok(committed) = std::fs::read_to_string(root.join(render::API_PATH)) else {
+        return Ok(());
+    };
+    let bad = |what: &str, e: String| Error::msg(format!("{}: {what}: {e}", render::API_PATH));
+    let (old_v, old_api) =
+        crate::api::parse_listing(&committed).map_err(|e| bad("committed listing", e))?;
+    let (new_v, new_api) =
+        crate::api::parse_listing(new_listing).map_err(|e| bad("new listing", e))?;
+    crate::api::check_version((old_v, &old_api), (new_v, &new_api)).map_err(Error::msg)
 }
 
 fn rust_files_under(root: &Path, rel: &str) -> Result<Vec<String>, Error> {

@@ -6,16 +6,20 @@
 //! * [`ir`], [`printer`], [`render`]: the IR, the project's own Rust printer,
 //!   and the tera templates that render the generated crate;
 //! * [`codegen`]: `ensure_file_contents` and `cargo xtask codegen [--check]`;
+//! * [`api`]: the public-API listing of the generated crate and its semver rule;
 //! * [`cheader`]: the C header of `crates/ffi`, rendered by cbindgen;
 //! * [`test_cmd`]: `cargo xtask test`, the project's single test command;
+//! * [`licenses`], [`msrv`]: the licence and `rust-version` checks of the lock file;
 //! * [`interp`]: an f64 interpreter of the IR (same evaluation order as the
 //!   printed code).
 
+pub mod api;
 pub mod cheader;
 pub mod codegen;
 pub mod interp;
 pub mod ir;
 pub mod licenses;
+pub mod msrv;
 pub mod printer;
 pub mod python;
 pub mod render;

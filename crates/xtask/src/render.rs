@@ -19,6 +19,21 @@ use crate::Error;
 /// Path of the IR relative to the workspace root, as named in the banners.
 pub const IR_PATH: &str = "generated/ir.json";
 
+/// The version of `nh3d-generated`, its own (the crate is taken out of this
+/// workspace by its users). Semver on the listed public API
+/// (`generated/public-api.txt`) is enforced by [`crate::api::check_version`]:
+/// change the API, bump this.
+pub const GENERATED_VERSION: &str = "0.1.0";
+
+/// The `rust-version` of `nh3d-generated`: the lowest toolchain it needs,
+/// below the workspace's. `core::error::Error` (1.81) is the newest API it
+/// uses; clippy's `incompatible_msrv` lint (on under `-D warnings` in
+/// `cargo xtask test`) fails on anything newer, and `libm` needs 1.63.
+pub const GENERATED_RUST_VERSION: &str = "1.81";
+
+/// Path of the public-API listing of the generated crate.
+pub const API_PATH: &str = "generated/public-api.txt";
+
 const TEMPLATES: &[(&str, &str)] = &[
     (
         "Cargo.toml.tera",
@@ -414,6 +429,8 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
     ctx.insert("ir_sha256", &ir_sha);
     ctx.insert("sources_sha256", &ir.sources_sha256);
     ctx.insert("core", PRIMITIVES_CORE);
+    ctx.insert("crate_version", GENERATED_VERSION);
+    ctx.insert("crate_rust_version", GENERATED_RUST_VERSION);
 
     let plan: [(&'static str, &str, CommentStyle); 5] = [
         (
@@ -452,6 +469,33 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
         };
         files.push(GeneratedFile { path, contents });
     }
+    // The public-API listing, from the rendered sources.
+    let source = |p: &str| {
+        files
+            .iter()
+            .find(|f| f.path == p)
+            .map_or("", |f| f.contents.as_str())
+    };
+    let api = crate::api::public_api(&[
+        ("", source("generated/src/lib.rs")),
+        ("raw::", source("generated/src/raw.rs")),
+        ("primitives::", source("generated/src/primitives.rs")),
+    ])?;
+    let version = crate::api::Version::parse(GENERATED_VERSION).map_err(Error::msg)?;
+    files.push(GeneratedFile {
+        path: API_PATH,
+        contents: crate::api::listing(
+            &banner(
+                "(public API listing, crates/xtask/src/api.rs)",
+                &ir_sha,
+                &ir.sources_sha256,
+                CommentStyle::Toml,
+            ),
+            "nh3d-generated",
+            version,
+            &api,
+        ),
+    });
     Ok(files)
 }
 

@@ -42,6 +42,11 @@ pub const STEPS: &[Step] = &[
         run: step_codegen_check,
     },
     Step {
+        name:
+            "standalone generated crate: a copy of generated/ builds offline outside the workspace",
+        run: step_standalone_generated,
+    },
+    Step {
         name: "cargo test --workspace",
         run: step_cargo_test,
     },
@@ -58,6 +63,10 @@ pub const STEPS: &[Step] = &[
         run: step_fmt,
     },
     Step {
+        name: "cargo doc --workspace --no-deps, rustdoc warnings denied",
+        run: step_doc,
+    },
+    Step {
         name:
             "no-panic proof: probe binaries, profile nopanic (fat LTO): generated, reference, C ABI",
         run: step_no_panic,
@@ -65,6 +74,10 @@ pub const STEPS: &[Step] = &[
     Step {
         name: "licence check (cargo metadata, offline)",
         run: step_licenses,
+    },
+    Step {
+        name: "rust-version check (every member >= its locked dependencies)",
+        run: step_msrv,
     },
 ];
 
@@ -103,10 +116,17 @@ fn step_no_std(ctx: &TestCtx) -> Result<(), Error> {
 
 /// Run `cargo <args>` from `root` (the cargo that runs xtask, if known).
 pub fn cargo(root: &Path, args: &[&str]) -> Result<(), Error> {
+    cargo_with_env(root, args, &[])
+}
+
+/// [`cargo`] with extra environment variables for that call.
+pub fn cargo_with_env(root: &Path, args: &[&str], env: &[(&str, &str)]) -> Result<(), Error> {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    eprintln!("$ cargo {}", args.join(" "));
+    let shown: String = env.iter().map(|(k, v)| format!("{k}='{v}' ")).collect();
+    eprintln!("$ {shown}cargo {}", args.join(" "));
     let status = Command::new(&cargo)
         .args(args)
+        .envs(env.iter().copied())
         .current_dir(root)
         .status()
         .map_err(|e| Error::msg(format!("could not run cargo: {e}")))?;
@@ -256,10 +276,63 @@ fn step_fmt(ctx: &TestCtx) -> Result<(), Error> {
     cargo(&ctx.root, &["fmt", "--all", "--check"])
 }
 
+/// The API docs build without a warning (broken intra-doc links, bad code
+/// blocks): `RUSTDOCFLAGS=-D warnings` for this one cargo call.
+fn step_doc(ctx: &TestCtx) -> Result<(), Error> {
+    cargo_with_env(
+        &ctx.root,
+        &["doc", "--workspace", "--no-deps"],
+        &[("RUSTDOCFLAGS", "-D warnings")],
+    )
+}
+
 /// Offline equivalent of `cargo deny check licenses` on the pinned lock file
 /// ([`crate::licenses`]). Advisory checks (`cargo deny check advisories`,
 /// `cargo audit`) need the RustSec advisory database, which cannot be
 /// fetched in this offline environment, so they are not run.
 fn step_licenses(ctx: &TestCtx) -> Result<(), Error> {
     crate::licenses::check(&ctx.root)
+}
+
+/// Every member's `rust-version` is at least that of every locked dependency
+/// it pulls in ([`crate::msrv`]).
+fn step_msrv(ctx: &TestCtx) -> Result<(), Error> {
+    crate::msrv::check(&ctx.root)
+}
+
+/// Users take `generated/` out of this workspace: a copy in a temporary
+/// directory (no workspace above it) must build offline, from the crates
+/// cargo has already fetched, with and without the `std` feature.
+fn step_standalone_generated(ctx: &TestCtx) -> Result<(), Error> {
+    let tmp = crate::TempDir::new("nh3d-standalone")?;
+    let dest = tmp.path().join("nh3d-generated");
+    copy_dir(&ctx.root.join("generated"), &dest)?;
+    let target = tmp.path().join("target");
+    let target = target.to_string_lossy();
+    cargo(&dest, &["build", "--offline", "--target-dir", &target])?;
+    cargo(
+        &dest,
+        &[
+            "build",
+            "--offline",
+            "--no-default-features",
+            "--target-dir",
+            &target,
+        ],
+    )
+}
+
+/// Recursive copy of a directory of plain files.
+fn copy_dir(from: &Path, to: &Path) -> Result<(), Error> {
+    std::fs::create_dir_all(to)?;
+    for entry in std::fs::read_dir(from)? {
+        let entry = entry?;
+        let dest = to.join(entry.file_name());
+        if entry.file_type()?.is_dir() {
+            copy_dir(&entry.path(), &dest)?;
+        } else {
+            std::fs::copy(entry.path(), &dest)?;
+        }
+    }
+    Ok(())
 }

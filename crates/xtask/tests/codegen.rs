@@ -44,7 +44,8 @@ fn render_has_banner_signature_and_is_deterministic() {
             "generated/README.md",
             "generated/src/lib.rs",
             "generated/src/primitives.rs",
-            "generated/src/raw.rs"
+            "generated/src/raw.rs",
+            "generated/public-api.txt"
         ]
     );
     let sha = sha256_hex(ir.as_bytes());
@@ -68,7 +69,7 @@ fn render_has_banner_signature_and_is_deterministic() {
             f.path
         );
         assert!(
-            head.contains(".tera`"),
+            head.contains(".tera`") || f.path.ends_with("public-api.txt"),
             "{} lacks the template name",
             f.path
         );
@@ -109,6 +110,17 @@ fn render_has_banner_signature_and_is_deterministic() {
         .unwrap()
         .contents;
     assert!(readme.starts_with("<!--\n@generated"));
+    // Standalone manifest: nothing inherited from a workspace.
+    let manifest = &a
+        .iter()
+        .find(|f| f.path.ends_with("Cargo.toml"))
+        .unwrap()
+        .contents;
+    assert!(!manifest.contains("workspace = true"), "{manifest}");
+    assert!(manifest.contains(&format!(
+        "version = \"{}\"",
+        xtask::render::GENERATED_VERSION
+    )));
     assert!(readme.contains("### `raw::law`"));
 }
 
@@ -180,6 +192,31 @@ fn check_fails_when_the_ir_changed_but_the_crate_was_not_rerendered() {
                 "generated/{f} is not up to date, run `cargo xtask codegen`"
             )),
             "{f}: {e}"
+        );
+    }
+}
+
+/// Semver: when the committed public-API listing has an item the new
+/// rendering lacks (a removed or changed signature) and the version did not
+/// move, codegen refuses, in check and in write mode; with no change it passes.
+#[test]
+fn api_change_without_a_version_bump_is_refused() {
+    let dir = rendered_root();
+    let listing = dir.path().join("generated/public-api.txt");
+    let text = std::fs::read_to_string(&listing).unwrap();
+    assert!(codegen(dir.path(), skip_derive(true)).is_ok());
+    std::fs::write(
+        &listing,
+        format!("{text}fn law_removed_since (x : f64) -> f64\n"),
+    )
+    .unwrap();
+    for check in [true, false] {
+        let e = codegen(dir.path(), skip_derive(check))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("changed incompatibly") && e.contains("law_removed_since"),
+            "{e}"
         );
     }
 }

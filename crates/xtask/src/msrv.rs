@@ -1,0 +1,272 @@
+//! The `rust-version` check: every workspace member declares a
+//! `rust-version`, and it is at least the `rust-version` of every package it
+//! pulls in from `Cargo.lock` (normal, build and dev dependencies,
+//! transitively; dev dependencies count because `cargo test` is how the
+//! members are used here). A declared version below a locked dependency's is
+//! a promise cargo cannot keep: the build fails on that toolchain.
+//!
+//! Input is `cargo metadata --format-version 1 --locked` (offline once the
+//! crates are fetched), read with `serde_json`; `rust-version` values are
+//! `MAJOR.MINOR[.PATCH]` (cargo rejects anything else), compared as numbers.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt;
+use std::path::Path;
+use std::process::Command;
+
+use crate::Error;
+
+/// A `rust-version`: `MAJOR.MINOR.PATCH`, a missing patch read as 0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct RustVersion(pub u64, pub u64, pub u64);
+
+impl RustVersion {
+    /// Parses `1.89` or `1.89.0`.
+    ///
+    /// # Errors
+    /// A message naming the malformed text.
+    pub fn parse(s: &str) -> Result<RustVersion, String> {
+        let parts: Vec<&str> = s.split('.').collect();
+        if !(2..=3).contains(&parts.len()) {
+            return Err(format!("rust-version `{s}` is not MAJOR.MINOR[.PATCH]"));
+        }
+        let num = |p: &str| {
+            p.parse::<u64>()
+                .map_err(|_| format!("rust-version `{s}`: `{p}` is not a number"))
+        };
+        Ok(RustVersion(
+            num(parts[0])?,
+            num(parts[1])?,
+            parts.get(2).map_or(Ok(0), |p| num(p))?,
+        ))
+    }
+}
+
+impl fmt::Display for RustVersion {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}.{}.{}", self.0, self.1, self.2)
+    }
+}
+
+/// A workspace member whose `rust-version` is missing or too low.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Shortfall {
+    /// The member's name.
+    pub member: String,
+    /// Its declared `rust-version` (`None`: not declared).
+    pub declared: Option<RustVersion>,
+    /// The highest `rust-version` among the packages it depends on.
+    pub needed: RustVersion,
+    /// The dependency that needs it (`name version`).
+    pub because_of: String,
+}
+
+impl fmt::Display for Shortfall {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.declared {
+            Some(d) => write!(
+                f,
+                "{} declares rust-version {d}, but {} needs {}",
+                self.member, self.because_of, self.needed
+            ),
+            None => write!(
+                f,
+                "{} declares no rust-version ({} needs {}); inherit the workspace's",
+                self.member, self.because_of, self.needed
+            ),
+        }
+    }
+}
+
+/// Checks a `cargo metadata --format-version 1` document; returns the
+/// members checked and the shortfalls.
+///
+/// # Errors
+/// When the document does not have the expected shape or a `rust-version`
+/// is malformed.
+pub fn check_metadata(json: &str) -> Result<(usize, Vec<Shortfall>), Error> {
+    let v: serde_json::Value = serde_json::from_str(json)
+        .map_err(|e| Error::msg(format!("cargo metadata output is not JSON: {e}")))?;
+    let shape = |what: &str| Error::msg(format!("cargo metadata: no {what}"));
+    let members: BTreeSet<&str> = v["workspace_members"]
+        .as_array()
+        .ok_or_else(|| shape("workspace_members"))?
+        .iter()
+        .filter_map(serde_json::Value::as_str)
+        .collect();
+    // id -> (name version, rust-version)
+    let mut packages: BTreeMap<&str, (String, Option<RustVersion>)> = BTreeMap::new();
+    for p in v["packages"].as_array().ok_or_else(|| shape("packages"))? {
+        let id = p["id"].as_str().ok_or_else(|| shape("package id"))?;
+        let name = format!(
+            "{} {}",
+            p["name"].as_str().unwrap_or("?"),
+            p["version"].as_str().unwrap_or("?")
+        );
+        let rv = match p["rust_version"].as_str() {
+            Some(s) => Some(RustVersion::parse(s).map_err(|e| Error::msg(format!("{name}: {e}")))?),
+            None => None,
+        };
+        packages.insert(id, (name, rv));
+    }
+    // id -> direct dependency ids (all kinds)
+    let mut edges: BTreeMap<&str, Vec<&str>> = BTreeMap::new();
+    for node in v["resolve"]["nodes"]
+        .as_array()
+        .ok_or_else(|| shape("resolve.nodes"))?
+    {
+        let id = node["id"].as_str().ok_or_else(|| shape("node id"))?;
+        let deps = node["deps"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter_map(|d| d["pkg"].as_str())
+            .collect();
+        edges.insert(id, deps);
+    }
+    let mut shortfalls = Vec::new();
+    for &member in &members {
+        let (name, declared) = packages
+            .get(member)
+            .cloned()
+            .ok_or_else(|| Error::msg(format!("cargo metadata: member {member} not listed")))?;
+        // Highest rust-version over the non-member packages reachable from it.
+        let mut seen = BTreeSet::new();
+        let mut stack = vec![member];
+        let mut needed: Option<(RustVersion, String)> = None;
+        while let Some(id) = stack.pop() {
+            for &dep in edges.get(id).map(Vec::as_slice).unwrap_or_default() {
+                if !seen.insert(dep) {
+                    continue;
+                }
+                stack.push(dep);
+                if members.contains(dep) {
+                    continue; // a member is checked on its own
+                }
+                if let Some((dep_name, Some(rv))) = packages.get(dep) {
+                    if needed.as_ref().is_none_or(|(n, _)| rv > n) {
+                        needed = Some((*rv, dep_name.clone()));
+                    }
+                }
+            }
+        }
+        let Some((needed, because_of)) = needed else {
+            if declared.is_none() {
+                shortfalls.push(Shortfall {
+                    member: name,
+                    declared,
+                    needed: RustVersion(0, 0, 0),
+                    because_of: "(nothing)".into(),
+                });
+            }
+            continue;
+        };
+        if declared.is_none_or(|d| d < needed) {
+            shortfalls.push(Shortfall {
+                member: name,
+                declared,
+                needed,
+                because_of,
+            });
+        }
+    }
+    Ok((members.len(), shortfalls))
+}
+
+/// Runs `cargo metadata --format-version 1 --locked` in `root` and checks
+/// every member.
+///
+/// # Errors
+/// When cargo fails or any member's `rust-version` is missing or too low.
+pub fn check(root: &Path) -> Result<(), Error> {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    eprintln!("$ cargo metadata --format-version 1 --locked");
+    let out = Command::new(&cargo)
+        .args(["metadata", "--format-version", "1", "--locked"])
+        .current_dir(root)
+        .output()
+        .map_err(|e| Error::msg(format!("could not run cargo metadata: {e}")))?;
+    if !out.status.success() {
+        return Err(Error::msg(format!(
+            "`cargo metadata --locked` failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        )));
+    }
+    let (n, shortfalls) = check_metadata(&String::from_utf8_lossy(&out.stdout))?;
+    if shortfalls.is_empty() {
+        eprintln!(
+            "rust-version check: {n} members, each at least what its locked dependencies need"
+        );
+        Ok(())
+    } else {
+        let list: Vec<String> = shortfalls.iter().map(ToString::to_string).collect();
+        Err(Error::msg(format!(
+            "rust-version check: {} of {n} members fall short:\n  {}",
+            shortfalls.len(),
+            list.join("\n  ")
+        )))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn versions() {
+        assert_eq!(RustVersion::parse("1.89"), Ok(RustVersion(1, 89, 0)));
+        assert_eq!(RustVersion::parse("1.88.1"), Ok(RustVersion(1, 88, 1)));
+        assert!(RustVersion::parse("1.89").unwrap() > RustVersion::parse("1.9").unwrap());
+        for bad in ["", "1", "1.x", "1.2.3.4", "v1.2"] {
+            assert!(RustVersion::parse(bad).is_err(), "{bad}");
+        }
+    }
+
+    /// A workspace of two members: `app` (depends on `lib` and `dep`) and
+    /// `lib` (depends on `leaf`); `dep` depends on `deep`.
+    fn metadata(app: &str, lib: Option<&str>, deep: &str) -> String {
+        let rv = |v: Option<&str>| v.map_or("null".to_string(), |v| format!("\"{v}\""));
+        format!(
+            r#"{{"workspace_members":["app","lib"],
+            "packages":[
+              {{"id":"app","name":"app","version":"0.1.0","rust_version":{app}}},
+              {{"id":"lib","name":"lib","version":"0.1.0","rust_version":{lib}}},
+              {{"id":"leaf","name":"leaf","version":"1.0.0","rust_version":"1.60"}},
+              {{"id":"dep","name":"dep","version":"2.0.0","rust_version":"1.80"}},
+              {{"id":"deep","name":"deep","version":"3.0.0","rust_version":{deep}}}],
+            "resolve":{{"nodes":[
+              {{"id":"app","deps":[{{"pkg":"lib"}},{{"pkg":"dep"}}]}},
+              {{"id":"lib","deps":[{{"pkg":"leaf"}}]}},
+              {{"id":"leaf","deps":[]}},
+              {{"id":"dep","deps":[{{"pkg":"deep"}}]}},
+              {{"id":"deep","deps":[]}}]}}}}"#,
+            app = rv(Some(app)),
+            lib = rv(lib),
+            deep = rv(Some(deep)),
+        )
+    }
+
+    #[test]
+    fn true_versions_pass() {
+        let (n, short) = check_metadata(&metadata("1.85", Some("1.60"), "1.85")).unwrap();
+        assert_eq!(n, 2);
+        assert!(short.is_empty(), "{short:?}");
+    }
+
+    /// The companion: a dependency that raises its requirement above the
+    /// member's promise is caught, naming the dependency; so is a member
+    /// without a rust-version.
+    #[test]
+    fn raised_dependency_requirement_fails() {
+        let (_, short) = check_metadata(&metadata("1.85", Some("1.60"), "1.89")).unwrap();
+        assert_eq!(short.len(), 1, "{short:?}");
+        assert_eq!(short[0].member, "app 0.1.0");
+        assert_eq!(short[0].needed, RustVersion(1, 89, 0));
+        assert_eq!(short[0].because_of, "deep 3.0.0");
+        let (_, short) = check_metadata(&metadata("1.85", None, "1.85")).unwrap();
+        assert_eq!(short.len(), 1, "{short:?}");
+        assert_eq!(short[0].member, "lib 0.1.0");
+        assert!(short[0].to_string().contains("declares no rust-version"));
+    }
+}
