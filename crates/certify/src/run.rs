@@ -748,7 +748,7 @@ pub fn run_sample_variant(
             Ok(o) => {
                 for &(t, y) in &o.checked {
                     let zz = [y[0], y[1], y[2], y[3], y[4], t];
-                    if envelope && n_out % ENVELOPE_DECIMATION == 0 {
+                    if envelope && n_out.is_multiple_of(ENVELOPE_DECIMATION) {
                         env_points.push((t, vratio(&zz)));
                     }
                     n_out += 1;
@@ -853,7 +853,7 @@ pub fn run_sample_variant(
                 let skip = usize::from(tau0 > 0.0);
                 for &(_tau, y) in sol.samples.iter().skip(skip) {
                     m.check(y[5], &theta_of(&y), &g, None);
-                    if envelope && n_out % ENVELOPE_DECIMATION == 0 {
+                    if envelope && n_out.is_multiple_of(ENVELOPE_DECIMATION) {
                         env_points.push((y[5], vratio(&y)));
                     }
                     n_out += 1;
