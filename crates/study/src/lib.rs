@@ -91,15 +91,15 @@ pub struct RunSpec {
     pub ic: usize,
     /// Control rate in Hz; `None` for the continuous reference.
     pub rate_hz: Option<f64>,
-    /// Standard deviation of the noise on the measured `x, y, z` [m].
+    /// Standard deviation of the noise on the measured `x, y, z` (m).
     pub sigma_pos: f64,
-    /// Standard deviation of the noise on the measured `psi, theta` [rad].
+    /// Standard deviation of the noise on the measured `psi, theta` (rad).
     pub sigma_ang: f64,
     /// Seed of the noise generator (ChaCha8).
     pub seed: u64,
     /// Input delay in control periods.
     pub delay: usize,
-    /// Simulated time [s].
+    /// Simulated time (s).
     pub t_end: f64,
 }
 
@@ -185,7 +185,7 @@ pub struct RunResult {
     pub trace: Vec<(f64, f64, f64)>,
 }
 
-/// Spacing of the stored traces [s].
+/// Spacing of the stored traces (s).
 pub const TRACE_DT: f64 = 0.02;
 
 /// The study's gains.
@@ -467,19 +467,19 @@ fn run_sampled(spec: &RunSpec, rate: f64, g: &gen::Gains) -> RunResult {
 /// Size of the study.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config {
-    /// Simulated time [s].
+    /// Simulated time (s).
     pub t_end: f64,
     /// Initial conditions (indices into [`PAPER_ICS`]).
     pub ics: Vec<usize>,
-    /// (a) control rates [Hz].
+    /// (a) control rates (Hz).
     pub zoh_rates: Vec<f64>,
-    /// (b) rate of the noise runs [Hz].
+    /// (b) rate of the noise runs (Hz).
     pub noise_rate: f64,
-    /// (b) `(sigma_pos [m], sigma_ang [rad])` levels.
+    /// (b) `(sigma_pos (m), sigma_ang (rad))` levels.
     pub noise_levels: Vec<(f64, f64)>,
     /// (b) seeds per level.
     pub seeds: Vec<u64>,
-    /// (c) rate of the delay runs [Hz].
+    /// (c) rate of the delay runs (Hz).
     pub delay_rate: f64,
     /// (c) delays in control periods.
     pub delays: Vec<usize>,
