@@ -60,6 +60,24 @@ fn full() -> Range {
     FULL
 }
 
+/// Deserializes `[f64; N]` from an array of exactly `N` numbers. serde's own
+/// array impl stops reading after `N` elements, so `[1, 2, 3]` for a range
+/// would be silently truncated (and a trailing `"x"` never type-checked).
+fn exact_array<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+    let v = Vec::<f64>::deserialize(d)?;
+    let n = v.len();
+    v.try_into().map_err(|_| {
+        serde::de::Error::invalid_length(n, &format!("an array of exactly {N} numbers").as_str())
+    })
+}
+
+/// [`exact_array`] for an optional key (absent: `None`, via `#[serde(default)]`).
+fn exact_array_opt<'de, D: Deserializer<'de>, const N: usize>(
+    d: D,
+) -> Result<Option<[f64; N]>, D::Error> {
+    exact_array(d).map(Some)
+}
+
 /// `[region]`: where the starts are drawn.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -88,21 +106,27 @@ pub struct SphericalBox {
     #[serde(default = "one")]
     pub weight: f64,
     /// Range `rho` (m, `lo > 0`), sampled log-uniformly.
+    #[serde(deserialize_with = "exact_array")]
     pub rho: Range,
     /// `delta` (rad). Default `[-pi, pi]`.
     #[serde(default = "full")]
+    #[serde(deserialize_with = "exact_array")]
     pub delta: Range,
     /// `gamma` (rad). Default `[-pi, pi]`.
     #[serde(default = "full")]
+    #[serde(deserialize_with = "exact_array")]
     pub gamma: Range,
     /// `zeta` (rad, inside `(-pi/2, pi/2)`).
     #[serde(default)]
+    #[serde(deserialize_with = "exact_array_opt")]
     pub zeta: Option<Range>,
     /// `tan zeta` (alternative to `zeta`).
     #[serde(default)]
+    #[serde(deserialize_with = "exact_array_opt")]
     pub tan_zeta: Option<Range>,
     /// `theta` (rad). Default `[-pi, pi]`.
     #[serde(default = "full")]
+    #[serde(deserialize_with = "exact_array")]
     pub theta: Range,
 }
 
@@ -116,16 +140,21 @@ pub struct CartesianBox {
     #[serde(default = "one")]
     pub weight: f64,
     /// `x` (m).
+    #[serde(deserialize_with = "exact_array")]
     pub x: Range,
     /// `y` (m).
+    #[serde(deserialize_with = "exact_array")]
     pub y: Range,
     /// `z` (m).
+    #[serde(deserialize_with = "exact_array")]
     pub z: Range,
     /// Yaw `psi` (rad). Default `[-pi, pi]`.
     #[serde(default = "full")]
+    #[serde(deserialize_with = "exact_array")]
     pub psi: Range,
     /// Pitch `theta` (rad). Default `[-pi, pi]`.
     #[serde(default = "full")]
+    #[serde(deserialize_with = "exact_array")]
     pub theta: Range,
 }
 
@@ -140,15 +169,19 @@ pub struct Shell {
     /// The values `T = |tan zeta0|` (each > 0).
     pub tan_zeta: Vec<f64>,
     /// Range `rho` (m, `lo > 0`), sampled log-uniformly.
+    #[serde(deserialize_with = "exact_array")]
     pub rho: Range,
     /// `delta` (rad). Default `[-pi, pi]`.
     #[serde(default = "full")]
+    #[serde(deserialize_with = "exact_array")]
     pub delta: Range,
     /// `gamma` (rad). Default `[-pi, pi]`.
     #[serde(default = "full")]
+    #[serde(deserialize_with = "exact_array")]
     pub gamma: Range,
     /// `theta` (rad). Default `[-pi, pi]`.
     #[serde(default = "full")]
+    #[serde(deserialize_with = "exact_array")]
     pub theta: Range,
 }
 
@@ -307,6 +340,7 @@ impl Default for SimSettings {
 pub struct SearchSettings {
     /// Smallest and largest rate `c` searched. Default `[1e-3, 10]`.
     #[serde(default = "c_range")]
+    #[serde(deserialize_with = "exact_array")]
     pub c: Range,
     /// Bisection steps on `log c` per gain shape (1 ..= 40). Default 10.
     #[serde(default = "bisections")]
@@ -330,7 +364,7 @@ impl Default for SearchSettings {
 }
 
 /// Kind of a candidate.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Kind {
     /// The law of Theorem 1, unbounded.
@@ -352,6 +386,7 @@ pub struct CandidateSpec {
     pub kind: Kind,
     /// Gains `[k1, k2, k3, k4, k5]` (each > 0). Default the paper's.
     #[serde(default)]
+    #[serde(deserialize_with = "exact_array_opt")]
     pub gains: Option<[f64; 5]>,
     /// Saturated only: soft decay rate `alpha` (>= 0). Default 0.1.
     #[serde(default)]
@@ -361,6 +396,7 @@ pub struct CandidateSpec {
     pub kappa: Option<f64>,
     /// Saturated only: input weights `H = [h_v, h_q, h_r]`. Default `[1, 1, 1]`.
     #[serde(default)]
+    #[serde(deserialize_with = "exact_array_opt")]
     pub h: Option<[f64; 3]>,
     /// Saturated only: `beta` of the hard row `-kappa min(d*, beta V)`.
     /// Default 0.5 (nh3d_certify::DEFAULT_HARD_BETA).
@@ -414,6 +450,10 @@ impl Candidate {
     }
 }
 
+/// Most `[[candidate]]` tables a configuration may have: each one is a full
+/// closed-loop evaluation of every start, so more is a mistake, not a study.
+pub const MAX_CANDIDATES: usize = 1000;
+
 /// 1-based line of byte `offset` in `text`.
 #[must_use]
 pub fn line_of(text: &str, offset: usize) -> usize {
@@ -424,28 +464,45 @@ pub fn line_of(text: &str, offset: usize) -> usize {
         + 1
 }
 
-/// Best-effort line of a key `key = ...` (first occurrence at the start
-/// of a line, after the table header `table` if given).
-fn line_of_key(text: &str, table: Option<&str>, key: &str) -> Option<usize> {
-    let mut in_table = table.is_none();
-    for (i, line) in text.lines().enumerate() {
-        let l = line.trim_start();
-        if let Some(t) = table {
-            if l.starts_with('[') {
-                let h = l.trim_matches(|c| c == '[' || c == ']' || c == ' ');
-                in_table = h == t || h.starts_with(&format!("{t}."));
-                continue;
-            }
+/// The 1-based line of the value at `path` in the file, from the parser's
+/// spans: `path` is a dotted key with array indices, as in the messages
+/// (`candidate[1].gains`, `region.spherical[0].zeta`, `requirements.eps`).
+/// If the path ends at a key the file does not set (a default), the line of
+/// the deepest part it does set. `None` only for a text that does not parse.
+fn line_of_path(text: &str, path: &str) -> Option<usize> {
+    use toml::de::{DeTable, DeValue};
+    let root = DeTable::parse(text).ok()?;
+    let mut span = root.span();
+    let mut here: Option<&DeValue<'_>>;
+    let mut table: Option<&DeTable<'_>> = Some(root.get_ref());
+    for part in path.split('.') {
+        let (key, indices) = match part.find('[') {
+            Some(b) => (&part[..b], &part[b..]),
+            None => (part, ""),
+        };
+        let Some(t) = table.take() else { break };
+        let Some((_, v)) = t.iter().find(|(k, _)| k.get_ref().as_ref() == key) else {
+            break;
+        };
+        span = v.span();
+        here = Some(v.get_ref());
+        for ix in indices
+            .split(|c| c == '[' || c == ']')
+            .filter(|x| !x.is_empty())
+        {
+            let (Ok(i), Some(DeValue::Array(a))) = (ix.parse::<usize>(), here) else {
+                break;
+            };
+            let Some(e) = a.get(i) else { break };
+            span = e.span();
+            here = Some(e.get_ref());
         }
-        if in_table {
-            if let Some(rest) = l.strip_prefix(key) {
-                if rest.trim_start().starts_with('=') {
-                    return Some(i + 1);
-                }
-            }
-        }
+        table = match here {
+            Some(DeValue::Table(t)) => Some(t),
+            _ => None,
+        };
     }
-    None
+    Some(line_of(text, span.start))
 }
 
 /// Parses a configuration (TOML text) and validates it.
@@ -463,9 +520,9 @@ pub fn parse(text: &str) -> Result<SelectConfig, SelectError> {
     Ok(cfg)
 }
 
-fn invalid(text: &str, table: Option<&str>, key: &str, message: String) -> SelectError {
+fn invalid(text: &str, key: &str, message: String) -> SelectError {
     SelectError::Invalid {
-        line: line_of_key(text, table, key.rsplit('.').next().unwrap_or(key)),
+        line: line_of_path(text, key),
         key: key.to_owned(),
         message,
     }
@@ -482,13 +539,11 @@ impl SelectConfig {
     /// [`SelectError::Invalid`] naming the key.
     pub fn validate(&self, text: &str) -> Result<(), SelectError> {
         self.bounds()
-            .map_err(|e| invalid(text, Some("limits"), "limits", format!("{e}")))?;
+            .map_err(|e| invalid(text, "limits", format!("{e}")))?;
         let r = &self.region;
-        let reg = Some("region");
         if r.samples == 0 || r.samples > 100_000 {
             return Err(invalid(
                 text,
-                reg,
                 "region.samples",
                 "must be in 1 ..= 100000".into(),
             ));
@@ -496,7 +551,6 @@ impl SelectConfig {
         if r.spherical.is_empty() && r.cartesian.is_empty() && r.shell.is_empty() {
             return Err(invalid(
                 text,
-                reg,
                 "region",
                 "needs at least one [[region.spherical]], [[region.cartesian]] or [[region.shell]]"
                     .into(),
@@ -508,7 +562,6 @@ impl SelectConfig {
             } else {
                 Err(invalid(
                     text,
-                    reg,
                     key,
                     format!("{rr:?} must be finite with lo <= hi"),
                 ))
@@ -518,12 +571,7 @@ impl SelectConfig {
             if w.is_finite() && w > 0.0 {
                 Ok(())
             } else {
-                Err(invalid(
-                    text,
-                    reg,
-                    key,
-                    format!("{w} must be finite and > 0"),
-                ))
+                Err(invalid(text, key, format!("{w} must be finite and > 0")))
             }
         };
         let rho = |key: &str, rr: Range| -> Result<(), SelectError> {
@@ -531,40 +579,40 @@ impl SelectConfig {
             if rr[0] > 0.0 {
                 Ok(())
             } else {
-                Err(invalid(text, reg, key, format!("{rr:?}: rho must be > 0")))
+                Err(invalid(text, key, format!("{rr:?}: rho must be > 0")))
             }
         };
-        for b in &r.spherical {
-            weight("region.spherical.weight", b.weight)?;
-            rho("region.spherical.rho", b.rho)?;
-            bad_range("region.spherical.delta", b.delta)?;
-            bad_range("region.spherical.gamma", b.gamma)?;
-            bad_range("region.spherical.theta", b.theta)?;
+        for (i, b) in r.spherical.iter().enumerate() {
+            let key = |k: &str| format!("region.spherical[{i}]{k}");
+            weight(&key(".weight"), b.weight)?;
+            rho(&key(".rho"), b.rho)?;
+            bad_range(&key(".delta"), b.delta)?;
+            bad_range(&key(".gamma"), b.gamma)?;
+            bad_range(&key(".theta"), b.theta)?;
             match (b.zeta, b.tan_zeta) {
                 (Some(z), None) => {
-                    bad_range("region.spherical.zeta", z)?;
+                    bad_range(&key(".zeta"), z)?;
                     if z[0] <= -PI / 2.0 || z[1] >= PI / 2.0 {
                         return Err(invalid(
                             text,
-                            reg,
-                            "region.spherical.zeta",
+                            &key(".zeta"),
                             format!("{z:?} must lie inside (-pi/2, pi/2)"),
                         ));
                     }
                 }
-                (None, Some(t)) => bad_range("region.spherical.tan_zeta", t)?,
+                (None, Some(t)) => bad_range(&key(".tan_zeta"), t)?,
                 _ => {
                     return Err(invalid(
                         text,
-                        reg,
-                        "region.spherical",
+                        &key(""),
                         "give exactly one of `zeta` and `tan_zeta`".into(),
                     ))
                 }
             }
         }
-        for b in &r.cartesian {
-            weight("region.cartesian.weight", b.weight)?;
+        for (i, b) in r.cartesian.iter().enumerate() {
+            let key = |k: &str| format!("region.cartesian[{i}]{k}");
+            weight(&key(".weight"), b.weight)?;
             for (k, rr) in [
                 ("x", b.x),
                 ("y", b.y),
@@ -572,38 +620,35 @@ impl SelectConfig {
                 ("psi", b.psi),
                 ("theta", b.theta),
             ] {
-                bad_range(&format!("region.cartesian.{k}"), rr)?;
+                bad_range(&key(&format!(".{k}")), rr)?;
             }
             if b.x[0] == 0.0 && b.x[1] == 0.0 && b.y[0] == 0.0 && b.y[1] == 0.0 {
                 return Err(invalid(
                     text,
-                    reg,
-                    "region.cartesian",
+                    &key(""),
                     "x = y = 0 is the singular vertical axis through the target".into(),
                 ));
             }
         }
-        for s in &r.shell {
-            weight("region.shell.weight", s.weight)?;
-            rho("region.shell.rho", s.rho)?;
-            bad_range("region.shell.delta", s.delta)?;
-            bad_range("region.shell.gamma", s.gamma)?;
-            bad_range("region.shell.theta", s.theta)?;
+        for (i, s) in r.shell.iter().enumerate() {
+            let key = |k: &str| format!("region.shell[{i}]{k}");
+            weight(&key(".weight"), s.weight)?;
+            rho(&key(".rho"), s.rho)?;
+            bad_range(&key(".delta"), s.delta)?;
+            bad_range(&key(".gamma"), s.gamma)?;
+            bad_range(&key(".theta"), s.theta)?;
             if s.tan_zeta.is_empty() || !s.tan_zeta.iter().all(|t| t.is_finite() && *t > 0.0) {
                 return Err(invalid(
                     text,
-                    reg,
-                    "region.shell.tan_zeta",
+                    &key(".tan_zeta"),
                     "needs at least one value, each finite and > 0".into(),
                 ));
             }
         }
         let q = &self.requirements;
-        let req = Some("requirements");
         if !(q.eps.is_finite() && q.eps > 0.0) {
             return Err(invalid(
                 text,
-                req,
                 "requirements.eps",
                 "must be finite and > 0".into(),
             ));
@@ -611,7 +656,6 @@ impl SelectConfig {
         if !(q.settle_time.is_finite() && q.settle_time > 0.0 && q.settle_time <= 1e5) {
             return Err(invalid(
                 text,
-                req,
                 "requirements.settle_time",
                 "must be finite, > 0 and <= 1e5".into(),
             ));
@@ -620,7 +664,6 @@ impl SelectConfig {
             if !(m.is_finite() && (0.0..PI / 2.0).contains(&m)) {
                 return Err(invalid(
                     text,
-                    req,
                     "requirements.min_singular_margin",
                     "must be in [0, pi/2) (radians)".into(),
                 ));
@@ -629,7 +672,6 @@ impl SelectConfig {
         if !(q.input_tol.is_finite() && q.input_tol >= 0.0) {
             return Err(invalid(
                 text,
-                req,
                 "requirements.input_tol",
                 "must be finite and >= 0".into(),
             ));
@@ -637,33 +679,24 @@ impl SelectConfig {
         if !(q.min_fraction > 0.0 && q.min_fraction <= 1.0) {
             return Err(invalid(
                 text,
-                req,
                 "requirements.min_fraction",
                 "must be in (0, 1]".into(),
             ));
         }
         let s = &self.sim;
-        let sim = Some("sim");
         if !(s.t_end_factor.is_finite() && s.t_end_factor >= 1.0) {
             return Err(invalid(
                 text,
-                sim,
                 "sim.t_end_factor",
                 "must be finite and >= 1".into(),
             ));
         }
         if !(1e-12..=1e-3).contains(&s.rtol) {
-            return Err(invalid(
-                text,
-                sim,
-                "sim.rtol",
-                "must be in [1e-12, 1e-3]".into(),
-            ));
+            return Err(invalid(text, "sim.rtol", "must be in [1e-12, 1e-3]".into()));
         }
         if s.max_steps < 100 {
             return Err(invalid(
                 text,
-                sim,
                 "sim.max_steps",
                 "must be at least 100".into(),
             ));
@@ -672,7 +705,6 @@ impl SelectConfig {
             if !(hz.is_finite() && (1e-3..=1e6).contains(&hz)) {
                 return Err(invalid(
                     text,
-                    sim,
                     "sim.control_rate",
                     format!("{hz} must be a finite rate in [1e-3, 1e6] Hz (or \"continuous\")"),
                 ));
@@ -680,8 +712,7 @@ impl SelectConfig {
             let periods = self.t_end() * hz;
             if periods > MAX_CONTROL_PERIODS {
                 return Err(invalid(
-                    text,
-                    sim,
+                text,
                     "sim.control_rate",
                     format!(
                         "{hz} Hz over the horizon {} s (settle_time * t_end_factor) is {periods:.3e} control periods per trajectory; at most {MAX_CONTROL_PERIODS:e}",
@@ -694,7 +725,6 @@ impl SelectConfig {
         if !(range_ok(se.c) && se.c[0] > 0.0) {
             return Err(invalid(
                 text,
-                Some("search"),
                 "search.c",
                 "must be finite with 0 < lo <= hi".into(),
             ));
@@ -702,7 +732,6 @@ impl SelectConfig {
         if !(1..=40).contains(&se.bisections) {
             return Err(invalid(
                 text,
-                Some("search"),
                 "search.bisections",
                 "must be in 1 ..= 40".into(),
             ));
@@ -710,9 +739,18 @@ impl SelectConfig {
         if self.candidate.is_empty() {
             return Err(invalid(
                 text,
-                None,
                 "candidate",
                 "at least one [[candidate]] is needed".into(),
+            ));
+        }
+        if self.candidate.len() > MAX_CANDIDATES {
+            return Err(invalid(
+                text,
+                &format!("candidate[{MAX_CANDIDATES}]"),
+                format!(
+                    "{} [[candidate]] tables; at most {MAX_CANDIDATES} (each runs every start of the region)",
+                    self.candidate.len()
+                ),
             ));
         }
         self.candidates(text).map(|_| ())
@@ -734,14 +772,16 @@ impl SelectConfig {
     pub fn candidates(&self, text: &str) -> Result<Vec<Candidate>, SelectError> {
         let bounds = self
             .bounds()
-            .map_err(|e| invalid(text, Some("limits"), "limits", format!("{e}")))?;
-        let cand = Some("candidate");
+            .map_err(|e| invalid(text, "limits", format!("{e}")))?;
         let mut out: Vec<Candidate> = Vec::new();
+        // Linear in the candidate count: names seen, and unnamed ones per kind.
+        let mut names = std::collections::HashSet::new();
+        let mut unnamed_of_kind = std::collections::HashMap::new();
         for (i, c) in self.candidate.iter().enumerate() {
             let key = |k: &str| format!("candidate[{i}].{k}");
             let g = c.gains.unwrap_or([0.6, 0.5, 0.25, 1.0, 0.5]);
             let gains = Gains::new(g[0], g[1], g[2], g[3], g[4])
-                .map_err(|e| invalid(text, cand, &key("gains"), e.to_string()))?;
+                .map_err(|e| invalid(text, &key("gains"), e.to_string()))?;
             let variant = match c.kind {
                 Kind::Saturated => {
                     let d = FilterConfig::DEFAULT;
@@ -753,9 +793,9 @@ impl SelectConfig {
                         d.max_iter(),
                     )
                     .and_then(|f| f.with_hard_beta(Some(c.hard_beta.unwrap_or(DEFAULT_HARD_BETA))))
-                    .map_err(|e| invalid(text, cand, &key("alpha"), e.to_string()))?
+                    .map_err(|e| invalid(text, &key("alpha"), e.to_string()))?
                     .with_range_rate(Some(c.range_rate.unwrap_or(DEFAULT_RANGE_RATE)))
-                    .map_err(|e| invalid(text, cand, &key("range_rate"), e.to_string()))?;
+                    .map_err(|e| invalid(text, &key("range_rate"), e.to_string()))?;
                     Variant::Saturated {
                         bounds,
                         config: cfg,
@@ -770,10 +810,7 @@ impl SelectConfig {
                         ("range_rate", c.range_rate.is_some()),
                     ] {
                         if set {
-                            return Err(invalid(
-                                text,
-                                cand,
-                                k,
+                            return Err(invalid(text, &key(k),
                                 format!(
                                     "`{}` applies only to kind = \"saturated\" (candidate {i} is {:?})",
                                     k, c.kind
@@ -790,29 +827,25 @@ impl SelectConfig {
             };
             let name = c.name.clone().unwrap_or_else(|| {
                 let base = variant.name();
-                let n = self.candidate[..i]
-                    .iter()
-                    .filter(|o| o.name.is_none() && o.kind == c.kind)
-                    .count();
-                if n == 0 {
+                let n = unnamed_of_kind.entry(c.kind).or_insert(0_usize);
+                *n += 1;
+                if *n == 1 {
                     base.to_owned()
                 } else {
-                    format!("{base}-{}", n + 1)
+                    format!("{base}-{n}")
                 }
             });
             if name.is_empty() || name.len() > 64 {
                 return Err(invalid(
                     text,
-                    cand,
-                    "name",
+                    &key("name"),
                     "must be 1 to 64 characters".into(),
                 ));
             }
-            if out.iter().any(|o| o.name == name) {
+            if !names.insert(name.clone()) {
                 return Err(invalid(
                     text,
-                    cand,
-                    "name",
+                    &key("name"),
                     format!("duplicate candidate name {name:?}"),
                 ));
             }

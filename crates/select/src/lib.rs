@@ -17,7 +17,7 @@ use rayon::prelude::*;
 pub use config::{
     line_of, parse, Candidate, CandidateSpec, CartesianBox, ControlRate, Kind, Limits, Range,
     Region, Requirements, SearchSettings, SelectConfig, Shell, SimSettings, SphericalBox,
-    MAX_CONTROL_PERIODS,
+    MAX_CANDIDATES, MAX_CONTROL_PERIODS,
 };
 pub use eval::{evaluate, excess, EvalSettings, Requirement, Trajectory};
 pub use report::{

@@ -327,3 +327,121 @@ fn invalid_control_rate_is_rejected_naming_the_key() {
         parse(&text).unwrap_or_else(|e| panic!("{value}: {e}"));
     }
 }
+
+/// The line of the `n`-th (0-based) line of `text` that starts with `prefix`.
+fn nth_line(text: &str, prefix: &str, n: usize) -> usize {
+    text.lines()
+        .enumerate()
+        .filter(|(_, l)| l.starts_with(prefix))
+        .nth(n)
+        .map(|(i, _)| i + 1)
+        .unwrap()
+}
+
+/// Issue 15 item 4: a bad value in the second of several tables of the same
+/// kind is reported at its own line (the parser's span), not at the first
+/// occurrence of the key.
+#[test]
+fn invalid_value_line_is_the_bad_ones_not_the_first_occurrence() {
+    let good = std::fs::read_to_string(example("park_auv.toml")).unwrap();
+    // The second candidate's gains.
+    let bad = good.replace(
+        "gains = [0.15, 0.5, 0.25, 0.25, 0.15]",
+        "gains = [0.15, 0.5, 0.25, 0.25, -1.0]",
+    );
+    match parse(&bad) {
+        Err(SelectError::Invalid {
+            line: Some(l), key, ..
+        }) => {
+            assert_eq!(key, "candidate[1].gains");
+            assert_eq!(l, nth_line(&bad, "gains", 1), "second candidate's line");
+        }
+        other => panic!("expected an invalid-value error, got {other:?}"),
+    }
+    // A second spherical block with a bad tan_zeta range.
+    let extra = "\n[[region.spherical]]\nrho = [1.0, 2.0]\ntan_zeta = [3.0, 1.0]\n";
+    let bad = good.replacen(
+        "[[region.cartesian]]",
+        &format!("{extra}\n[[region.cartesian]]"),
+        1,
+    );
+    match parse(&bad) {
+        Err(SelectError::Invalid {
+            line: Some(l), key, ..
+        }) => {
+            assert_eq!(key, "region.spherical[1].tan_zeta");
+            assert_eq!(l, nth_line(&bad, "tan_zeta", 1), "second block's line");
+        }
+        other => panic!("expected an invalid-value error, got {other:?}"),
+    }
+}
+
+/// Issue 15 item 4: arrays longer than their fixed size are refused (they
+/// used to be truncated, their extra elements never type-checked), with the
+/// line of the array.
+#[test]
+fn over_long_arrays_are_refused() {
+    let good = std::fs::read_to_string(example("park_auv.toml")).unwrap();
+    for (from, to) in [
+        (
+            "gains = [0.6, 0.5, 0.25, 1.0, 0.5]",
+            "gains = [1, 1, 1, 1, 1, 1]",
+        ),
+        ("tan_zeta = [-2.75, 2.75]", "tan_zeta = [-2.75, 2.75, 7.0]"),
+    ] {
+        assert!(good.contains(from), "{from}");
+        let bad = good.replace(from, to);
+        let want = bad.lines().position(|l| l == to).unwrap() + 1;
+        match parse(&bad) {
+            Err(SelectError::Config {
+                line: Some(l),
+                message,
+            }) => {
+                assert_eq!(l, want, "{to}: {message}");
+                assert!(message.contains("exactly"), "{to}: {message}");
+            }
+            other => panic!("{to}: expected a config error, got {other:?}"),
+        }
+    }
+    // The region's rho with trailing garbage, as in the issue.
+    let bad = good.replacen(
+        "rho = [",
+        "rho = [100.0, 200.0, -7.0, nan, \"x\"]\nold_rho = [",
+        1,
+    );
+    assert!(
+        matches!(parse(&bad), Err(SelectError::Config { .. })),
+        "{bad}"
+    );
+    // The exact size still parses.
+    assert!(parse(&good).is_ok());
+}
+
+/// Issue 15 item 4: the candidate count is bounded with a clear error (the
+/// duplicate-name check used to be quadratic: 300k candidates ran past 120 s).
+#[test]
+fn candidate_count_is_bounded() {
+    let good = std::fs::read_to_string(example("park_auv.toml")).unwrap();
+    let mut many = good.clone();
+    for i in 0..nh3d_select::MAX_CANDIDATES {
+        many.push_str(&format!(
+            "\n[[candidate]]\nname = \"n{i}\"\nkind = \"nominal\"\n"
+        ));
+    }
+    match parse(&many) {
+        Err(e @ SelectError::Invalid { .. }) => {
+            let m = e.to_string();
+            assert!(m.contains("at most 1000"), "{m}");
+        }
+        other => panic!("expected the candidate bound, got {other:?}"),
+    }
+    // Duplicate names are still caught, naming the candidate.
+    let dup = format!("{good}\n[[candidate]]\nname = \"clipped\"\nkind = \"clipped\"\n");
+    match parse(&dup) {
+        Err(SelectError::Invalid { key, message, .. }) => {
+            assert_eq!(key, "candidate[5].name", "{message}");
+            assert!(message.contains("duplicate"), "{message}");
+        }
+        other => panic!("expected a duplicate-name error, got {other:?}"),
+    }
+}
