@@ -486,10 +486,7 @@ fn line_of_path(text: &str, path: &str) -> Option<usize> {
         };
         span = v.span();
         here = Some(v.get_ref());
-        for ix in indices
-            .split(|c| c == '[' || c == ']')
-            .filter(|x| !x.is_empty())
-        {
+        for ix in indices.split(['[', ']']).filter(|x| !x.is_empty()) {
             let (Ok(i), Some(DeValue::Array(a))) = (ix.parse::<usize>(), here) else {
                 break;
             };
