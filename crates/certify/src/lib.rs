@@ -10,10 +10,9 @@ mod variant;
 pub use config::{CertifyError, Config, DEFAULT_CONTROL_RATE};
 /// Re-exported input box and filter configuration of nh3d-saturate.
 pub use nh3d_saturate::{Bounds, BoundsError, FilterConfig};
-pub use report::esc as html_escape;
 pub use report::{
-    register_fonts, verdict, write_report, write_report_with_figures, write_report_with_sections,
-    HtmlSection, LinkedFigure, FIGURE_FILES,
+    verdict, write_report, write_report_with_figures, write_report_with_sections, HtmlSection,
+    LinkedFigure, FIGURE_FILES,
 };
 pub use run::{
     bounded_horizon, metric_d, rate_c, rescaled_field, run, run_sample, run_sample_variant,
@@ -24,6 +23,6 @@ pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,
 };
 pub use variant::{
-    input_excess, ControlError, Controller, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
+    ControlError, Controller, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
     DEFAULT_RANGE_RATE, INPUT_TOL,
 };

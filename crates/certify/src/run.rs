@@ -13,9 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{CertifyError, Config};
 use crate::sampling::{draw_sample, stratum_counts, Sample, Stratum, STRATA};
-use crate::variant::{
-    input_excess, ControlError, Controller, PathCounts, Variant, VariantInfo, INPUT_TOL,
-};
+use crate::variant::{ControlError, Controller, PathCounts, Variant, VariantInfo, INPUT_TOL};
 
 /// Convergence level of the bounded variants: a trajectory of `saturated`
 /// or `clipped` converges when `V(t) <= V_CONVERGED` (absolute, the issue's
@@ -510,7 +508,7 @@ impl Monitor {
             self.peak[1] = self.peak[1].max(u[1].abs());
             self.peak[2] = self.peak[2].max((u[2] * y[4].cos()).abs());
             if let Some(b) = &self.bounds {
-                let e = input_excess(b, u, y[4]);
+                let e = b.input_excess(u, y[4]);
                 self.max_input_excess = nan_max(self.max_input_excess, e);
                 if e > INPUT_TOL || e.is_nan() {
                     self.input_violations += 1;

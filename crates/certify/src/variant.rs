@@ -387,21 +387,3 @@ impl Controller {
         Ok(open_loop_field(state, u)?)
     }
 }
-
-/// Largest excess of `u = [v, q, r~]` over the box at pitch `theta`
-/// (`v_min <= v <= v_max`, `|q| <= q_max`, `|r~ cos theta| <= r_max`,
-/// `|r~| <= r_tilde_max`); `<= 0` when inside. NaN for a non-finite `u`.
-#[must_use]
-pub fn input_excess(bounds: &Bounds, u: [f64; 3], theta: f64) -> f64 {
-    if !u.iter().all(|x| x.is_finite()) {
-        return f64::NAN;
-    }
-    let mut e = (bounds.v_min() - u[0])
-        .max(u[0] - bounds.v_max())
-        .max(u[1].abs() - bounds.q_max())
-        .max((u[2] * theta.cos()).abs() - bounds.r_max());
-    if let Some(rt) = bounds.r_tilde_max() {
-        e = e.max(u[2].abs() - rt);
-    }
-    e
-}

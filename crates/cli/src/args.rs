@@ -2,6 +2,10 @@
 
 use nh3d_generated::Gains;
 
+/// Default integrator tolerance of the saturated and clipped variants
+/// (`certify` and the bounded-redesign comparison of `report`).
+pub const BOUNDED_RTOL: f64 = 1e-6;
+
 /// Parses exactly `N` comma-separated finite numbers; `what` names the option
 /// and `names` the fields in error messages.
 pub fn parse_tuple<const N: usize>(

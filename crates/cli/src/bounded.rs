@@ -14,8 +14,8 @@ use nh3d_generated::Gains;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::fsutil::{finish, prepare_dir, temp_path, write_atomic};
-use crate::plot::{color, register_fonts, FONT};
+use nh3d_report::{color, register_fonts, OutputSet, FONT};
+
 use crate::simulate::{parse_ic, simulate_one, Outcome, Plant, Row, Setup, Trajectory};
 use crate::CliError;
 
@@ -69,16 +69,6 @@ pub struct Bounded {
     pub control_rate: Option<f64>,
 }
 
-fn excess(b: &Bounds, u: [f64; 3]) -> f64 {
-    if !u.iter().all(|x| x.is_finite()) {
-        return f64::INFINITY;
-    }
-    (b.v_min() - u[0])
-        .max(u[0] - b.v_max())
-        .max(u[1].abs() - b.q_max())
-        .max(u[2].abs() - b.r_max())
-}
-
 fn measure(variant: Variant, traj: Trajectory, b: &Bounds) -> VariantRun {
     let mut peak = [0.0f64; 3];
     let mut violations = 0;
@@ -88,7 +78,9 @@ fn measure(variant: Variant, traj: Trajectory, b: &Bounds) -> VariantRun {
         for (p, u) in peak.iter_mut().zip(r.u) {
             *p = p.max(u.abs());
         }
-        let e = excess(b, r.u);
+        // A non-finite input counts as infinitely outside the box.
+        let e = b.input_excess(r.input(), r.sph[4]);
+        let e = if e.is_nan() { f64::INFINITY } else { e };
         max_excess = max_excess.max(e);
         if e > nh3d_certify::INPUT_TOL {
             violations += 1;
@@ -126,7 +118,9 @@ fn variants() -> Result<[Variant; 3], CliError> {
 /// `dir/report.html`. `base` provides seed, gains and horizon of the
 /// side-by-side certification.
 pub fn run(dir: &Path, base: &Config) -> Result<Bounded, CliError> {
-    prepare_dir(dir).map_err(CliError::Failure)?;
+    let failure = |e: nh3d_report::OutputError| CliError::Failure(e.to_string());
+    // The figures and the page appear together (staged, then moved in).
+    let mut set = OutputSet::new(dir).map_err(failure)?;
     let bounds = Bounds::DEFAULT;
     let g = base.gains;
     let gains = Gains::new(g[0], g[1], g[2], g[3], g[4])
@@ -158,13 +152,13 @@ pub fn run(dir: &Path, base: &Config) -> Result<Bounded, CliError> {
             rtol: if matches!(v, Variant::Nominal) {
                 Config::default().rtol
             } else {
-                crate::certify::BOUNDED_RTOL
+                crate::args::BOUNDED_RTOL
             },
             ..*base
         };
         cert.push(run_variant(&cfg, v, &|_| {}).map_err(|e| CliError::Failure(e.to_string()))?);
     }
-    let mut files = render(dir, &runs, &bounds)?;
+    render(&mut set, &runs, &bounds)?;
     let mut out = Bounded {
         bounds,
         tan_zeta0,
@@ -173,14 +167,14 @@ pub fn run(dir: &Path, base: &Config) -> Result<Bounded, CliError> {
         files: Vec::new(),
         control_rate: base.control_rate,
     };
-    let page = format!(
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>nh3d: bounded redesign</title>\n<style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;line-height:1.4}}table{{border-collapse:collapse;margin:0.5em 0;font-size:0.9em}}td,th{{border:1px solid #bbb;padding:2px 6px;text-align:left}}th{{background:#eee}}</style></head><body>\n<h1>Bounded redesign</h1>\n{}<p><a href=\"../certify/report.html\">certification report</a></p>\n</body></html>\n",
+    let body = format!(
+        "{}<p><a href=\"../certify/report.html\">certification report</a></p>\n",
         section_html(&out, "")
     );
-    let html_path = dir.join("report.html");
-    write_atomic(&html_path, page.as_bytes()).map_err(CliError::Failure)?;
-    files.push(html_path);
-    out.files = files;
+    let page =
+        nh3d_report::page("nh3d: bounded redesign", "Bounded redesign", &body).map_err(failure)?;
+    set.write("report.html", page.as_bytes()).map_err(failure)?;
+    out.files = set.commit().map_err(failure)?;
     Ok(out)
 }
 
@@ -458,33 +452,41 @@ fn findings(b: &Bounded) -> String {
 type Res = Result<(), Box<dyn Error>>;
 type Get<'a> = &'a dyn Fn(&Row) -> f64;
 
-fn render(dir: &Path, runs: &[VariantRun], b: &Bounds) -> Result<Vec<PathBuf>, CliError> {
+fn render(set: &mut OutputSet, runs: &[VariantRun], b: &Bounds) -> Result<(), CliError> {
     register_fonts();
-    let mut out = Vec::new();
+    let failure = |e: nh3d_report::OutputError| CliError::Failure(e.to_string());
     let figs: [(&str, (u32, u32)); 2] = [("inputs", (1000, 900)), ("lyapunov", (900, 600))];
     for (name, size) in figs {
-        let png = dir.join(format!("{name}.png"));
-        let tmp = temp_path(&png);
+        let png_name = format!("{name}.png");
+        let png = set.staged_path(&png_name).map_err(failure)?;
         let res = (|| -> Res {
-            let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+            let root = BitMapBackend::new(&png, size).into_drawing_area();
             draw(name, &root, runs, b)?;
             root.present()?;
             Ok(())
         })();
-        finish(&tmp, &png, res.map_err(|e| e.to_string())).map_err(CliError::Failure)?;
-        out.push(png);
-        let svg = dir.join(format!("{name}.svg"));
+        res.map_err(|e| {
+            CliError::Failure(format!(
+                "cannot draw {}: {e}",
+                set.final_path(&png_name).display()
+            ))
+        })?;
+        let svg_name = format!("{name}.svg");
         let mut text = String::new();
         {
             let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
             draw(name, &root, runs, b)
                 .and_then(|()| root.present().map_err(Into::into))
-                .map_err(|e| CliError::Failure(format!("cannot draw {}: {e}", svg.display())))?;
+                .map_err(|e| {
+                    CliError::Failure(format!(
+                        "cannot draw {}: {e}",
+                        set.final_path(&svg_name).display()
+                    ))
+                })?;
         }
-        write_atomic(&svg, text.as_bytes()).map_err(CliError::Failure)?;
-        out.push(svg);
+        set.write(&svg_name, text.as_bytes()).map_err(failure)?;
     }
-    Ok(out)
+    Ok(())
 }
 
 fn draw<DB: DrawingBackend>(

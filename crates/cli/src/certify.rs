@@ -20,10 +20,9 @@ pub const NOMINAL_SAMPLES: usize = 10_000;
 /// evaluation of the saturated loop may solve a QP (~30 us), so the bounded
 /// certifications are kept modest by default.
 pub const BOUNDED_SAMPLES: usize = 500;
-/// Default integrator tolerance of the saturated and clipped variants.
-pub const BOUNDED_RTOL: f64 = 1e-6;
-use crate::fsutil::prepare_dir;
+use crate::args::BOUNDED_RTOL;
 use crate::CliError;
+use nh3d_report::prepare_dir;
 
 /// The proof certificate, embedded so that the binary works from any directory.
 pub const CERTIFICATE_JSON: &str = include_str!("../../../docs/certificate.json");
@@ -213,7 +212,7 @@ fn certify_into(
     // verdict covers the bound and barrier checks only.
     let mut all = sections.to_vec();
     if let Some(line) = &bounded {
-        let text = nh3d_certify::html_escape(line);
+        let text = nh3d_report::html_escape(line);
         all.push(HtmlSection {
             id: "bounded-checks".into(),
             title: format!("Bounded-variant checks ({})", summary.variant.name),
@@ -250,7 +249,7 @@ fn certify_into(
 /// Runs `nh3d certify`.
 pub fn run_certify(a: &CertifyArgs) -> Result<ExitCode, CliError> {
     let (cfg, variant) = config_of(&a.opts)?;
-    prepare_dir(&a.out).map_err(CliError::Failure)?;
+    prepare_dir(&a.out).map_err(|e| CliError::Failure(e.to_string()))?;
     certify_into(&cfg, &variant, a.opts.quiet, &a.out, &[], &[])
 }
 
@@ -260,8 +259,8 @@ pub fn run_report(a: &ReportArgs) -> Result<ExitCode, CliError> {
     let (cfg, variant) = config_of(&a.opts)?;
     let sim_dir = a.out.join("simulate");
     let cert_dir = a.out.join("certify");
-    prepare_dir(&sim_dir).map_err(CliError::Failure)?;
-    prepare_dir(&cert_dir).map_err(CliError::Failure)?;
+    prepare_dir(&sim_dir).map_err(|e| CliError::Failure(e.to_string()))?;
+    prepare_dir(&cert_dir).map_err(|e| CliError::Failure(e.to_string()))?;
     let sim_code = crate::simulate::run(&crate::simulate::SimulateArgs::paper(sim_dir.clone()))?;
     let mut figs: Vec<String> = std::fs::read_dir(&sim_dir)
         .map_err(|e| CliError::Failure(format!("{}: {e}", sim_dir.display())))?

@@ -20,10 +20,10 @@ mod args;
 mod bounded;
 mod certify;
 mod eval;
-mod fsutil;
 mod plot;
 mod select;
 mod simulate;
+mod traj;
 
 use std::io::Write;
 use std::process::ExitCode;
@@ -71,7 +71,7 @@ pub enum CliError {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    plot::register_fonts();
+    nh3d_report::register_fonts();
     let result = match cli.command {
         Command::Eval(a) => eval::run(&a),
         Command::Simulate(a) => simulate::run(&a),

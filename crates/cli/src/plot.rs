@@ -5,39 +5,16 @@
 
 use std::error::Error;
 use std::f64::consts::FRAC_PI_2;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::fsutil::{finish, temp_path, write_atomic};
-use crate::simulate::{Row, Trajectory};
+use nh3d_report::{color, register_fonts, OutputError, OutputSet, FONT};
+
+use crate::traj::{Row, Trajectory};
 
 type Res = Result<(), Box<dyn Error>>;
-
-const COLORS: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-];
-
-pub(crate) fn color(i: usize) -> RGBColor {
-    COLORS[i % COLORS.len()]
-}
-
-pub(crate) const FONT: &str = "sans-serif";
-
-/// Registers the embedded DejaVu fonts for plotters' `ab_glyph` text
-/// backend (once; shared with the certification report, which owns the
-/// list of families): with `ab_glyph` enabled, drawing text in a family
-/// that was not registered fails with `FontUnavailable`, also on the SVG
-/// backend, so this runs at start-up for every subcommand.
-pub fn register_fonts() {
-    nh3d_certify::register_fonts();
-}
 
 /// The figures.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -78,33 +55,40 @@ impl Fig {
     }
 }
 
-/// Renders every figure as `DIR/<name>.png` and `DIR/<name>.svg` (each
-/// written to a temporary file and renamed); returns the paths written.
-pub fn render_all(dir: &Path, trajs: &[Trajectory], c: f64) -> Result<Vec<PathBuf>, String> {
+/// Renders every figure as `<name>.png` and `<name>.svg` into the output
+/// set (staged; they appear with the rest of the command's files); returns
+/// the paths they will have.
+pub fn render_all(
+    set: &mut OutputSet,
+    trajs: &[Trajectory],
+    c: f64,
+) -> Result<Vec<PathBuf>, String> {
     register_fonts();
     let mut out = Vec::new();
     for fig in Fig::ALL {
-        let png = dir.join(format!("{}.png", fig.name()));
-        let tmp = temp_path(&png);
+        let png_name = format!("{}.png", fig.name());
+        let png = set.staged_path(&png_name).map_err(|e| e.to_string())?;
         let res = (|| -> Res {
-            let root = BitMapBackend::new(&tmp, fig.size()).into_drawing_area();
+            let root = BitMapBackend::new(&png, fig.size()).into_drawing_area();
             draw(fig, &root, trajs, c)?;
             root.present()?;
             Ok(())
         })();
-        finish(&tmp, &png, res.map_err(|e| e.to_string()))?;
-        out.push(png);
+        res.map_err(|e| format!("cannot draw {}: {e}", set.final_path(&png_name).display()))?;
+        out.push(set.final_path(&png_name));
 
-        let svg = dir.join(format!("{}.svg", fig.name()));
+        let svg_name = format!("{}.svg", fig.name());
         let mut text = String::new();
         {
             let root = SVGBackend::with_string(&mut text, fig.size()).into_drawing_area();
             draw(fig, &root, trajs, c)
                 .and_then(|()| root.present().map_err(Into::into))
-                .map_err(|e| format!("cannot draw {}: {e}", svg.display()))?;
+                .map_err(|e| format!("cannot draw {}: {e}", set.final_path(&svg_name).display()))?;
         }
-        write_atomic(&svg, text.as_bytes())?;
-        out.push(svg);
+        out.push(
+            set.write(&svg_name, text.as_bytes())
+                .map_err(|e: OutputError| e.to_string())?,
+        );
     }
     Ok(out)
 }

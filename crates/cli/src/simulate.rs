@@ -11,9 +11,9 @@ use nh3d_generated::{Cartesian, Gains, LawError, Spherical, Target};
 use nh3d_sim::{simulate_zoh, solve, Event, Grid, Options, SimError};
 
 use nh3d_certify::{ControlError, Controller, PathCounts, Variant};
+use nh3d_report::OutputSet;
 
 use crate::args::{parse_gains, parse_tuple, VariantOpts, PAPER_GAINS};
-use crate::fsutil::{prepare_dir, write_atomic};
 use crate::CliError;
 
 /// Which model is integrated.
@@ -83,53 +83,7 @@ pub const COS_ZETA_STOP: f64 = 1e-9;
 /// Relative tolerance of the adaptive integrator.
 pub const RTOL: f64 = 1e-9;
 
-/// An initial condition as given and its spherical state.
-#[derive(Clone, Debug)]
-pub struct Ic {
-    /// As written on the command line (or the paper's name).
-    pub label: String,
-    /// Spherical initial state (angles continuous from here on).
-    pub sph: Spherical,
-}
-
-/// One output row.
-#[derive(Clone, Copy, Debug)]
-pub struct Row {
-    /// Time.
-    pub t: f64,
-    /// `x, y, z, psi, theta`.
-    pub cart: [f64; 5],
-    /// `rho, delta, gamma, zeta, theta`.
-    pub sph: [f64; 5],
-    /// `v, q, r` (physical yaw rate `r = r_tilde cos theta`).
-    pub u: [f64; 3],
-    /// Lyapunov function.
-    pub v: f64,
-}
-
-/// How a run ended.
-#[derive(Clone, Debug)]
-pub enum Outcome {
-    /// `t_end` reached.
-    End,
-    /// V fell below [`V_STOP`] at this time.
-    Converged(f64),
-    /// A failure (barrier reached, integrator or law error).
-    Failed(String),
-}
-
-/// A simulated trajectory.
-#[derive(Clone, Debug)]
-pub struct Trajectory {
-    /// The initial condition.
-    pub ic: Ic,
-    /// Output rows.
-    pub rows: Vec<Row>,
-    /// How it ended.
-    pub outcome: Outcome,
-    /// Controller paths (every evaluation; saturated/clipped variants).
-    pub paths: PathCounts,
-}
+pub use crate::traj::{Ic, Outcome, Row, Trajectory};
 
 fn law_msg(e: &LawError) -> String {
     format!("{} ({e:?})", e.kind())
@@ -709,7 +663,9 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
             .and_then(|_| law::spherical_to_cartesian(&ic.sph, &Target::ORIGIN))
             .map_err(|e| usage(format!("--ic {}: {}", ic.label, law_msg(&e))))?;
     }
-    prepare_dir(&a.out).map_err(CliError::Failure)?;
+    // Every file of the run is staged and moved into place together
+    // (nh3d_report::OutputSet): no new traj_1.csv next to a stale figure.
+    let mut set = OutputSet::new(&a.out).map_err(|e| CliError::Failure(e.to_string()))?;
 
     let setup = Setup {
         gains,
@@ -722,14 +678,13 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
     let trajs: Vec<Trajectory> = ics.iter().map(|ic| simulate_one(ic, &setup)).collect();
     let c = decay_rate(&gains);
 
-    let mut written: Vec<PathBuf> = Vec::new();
+    let failure = |e: nh3d_report::OutputError| CliError::Failure(e.to_string());
     for (i, tr) in trajs.iter().enumerate() {
-        let path = a.out.join(format!("traj_{}.csv", i + 1));
-        write_atomic(&path, traj_csv(tr).as_bytes()).map_err(CliError::Failure)?;
-        written.push(path);
+        set.write(&format!("traj_{}.csv", i + 1), traj_csv(tr).as_bytes())
+            .map_err(failure)?;
     }
-    let figs = crate::plot::render_all(&a.out, &trajs, c).map_err(CliError::Failure)?;
-    written.extend(figs);
+    crate::plot::render_all(&mut set, &trajs, c).map_err(CliError::Failure)?;
+    let written = set.commit().map_err(failure)?;
 
     let mut failed = false;
     let mut report = String::new();
@@ -781,14 +736,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
             let excess = tr
                 .rows
                 .iter()
-                .map(|r| {
-                    let rt = if r.sph[4].cos() == 0.0 {
-                        0.0
-                    } else {
-                        r.u[2] / r.sph[4].cos()
-                    };
-                    nh3d_certify::input_excess(&b, [r.u[0], r.u[1], rt], r.sph[4])
-                })
+                .map(|r| b.input_excess(r.input(), r.sph[4]))
                 .fold(f64::NEG_INFINITY, f64::max);
             let increases = tr
                 .rows

@@ -224,7 +224,45 @@ fn simulate_default_reproduces_the_paper() {
     // No temporary files left behind.
     for e in std::fs::read_dir(&dir).unwrap() {
         let name = e.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.starts_with(".tmp"), "leftover {name}");
+        assert!(!name.starts_with('.'), "leftover {name}");
+    }
+}
+
+/// Issue 15, item 5: with one output blocked (a directory where
+/// `traj_2.csv` goes), the run fails and leaves every file as it was: no
+/// new `traj_1.csv` beside a stale `lyapunov.svg`.
+#[test]
+fn simulate_with_a_blocked_output_changes_no_file() {
+    let dir = tmp("blocked-output");
+    let d = dir.to_str().unwrap();
+    let first = run(&["simulate", "--t-end", "1", "--out", d], b"");
+    assert_eq!(first.status.code(), Some(0), "{}", text(&first.stderr));
+    let traj_2 = dir.join("traj_2.csv");
+    std::fs::remove_file(&traj_2).unwrap();
+    std::fs::create_dir(&traj_2).unwrap();
+    let before_traj_1 = std::fs::read(dir.join("traj_1.csv")).unwrap();
+    let before_fig = std::fs::read(dir.join("lyapunov.svg")).unwrap();
+    // A different horizon: every file would change.
+    let second = run(&["simulate", "--t-end", "2", "--out", d], b"");
+    assert_eq!(second.status.code(), Some(1), "{}", text(&second.stdout));
+    assert!(
+        text(&second.stderr).contains("traj_2.csv"),
+        "{}",
+        text(&second.stderr)
+    );
+    assert_eq!(
+        std::fs::read(dir.join("traj_1.csv")).unwrap(),
+        before_traj_1,
+        "traj_1.csv was replaced although the run failed"
+    );
+    assert_eq!(
+        std::fs::read(dir.join("lyapunov.svg")).unwrap(),
+        before_fig,
+        "lyapunov.svg was replaced although the run failed"
+    );
+    for e in std::fs::read_dir(&dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.starts_with('.'), "leftover {name}");
     }
 }
 

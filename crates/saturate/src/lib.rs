@@ -213,6 +213,43 @@ impl Bounds {
     }
 }
 
+/// The one input-excess measure of the workspace (certify, simulate,
+/// report, select): how far `u = [v, q, r~]` at pitch `theta` is outside
+/// the box, over its faces `v_min <= v <= v_max`, `|q| <= q_max`,
+/// `|r~ cos theta| <= r_max` and, if set, `|r~| <= r_tilde_max`.
+impl Bounds {
+    /// Largest absolute excess over the faces (`<= 0`: inside, by the
+    /// margin); NaN for a non-finite `u` or `theta`.
+    #[must_use]
+    pub fn input_excess(&self, u: [f64; 3], theta: f64) -> f64 {
+        self.excess_with(u, theta, [1.0; 4])
+    }
+
+    /// Largest excess with each face relative to its limit (`v` by the span
+    /// `v_max - v_min`); NaN for a non-finite `u` or `theta`.
+    #[must_use]
+    pub fn relative_input_excess(&self, u: [f64; 3], theta: f64) -> f64 {
+        let span = self.v_max - self.v_min;
+        let rt = self.r_tilde_max.unwrap_or(1.0);
+        self.excess_with(u, theta, [span, self.q_max, self.r_max, rt])
+    }
+
+    /// Faces divided by `scale = [v, q, r, r~]`.
+    fn excess_with(&self, u: [f64; 3], theta: f64, scale: [f64; 4]) -> f64 {
+        if !(u.iter().all(|x| x.is_finite()) && theta.is_finite()) {
+            return f64::NAN;
+        }
+        let mut e = ((self.v_min - u[0]) / scale[0])
+            .max((u[0] - self.v_max) / scale[0])
+            .max((u[1].abs() - self.q_max) / scale[1])
+            .max(((u[2] * theta.cos()).abs() - self.r_max) / scale[2]);
+        if let Some(rt) = self.r_tilde_max {
+            e = e.max((u[2].abs() - rt) / scale[3]);
+        }
+        e
+    }
+}
+
 /// The nominal input clamped componentwise to the input box at pitch `theta`
 /// (the naive saturation baseline). Non-finite components are not repaired.
 #[must_use]

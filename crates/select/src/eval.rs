@@ -86,33 +86,17 @@ pub struct Trajectory {
     pub failed: Vec<Requirement>,
 }
 
-/// Relative input excess of `u = [v, q, r~]` at pitch `theta`.
+/// Relative input excess of `u = [v, q, r~]` at pitch `theta`
+/// ([`Bounds::relative_input_excess`]); a non-finite input ranks as
+/// infinitely far outside.
 #[must_use]
-pub fn excess(l: &Limits, u: [f64; 3], theta: f64) -> f64 {
-    let span = (l.v_max - l.v_min).max(f64::MIN_POSITIVE);
-    let mut e = ((u[0] - l.v_max) / span)
-        .max((l.v_min - u[0]) / span)
-        .max((u[1].abs() - l.q_max) / l.q_max)
-        .max(((u[2] * theta.cos()).abs() - l.r_max) / l.r_max);
-    if let Some(rt) = l.r_tilde_max {
-        e = e.max((u[2].abs() - rt) / rt);
-    }
+pub fn excess(b: &Bounds, u: [f64; 3], theta: f64) -> f64 {
+    let e = b.relative_input_excess(u, theta);
     if e.is_nan() {
         f64::INFINITY
     } else {
         e
     }
-}
-
-fn abs_excess(l: &Limits, u: [f64; 3], theta: f64) -> f64 {
-    let mut e = (u[0] - l.v_max)
-        .max(l.v_min - u[0])
-        .max(u[1].abs() - l.q_max)
-        .max((u[2] * theta.cos()).abs() - l.r_max);
-    if let Some(rt) = l.r_tilde_max {
-        e = e.max(u[2].abs() - rt);
-    }
-    e
 }
 
 fn sim_reason<E>(e: &SimError<E>) -> &'static str {
@@ -176,8 +160,8 @@ impl EvalSettings {
     }
 }
 
-struct Monitor<'a> {
-    limits: &'a Limits,
+struct Monitor {
+    bounds: Bounds,
     tol: f64,
     v_range: [f64; 2],
     peak_q: f64,
@@ -188,15 +172,15 @@ struct Monitor<'a> {
     max_abs_zeta: f64,
 }
 
-impl Monitor<'_> {
+impl Monitor {
     fn input(&mut self, u: [f64; 3], theta: f64) {
         self.v_range[0] = self.v_range[0].min(u[0]);
         self.v_range[1] = self.v_range[1].max(u[0]);
         self.peak_q = self.peak_q.max(u[1].abs());
         self.peak_r = self.peak_r.max((u[2] * theta.cos()).abs());
         self.peak_rt = self.peak_rt.max(u[2].abs());
-        self.max_excess = self.max_excess.max(excess(self.limits, u, theta));
-        let a = abs_excess(self.limits, u, theta);
+        self.max_excess = self.max_excess.max(excess(&self.bounds, u, theta));
+        let a = self.bounds.input_excess(u, theta);
         if a.is_nan() || a > self.tol {
             self.violations += 1;
         }
@@ -244,8 +228,22 @@ pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettin
         field_evals: 0,
         failed: Vec::new(),
     };
+    let bounds = match Bounds::new(
+        limits.v_min,
+        limits.v_max,
+        limits.q_max,
+        limits.r_max,
+        limits.r_tilde_max,
+    ) {
+        Ok(b) => b,
+        Err(e) => {
+            tr.failure = Some(("limits".into(), e.to_string()));
+            tr.failed.push(Requirement::Integration);
+            return tr;
+        }
+    };
     let mut mon = Monitor {
-        limits,
+        bounds,
         tol: s.input_tol,
         v_range: tr.v_range,
         peak_q: 0.0,
@@ -294,7 +292,7 @@ fn integrate(
     g: &Gains,
     start: &Start,
     s: &EvalSettings,
-    mon: &mut Monitor<'_>,
+    mon: &mut Monitor,
     tr: &mut Trajectory,
 ) -> Result<(), (String, String)> {
     let ctl = RefCell::new(Controller::new(&cand.variant).map_err(|e| (e.kind(), e.to_string()))?);
@@ -403,8 +401,8 @@ fn integrate(
 }
 
 /// What the step-end check of the sampled loop keeps between events.
-struct StepEnds<'m, 'l> {
-    mon: &'m mut Monitor<'l>,
+struct StepEnds<'m> {
+    mon: &'m mut Monitor,
     /// `V` at the previous step end (NaN before the first).
     v_prev: f64,
     max_v_increase: f64,
@@ -426,7 +424,7 @@ fn integrate_sampled(
     start: &Start,
     s: &EvalSettings,
     rate: f64,
-    mon: &mut Monitor<'_>,
+    mon: &mut Monitor,
     tr: &mut Trajectory,
 ) -> Result<(), (String, String)> {
     let variant = cand.variant.for_sampled_data(rate);

@@ -8,7 +8,7 @@ mod scenario;
 mod search;
 
 use core::fmt;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -141,34 +141,6 @@ pub fn exit_code(outcome: &Outcome) -> i32 {
     }
 }
 
-/// Writes `bytes` to `dest` atomically (temporary file in the same
-/// directory, then rename).
-///
-/// # Errors
-/// [`SelectError::Io`].
-pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<(), SelectError> {
-    use std::io::Write;
-    let io = |e: std::io::Error| SelectError::Io {
-        path: dest.to_path_buf(),
-        message: e.to_string(),
-    };
-    let name = dest
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dest.with_file_name(format!(".tmp-{}-{name}", std::process::id()));
-    let res = (|| -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, dest)
-    })();
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res.map_err(io)
-}
-
 /// Evaluates every candidate on the scenario set (in parallel; `progress`
 /// is called with `(done, total)` trajectories) and ranks them. Writes nothing.
 ///
@@ -245,35 +217,29 @@ pub fn run(
         None
     };
     let ranking = select(&cfg, &candidates, progress)?;
-    std::fs::create_dir_all(&args.out).map_err(|e| SelectError::Io {
+    // All files of the run appear together (nh3d_report::OutputSet).
+    let io = |e: nh3d_report::OutputError| SelectError::Io {
         path: args.out.clone(),
         message: e.to_string(),
-    })?;
-    let mut files = Vec::new();
+    };
+    let mut set = nh3d_report::OutputSet::new(&args.out).map_err(io)?;
     let md = render_markdown(&ranking, search.as_ref());
-    let p = args.out.join("table.md");
-    write_atomic(&p, md.as_bytes())?;
-    files.push(p);
+    set.write("table.md", md.as_bytes()).map_err(io)?;
     let json = serde_json::to_string_pretty(&ranking).map_err(|e| SelectError::Io {
         path: args.out.join("ranking.json"),
         message: e.to_string(),
     })?;
-    let p = args.out.join("ranking.json");
-    write_atomic(&p, json.as_bytes())?;
-    files.push(p);
+    set.write("ranking.json", json.as_bytes()).map_err(io)?;
     let svg = write_pareto_svg(&ranking)?;
-    let p = args.out.join("pareto.svg");
-    write_atomic(&p, svg.as_bytes())?;
-    files.push(p);
+    set.write("pareto.svg", svg.as_bytes()).map_err(io)?;
     if let Some(s) = &search {
         let json = serde_json::to_string_pretty(s).map_err(|e| SelectError::Io {
             path: args.out.join("search.json"),
             message: e.to_string(),
         })?;
-        let p = args.out.join("search.json");
-        write_atomic(&p, json.as_bytes())?;
-        files.push(p);
+        set.write("search.json", json.as_bytes()).map_err(io)?;
     }
+    let files = set.commit().map_err(io)?;
     let terminal = render_terminal(&ranking, search.as_ref());
     Ok(Outcome {
         ranking,

@@ -650,7 +650,7 @@ pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
 /// # Errors
 /// [`SelectError::Plot`].
 pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
-    nh3d_certify::register_fonts();
+    nh3d_report::register_fonts();
     let perr = |e: &dyn core::fmt::Display| SelectError::Plot(e.to_string());
     let pts: Vec<(f64, f64, &CandidateResult)> = rk
         .candidates

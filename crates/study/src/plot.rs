@@ -4,35 +4,13 @@
 //! fonts are registered before anything is drawn.
 
 use std::error::Error;
-use std::path::Path;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use crate::report::{temp_path, write_atomic};
+use nh3d_report::{color, register_fonts, OutputSet, FONT};
 
 type Res = Result<(), Box<dyn Error>>;
-
-const FONT: &str = "sans-serif";
-
-const COLORS: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(214, 39, 40),
-    RGBColor(44, 160, 44),
-    RGBColor(148, 103, 189),
-    RGBColor(255, 127, 14),
-    RGBColor(23, 190, 207),
-];
-
-fn color(i: usize) -> RGBColor {
-    COLORS[i % COLORS.len()]
-}
-
-/// Registers the embedded DejaVu fonts (needed before any text is drawn,
-/// on the SVG backend too); the list of families lives in nh3d-certify.
-pub fn register_fonts() {
-    nh3d_certify::register_fonts();
-}
 
 /// A named polyline (or point set).
 #[derive(Clone, Debug)]
@@ -185,39 +163,34 @@ where
     Ok(())
 }
 
-/// Renders `fig` as `DIR/<name>.png` and `DIR/<name>.svg` (each atomically);
-/// returns the SVG text (for inlining in the report).
+/// Renders `fig` as `<name>.png` and `<name>.svg` into the output set
+/// (staged; they appear with the rest of the study's files); returns the
+/// SVG text (for inlining in the report).
 ///
 /// # Errors
 /// A message naming the file that could not be drawn or written.
-pub fn render(dir: &Path, fig: &Figure) -> Result<String, String> {
+pub fn render(set: &mut OutputSet, fig: &Figure) -> Result<String, String> {
     register_fonts();
     let h = 60 + 300 * u32::try_from(fig.panels.len().max(1)).unwrap_or(1);
     let size = (900, h);
-    let png = dir.join(format!("{}.png", fig.name));
-    let tmp = temp_path(&png);
+    let png_name = format!("{}.png", fig.name);
+    let png = set.staged_path(&png_name).map_err(|e| e.to_string())?;
     let res = (|| -> Res {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
         draw(&root, fig)?;
         root.present()?;
         Ok(())
     })();
-    match res {
-        Ok(()) => std::fs::rename(&tmp, &png)
-            .map_err(|e| format!("cannot rename {}: {e}", tmp.display()))?,
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(format!("cannot draw {}: {e}", png.display()));
-        }
-    }
-    let svg = dir.join(format!("{}.svg", fig.name));
+    res.map_err(|e| format!("cannot draw {}: {e}", set.final_path(&png_name).display()))?;
+    let svg_name = format!("{}.svg", fig.name);
     let mut text = String::new();
     {
         let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
         draw(&root, fig)
             .and_then(|()| root.present().map_err(Into::into))
-            .map_err(|e| format!("cannot draw {}: {e}", svg.display()))?;
+            .map_err(|e| format!("cannot draw {}: {e}", set.final_path(&svg_name).display()))?;
     }
-    write_atomic(&svg, text.as_bytes())?;
+    set.write(&svg_name, text.as_bytes())
+        .map_err(|e| e.to_string())?;
     Ok(text)
 }

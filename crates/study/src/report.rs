@@ -1,39 +1,12 @@
 //! CSV tables, figures and the self-contained HTML report of the study.
 
 use std::fmt::Write as _;
-use std::fs;
-use std::io::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
+
+use nh3d_report::{html_escape as esc, OutputSet};
 
 use crate::plot::{self, Figure, Series};
 use crate::{Config, Group, Outcome, RunResult, ARRIVE_TOL, GAINS, PAPER_ICS};
-
-/// A temporary path next to `dest` that keeps its extension.
-pub fn temp_path(dest: &Path) -> PathBuf {
-    let name = dest
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    dest.with_file_name(format!(".tmp-{}-{name}", std::process::id()))
-}
-
-/// Writes `bytes` to `dest` atomically (temp file + rename).
-///
-/// # Errors
-/// A message naming the file.
-pub fn write_atomic(dest: &Path, bytes: &[u8]) -> Result<(), String> {
-    let tmp = temp_path(dest);
-    let res = (|| -> std::io::Result<()> {
-        let mut f = fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        fs::rename(&tmp, dest)
-    })();
-    res.map_err(|e| {
-        let _ = fs::remove_file(&tmp);
-        format!("cannot write {}: {e}", dest.display())
-    })
-}
 
 fn opt(x: Option<f64>) -> String {
     x.map_or_else(|| "never".into(), |t| format!("{t:.3}"))
@@ -394,12 +367,6 @@ pub fn findings(cfg: &Config, cs: &[Condition]) -> Vec<String> {
     f
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-}
-
 fn table(cs: &[Condition]) -> String {
     let mut s = String::from("<table><tr><th>condition</th><th>runs</th><th>completed</th><th>singular axis</th><th>other errors</th><th>integrator failed</th><th>median |p(T)| [m]</th><th>max |p(T)| [m]</th><th>max V(T)</th><th>never |p|&le;1e-2</th><th>latest arrival [s]</th><th>settled</th><th>max |p| last 5 s [m]</th><th>max |q| [rad/s]</th><th>max |r| [rad/s]</th></tr>\n");
     for c in cs {
@@ -419,10 +386,8 @@ pub fn html(
     cs: &[Condition],
     findings: &[String],
     svgs: &[(String, String)],
-) -> String {
-    let mut s = String::from(
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>nh3d robustness study</title>\n<style>body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #bbb;padding:2px 5px}svg{max-width:100%;height:auto}</style></head><body>\n<h1>Robustness study of the nominal law</h1>\n",
-    );
+) -> Result<String, String> {
+    let mut s = String::new();
     let _ = writeln!(
         s,
         "<h2>Set-up</h2><p>Plant: the Cartesian model eq:cart_3d_sys with psi' = r_tilde (r = r_tilde cos theta). Controller: the generated law (nh3d_generated::law) fed through nh3d_law::Tracker from measured Cartesian samples, target at the origin, gains (k1..k5) = {GAINS:?}, initial conditions Theta_i(0) = {PAPER_ICS:.4?} (spherical, converted with spherical_to_cartesian), {} s. Sampled-data loop: nh3d_sim::simulate_zoh (Dormand-Prince 5(4), rtol 1e-9, atol 1e-12), the input held between control instants. Continuous reference: the spherical closed loop, nh3d_sim::solve. Noise: independent Gaussian (rand_distr::Normal, ChaCha8 seeds {:?}) added to the measured x, y, z (sigma_pos) and psi, theta (sigma_ang); V is always evaluated on the true state. Delay: the command computed at t_k is applied at t_(k+d); before the first command arrives the actuators hold zero. A run stops when the tracker or the law returns a typed error (reported below). These are findings, not pass/fail criteria.</p>",
@@ -439,8 +404,12 @@ pub fn html(
         let body = svg.find("<svg").map_or(svg.as_str(), |k| &svg[k..]);
         let _ = writeln!(s, "<h3>{}</h3>\n<div>{body}</div>", esc(name));
     }
-    s.push_str("</body></html>\n");
-    s
+    nh3d_report::page(
+        "nh3d robustness study",
+        "Robustness study of the nominal law",
+        &s,
+    )
+    .map_err(|e| e.to_string())
 }
 
 /// Writes `runs.csv`, `summary.csv`, the figures and `report.html` into
@@ -449,19 +418,21 @@ pub fn html(
 /// # Errors
 /// A message naming the file that could not be written.
 pub fn write_all(dir: &Path, cfg: &Config, runs: &[RunResult]) -> Result<Vec<String>, String> {
-    fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    // Every file of the study appears together (nh3d_report::OutputSet).
+    let mut set = OutputSet::new(dir).map_err(|e| e.to_string())?;
     let cs = conditions(runs);
-    write_atomic(&dir.join("runs.csv"), runs_csv(runs).as_bytes())?;
-    write_atomic(&dir.join("summary.csv"), summary_csv(&cs).as_bytes())?;
+    set.write("runs.csv", runs_csv(runs).as_bytes())
+        .map_err(|e| e.to_string())?;
+    set.write("summary.csv", summary_csv(&cs).as_bytes())
+        .map_err(|e| e.to_string())?;
     let mut svgs = Vec::new();
     for fig in figures(cfg, runs) {
-        let svg = plot::render(dir, &fig)?;
+        let svg = plot::render(&mut set, &fig)?;
         svgs.push((fig.title.clone(), svg));
     }
     let fs_ = findings(cfg, &cs);
-    write_atomic(
-        &dir.join("report.html"),
-        html(cfg, &cs, &fs_, &svgs).as_bytes(),
-    )?;
+    set.write("report.html", html(cfg, &cs, &fs_, &svgs)?.as_bytes())
+        .map_err(|e| e.to_string())?;
+    set.commit().map_err(|e| e.to_string())?;
     Ok(fs_)
 }
