@@ -182,9 +182,10 @@ pub fn paper_ics() -> Vec<Ic> {
     ]
 }
 
-/// `c = min{k1, k1 k2, k1 k3, k4, k5}`: V(t) <= V(0) exp(-2 c t).
+/// `c = min{k1, k1 k2, k1 k3, k4, k5}` of eq. Vdot_bound
+/// (`nh3d_certify::rate_c`, the one copy): V(t) <= V(0) exp(-2 c t).
 pub fn decay_rate(g: &Gains) -> f64 {
-    g.k1.min(g.k1 * g.k2).min(g.k1 * g.k3).min(g.k4).min(g.k5)
+    nh3d_certify::rate_c(&[g.k1, g.k2, g.k3, g.k4, g.k5])
 }
 
 /// Keeps `delta` continuous along a stream of Cartesian states (target at
@@ -228,13 +229,6 @@ impl Unwrapper {
             theta: y[4],
         })
     }
-}
-
-fn cart_rhs(y: &[f64; 5], u: &[f64; 3]) -> [f64; 5] {
-    let (v, q, r_tilde) = (u[0], u[1], u[2]);
-    let (sp, cp) = y[3].sin_cos();
-    let (st, ct) = y[4].sin_cos();
-    [v * cp * ct, v * sp * ct, v * st, r_tilde, q]
 }
 
 fn row_from(t: f64, s: &Spherical, u: Option<[f64; 3]>, g: &Gains) -> Result<Row, String> {
@@ -455,7 +449,7 @@ fn run_one(ic: &Ic, st: &Setup, rows: &mut Vec<Row>) -> Result<Outcome, String> 
             let field = |_t: f64, y: &[f64; 5]| -> Result<[f64; 5], LawError> {
                 let s = unwrap_field.sph(y)?;
                 let u = law::law(&s, &g)?;
-                Ok(cart_rhs(y, &[u.v, u.q, u.r_tilde]))
+                Ok(nh3d_law::cartesian_field(y, &[u.v, u.q, u.r_tilde]))
             };
             let mut unwrap_event = Unwrapper::new(&s0);
             let mut events = [
@@ -512,7 +506,7 @@ fn run_one(ic: &Ic, st: &Setup, rows: &mut Vec<Row>) -> Result<Outcome, String> 
                 Plant::Spherical => {
                     law::open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([f64::NAN; 5])
                 }
-                Plant::Cartesian => cart_rhs(y, u),
+                Plant::Cartesian => nh3d_law::cartesian_field(y, u),
             };
             let controller = |_t: f64, y: &[f64; 5]| -> Result<[f64; 3], LawError> {
                 let s = match plant {

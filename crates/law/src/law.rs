@@ -394,6 +394,19 @@ pub fn open_loop_field(s: &Spherical, input: [f64; 3]) -> Result<[f64; 5], LawEr
     checked_field(spherical_field(&Trig::new(s), v, v / s.rho, q, r_tilde))
 }
 
+/// The Cartesian model eq:cart_3d_sys with `psi' = r~` (eq:omega_actual):
+/// for the pose `y = [x, y, z, psi, theta]` and `u = [v, q, r~]`,
+/// `[v cos psi cos theta, v sin psi cos theta, v sin theta, r~, q]`.
+/// The one copy, used by `nh3d simulate --plant cartesian` and the
+/// robustness study.
+#[must_use]
+pub fn cartesian_field(y: &[f64; 5], u: &[f64; 3]) -> [f64; 5] {
+    let (v, q, r_tilde) = (u[0], u[1], u[2]);
+    let (sp, cp) = y[3].sin_cos();
+    let (st, ct) = y[4].sin_cos();
+    [v * cp * ct, v * sp * ct, v * st, r_tilde, q]
+}
+
 /// The closed-loop field: eq:spheric_3d_sys with the law of Theorem 1
 /// substituted, `v = k1 rho N B` entering the `1/rho` terms as
 /// `v / rho = k1 N B`; smooth and finite at `rho = 0`.

@@ -224,14 +224,6 @@ fn cart(y: &[f64; 5]) -> nh3d_law::Cartesian {
     }
 }
 
-/// eq:cart_3d_sys with `psi' = r_tilde` (eq:omega_actual); `u = (v, q, r_tilde)`.
-pub fn cart_rhs(y: &[f64; 5], u: &[f64; 3]) -> [f64; 5] {
-    let (v, q, r_tilde) = (u[0], u[1], u[2]);
-    let (sp, cp) = y[3].sin_cos();
-    let (st, ct) = y[4].sin_cos();
-    [v * cp * ct, v * sp * ct, v * st, r_tilde, q]
-}
-
 /// Why the controller stopped.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum CtlError {
@@ -433,7 +425,7 @@ fn run_sampled(spec: &RunSpec, rate: f64, g: &gen::Gains) -> RunResult {
     };
     let mut events: [Event<'_, 5>; 0] = [];
     let res = simulate_zoh(
-        |_t, y: &[f64; 5], u: &[f64; 3]| cart_rhs(y, u),
+        |_t, y: &[f64; 5], u: &[f64; 3]| nh3d_law::cartesian_field(y, u),
         controller,
         x0,
         grid,
