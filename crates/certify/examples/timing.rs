@@ -37,7 +37,7 @@ fn main() {
             let mut reasons = std::collections::BTreeMap::<String, usize>::new();
             for r in &s.records {
                 if let Some(f) = &r.failure {
-                    *reasons.entry(f.reason.clone()).or_default() += 1;
+                    *reasons.entry(f.reason.to_string()).or_default() += 1;
                 }
             }
             println!("failure reasons: {reasons:?}");

@@ -15,9 +15,9 @@ pub use report::{
     LinkedFigure, FIGURE_FILES,
 };
 pub use run::{
-    bounded_horizon, metric_d, rate_c, rescaled_field, run, run_sample, run_sample_variant,
-    run_variant, Envelope, Failure, SampleRecord, StratumStats, Summary, Timing, ToleranceStudy,
-    Violation, ViolationKind, HORIZON_PER_RANGE, SPEED_LIMIT, V_CONVERGED, V_MONO_TOL,
+    bounded_horizon, metric_d, rate_c, run, run_sample, run_sample_variant, run_variant, Envelope,
+    Failure, FailureReason, SampleRecord, StratumStats, Summary, Timing, ToleranceStudy, Violation,
+    ViolationKind, HORIZON_PER_RANGE, V_CONVERGED, V_MONO_TOL,
 };
 pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,

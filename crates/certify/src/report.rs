@@ -9,7 +9,7 @@ use plotters::prelude::*;
 use serde_json::Value;
 
 use crate::config::CertifyError;
-use crate::run::{SampleRecord, Summary, SPEED_LIMIT};
+use crate::run::{SampleRecord, Summary};
 use crate::sampling::{Stratum, SAMPLING_DESIGN};
 
 /// The SVG figures referenced by `report.html`, in this order: histogram of
@@ -403,10 +403,10 @@ fn html(
     for part in SAMPLING_DESIGN.split(". ").filter(|p| !p.trim().is_empty()) {
         let _ = writeln!(h, "<li>{}.</li>", esc(part.trim().trim_end_matches('.')));
     }
-    h.push_str("</ul>\n<h2>Method: integration (rescaled time available, off by default)</h2>\n");
-    let _ = writeln!(h, "<p>Same ODE, reparametrised; accuracy controlled in tau. Each closed loop dTheta/dt = f(Theta) is integrated in the rescaled time tau with t carried as a sixth state: d(Theta, t)/dtau = (f(Theta), 1) / s(Theta), s(Theta) = max(1, |f(Theta)|<sub>inf</sub> / L), L = {SPEED_LIMIT}. As s &ge; 1 &gt; 0, tau &rarr; t is strictly increasing, so the solution curves are exactly those of the original system; steps follow arc length (no component moves faster than L per unit tau) rather than the fastest time scale, and where |f|<sub>inf</sub> &le; L, tau = t. With L = inf (the default) the rescaling is off and tau = t. The nominal law is integrated with DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5. The error control (rtol = {:e}, atol = 1e-3 rtol) acts on the 6-state system in tau, the carried t included. A run stops at the terminal event t = t_end or V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out in tau) using the carried t.</p>", c.rtol);
+    h.push_str("</ul>\n<h2>Method: integration</h2>\n");
+    let _ = writeln!(h, "<p>The nominal closed loop dTheta/dt = f(Theta) is integrated in continuous time with DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5, as a sampled-data loop at the control rate unless run in continuous time. The error control is rtol = {:e}, atol = 1e-3 rtol. A run stops at t_end or at the terminal event V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out).</p>", c.rtol);
     h.push_str("<h2>Checks and tolerance argument</h2>\n<ul>\n");
-    let _ = writeln!(h, "<li>(a) exponential bound: V(t) &le; V(0) e<sup>-2ct</sup> (1 + bound_tol) (eq. Vdot_bound), checked at the initial state, at every accepted integrator step end and at every output sample (dense output, spacing dt_out in tau), with the carried t.</li>");
+    let _ = writeln!(h, "<li>(a) exponential bound: V(t) &le; V(0) e<sup>-2ct</sup> (1 + bound_tol) (eq. Vdot_bound), checked at the initial state, at every accepted integrator step end and at every output sample (dense output, spacing dt_out).</li>");
     h.push_str("<li>(b) barrier: |zeta(t)| &lt; pi/2 at the same points; the law also refuses any state outside D, which would end the run as a failure.</li>\n");
     h.push_str("<li>(c) convergence: V reaches v_stop V(0) (terminal event located on the dense output), or V(t_end)/V(0) &le; e<sup>-2c t_end</sup> (1 + bound_tol).</li>\n");
     h.push_str("<li>(d) K of eq. ges_bound: max over checked t of |Theta(t)|<sub>D</sub> / (|Theta(0)|<sub>D</sub> e<sup>-ct</sup>), |Theta|<sub>D</sub> = rho + |delta| + |gamma| + |tan zeta| + |theta| (eq. metricD). This is a lower estimate of the true K over D (a sup over sampled starts and checked times).</li>\n");

@@ -30,8 +30,10 @@ pub const INPUT_TOL: f64 = 1e-9;
 /// A controller variant: how `u = (v, q, r~)` is computed from the spherical state.
 ///
 /// The plant of `Saturated` and `Clipped` is the open-loop spherical field
-/// (`nh3d_generated::open_loop_field`) with that `u`, evaluated in
-/// continuous time (the input is recomputed at every field evaluation).
+/// (`nh3d_generated::open_loop_field`) with that `u`: by default run as
+/// flown, a sampled-data loop with the input held between samples
+/// ([`Variant::for_sampled_data`]); in continuous time (the input recomputed
+/// at every field evaluation) only when asked for.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Variant {
     /// The law of Theorem 1, unbounded (`closed_loop_field`).

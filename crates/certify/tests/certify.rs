@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nh3d_certify::{
-    run, stratum_counts, write_report, Config, Stratum, Summary, Timing, FIGURE_FILES,
+    run, stratum_counts, write_report, Config, FailureReason, Stratum, Summary, Timing,
+    FIGURE_FILES,
 };
 
 fn small(samples: usize) -> Config {
@@ -47,7 +48,7 @@ fn small_run_has_no_violations_and_converges() {
     for r in &s.records {
         // Either certified, or the integration budget ran out: nothing else.
         if let Some(f) = &r.failure {
-            assert_eq!(f.reason, "too-many-steps", "{r:#?}");
+            assert_eq!(f.reason, FailureReason::TooManySteps, "{r:#?}");
             // ... and only where the nominal law is known to be fast: near the
             // singular set or far away (rho^2 terms of the law).
             assert!(

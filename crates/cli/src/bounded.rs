@@ -307,7 +307,7 @@ fn section_html(b: &Bounded, prefix: &str) -> String {
         let mut reasons: Vec<String> = s
             .records
             .iter()
-            .filter_map(|r| r.failure.as_ref().map(|f| f.reason.clone()))
+            .filter_map(|r| r.failure.as_ref().map(|f| f.reason.to_string()))
             .collect();
         reasons.sort();
         reasons.dedup();

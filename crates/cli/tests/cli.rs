@@ -393,7 +393,9 @@ fn certify_small_run_writes_the_report() {
     assert!(stdout.contains("report.html"), "{stdout}");
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(html.contains("0 bound violations, 0 barrier violations"));
-    assert!(html.contains("Same ODE, reparametrised; accuracy controlled in tau"));
+    // The method section (the rescaled-time paragraph went with the rescaling).
+    assert!(html.contains("<h2>Method: integration</h2>"));
+    assert!(html.contains("switching to the L-stable Rosenbrock method Rodas4"));
     for f in [
         "summary.json",
         "bound_ratio_hist.svg",

@@ -1,0 +1,439 @@
+//! From the records of every sample to the [`Summary`]: counts, per-stratum
+//! statistics, worst cases and the listed violations.
+
+use serde::{Deserialize, Serialize};
+
+use super::trajectory::{Envelope, SampleRecord};
+use super::{rate_c, VIOLATIONS_LISTED, WORST_N};
+use crate::config::Config;
+use crate::sampling::{Stratum, STRATA};
+use crate::variant::{PathCounts, Variant, VariantInfo};
+
+/// What was violated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ViolationKind {
+    /// `V(t) > V(0) e^{-2ct} (1 + bound_tol)` (eq. Vdot_bound).
+    Bound,
+    /// `|zeta(t)| >= pi/2` (barrier).
+    Barrier,
+    /// The integration failed.
+    Failure,
+    /// Neither the stop level nor the decay ratio at `t_end` was reached
+    /// (bounded variants: `V <= V_CONVERGED` not reached by `t_end`).
+    NotConverged,
+    /// An input left the box by more than [`INPUT_TOL`] (bounded variants).
+    InputBound,
+    /// `V` increased between consecutive accepted steps.
+    VIncrease,
+}
+
+/// One violation, with what is needed to replay it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Violation {
+    /// What.
+    pub kind: ViolationKind,
+    /// Sample index.
+    pub index: usize,
+    /// Stratum.
+    pub stratum: Stratum,
+    /// Initial state.
+    pub ic: [f64; 5],
+    /// Gains.
+    pub gains: [f64; 5],
+    /// Time of the (first) violation.
+    pub t: f64,
+    /// Bound ratio at that time (bound), `|zeta|` (barrier), final V ratio (others).
+    pub value: f64,
+    /// Explanation.
+    pub detail: String,
+}
+
+/// Statistics of one stratum.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StratumStats {
+    /// Stratum.
+    pub stratum: Stratum,
+    /// Samples.
+    pub count: usize,
+    /// Integration failures.
+    pub failures: usize,
+    /// Bound violations.
+    pub bound_violations: usize,
+    /// Barrier violations.
+    pub barrier_violations: usize,
+    /// Converged trajectories.
+    pub converged: usize,
+    /// Trajectories that reached the stop level before `t_end`.
+    pub reached_stop: usize,
+    /// Trajectories that reached the settle level.
+    pub settled: usize,
+    /// Median settle time over settled trajectories.
+    pub median_settle: Option<f64>,
+    /// Max settle time over settled trajectories.
+    pub max_settle: Option<f64>,
+    /// Max bound ratio.
+    pub max_bound_ratio: f64,
+    /// Max K estimate.
+    pub max_k: f64,
+    /// Median `V(t_final)/V(0)`.
+    pub median_final_ratio: f64,
+    /// Peak `|v|`.
+    pub peak_v: f64,
+    /// Peak `|q|`.
+    pub peak_q: f64,
+    /// Peak `|r|`.
+    pub peak_r: f64,
+    /// Median field evaluations per trajectory.
+    pub median_field_evals: u64,
+    /// Max field evaluations per trajectory.
+    pub max_field_evals: u64,
+    /// Trajectories with an input violation.
+    #[serde(default)]
+    pub input_violations: usize,
+    /// Trajectories along which `V` increased.
+    #[serde(default)]
+    pub v_increases: usize,
+    /// Controller paths summed over the stratum.
+    #[serde(default)]
+    pub paths: PathCounts,
+}
+
+/// Re-integration of the worst bound-ratio cases at a 100x tighter tolerance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ToleranceStudy {
+    /// The tighter relative tolerance.
+    pub rtol_fine: f64,
+    /// `(index, max ratio at rtol, max ratio at rtol_fine)`.
+    pub cases: Vec<(usize, f64, f64)>,
+    /// Max `|ratio - ratio_fine|` over the cases.
+    pub max_abs_diff: f64,
+    /// Max `|K - K_fine|`.
+    pub max_k_diff: f64,
+}
+
+/// Wall-clock measurements (the only non-deterministic part of a [`Summary`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// Wall time of the Monte Carlo loop (without the tolerance study), seconds.
+    pub wall_s: f64,
+    /// Samples per second.
+    pub samples_per_s: f64,
+    /// Wall time of the tolerance study, seconds.
+    pub tolerance_study_s: f64,
+    /// Rayon threads.
+    pub threads: usize,
+}
+
+/// Result of [`run`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// The configuration.
+    pub config: Config,
+    /// `c` of the configured gains (times `rate_scale`).
+    pub c: f64,
+    /// Samples.
+    pub samples: usize,
+    /// Bound violations (count).
+    pub bound_violations: usize,
+    /// Barrier violations (count).
+    pub barrier_violations: usize,
+    /// Integration failures (count).
+    pub failures: usize,
+    /// Converged trajectories.
+    pub converged: usize,
+    /// Trajectories reaching the stop level before `t_end`.
+    pub reached_stop: usize,
+    /// Max bound ratio over all samples and times.
+    pub max_bound_ratio: f64,
+    /// The estimate of K in eq. ges_bound: max over samples and times.
+    pub k_estimate: f64,
+    /// Sample attaining `k_estimate`.
+    pub k_estimate_index: usize,
+    /// Listed violations (at most 200; the counts above are complete).
+    pub violations: Vec<Violation>,
+    /// Top 10 by max bound ratio.
+    pub worst_bound: Vec<SampleRecord>,
+    /// Top 10 by K.
+    pub worst_k: Vec<SampleRecord>,
+    /// Top 10 by settle time (unsettled first, by final ratio).
+    pub worst_settle: Vec<SampleRecord>,
+    /// Per-stratum statistics, in [`STRATA`] order.
+    pub strata: Vec<StratumStats>,
+    /// Total field evaluations.
+    pub total_field_evals: u64,
+    /// Median field evaluations per trajectory.
+    pub median_field_evals: u64,
+    /// Tolerance study of the worst bound cases.
+    pub tolerance_study: ToleranceStudy,
+    /// Envelopes of a few trajectories per stratum.
+    pub envelopes: Vec<Envelope>,
+    /// Every sample, sorted by index.
+    pub records: Vec<SampleRecord>,
+    /// Wall-clock timing.
+    pub timing: Timing,
+    /// The controller variant certified.
+    #[serde(default)]
+    pub variant: VariantInfo,
+    /// Trajectories with an input violation.
+    #[serde(default)]
+    pub input_violations: usize,
+    /// Step ends with an input violation, summed.
+    #[serde(default)]
+    pub input_violation_steps: u64,
+    /// Largest input excess over the box (`<= 0`: inside).
+    #[serde(default)]
+    pub max_input_excess: f64,
+    /// Trajectories along which `V` increased between accepted steps.
+    #[serde(default)]
+    pub v_increases: usize,
+    /// Largest relative increase of `V` between accepted steps.
+    #[serde(default)]
+    pub max_v_increase: f64,
+    /// Controller paths summed over all trajectories.
+    #[serde(default)]
+    pub paths: PathCounts,
+}
+
+fn median_f(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
+fn median_u(mut v: Vec<u64>) -> u64 {
+    if v.is_empty() {
+        return 0;
+    }
+    v.sort_unstable();
+    v[v.len() / 2]
+}
+
+pub(super) fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
+pub(super) fn top_by(
+    records: &[SampleRecord],
+    key: impl Fn(&SampleRecord) -> f64,
+) -> Vec<SampleRecord> {
+    let mut idx: Vec<usize> = (0..records.len()).collect();
+    // Descending by key (NaN first: a NaN is a defect and must be seen), ties by index.
+    idx.sort_by(|&a, &b| {
+        let (ka, kb) = (key(&records[a]), key(&records[b]));
+        match (ka.is_nan(), kb.is_nan()) {
+            (true, false) => core::cmp::Ordering::Less,
+            (false, true) => core::cmp::Ordering::Greater,
+            _ => kb.total_cmp(&ka),
+        }
+        .then(a.cmp(&b))
+    });
+    idx.into_iter()
+        .take(WORST_N)
+        .map(|i| records[i].clone())
+        .collect()
+}
+
+fn violations_of(r: &SampleRecord, out: &mut Vec<Violation>) {
+    let mk = |kind, t, value, detail: String| Violation {
+        kind,
+        index: r.index,
+        stratum: r.stratum,
+        ic: r.ic,
+        gains: r.gains,
+        t,
+        value,
+        detail,
+    };
+    if let Some((t, ratio)) = r.bound_violation {
+        out.push(mk(
+            ViolationKind::Bound,
+            t,
+            ratio,
+            format!("V(t)/(V(0) e^(-2ct)) = {ratio:.9} with c = {}", r.c),
+        ));
+    }
+    if let Some(t) = r.zeta_violation {
+        out.push(mk(
+            ViolationKind::Barrier,
+            t,
+            r.max_abs_zeta,
+            format!(
+                "|zeta| reached {} (>= pi/2 or refused as outside D)",
+                r.max_abs_zeta
+            ),
+        ));
+    }
+    if let Some(t) = r.first_input_violation {
+        out.push(mk(
+            ViolationKind::InputBound,
+            t,
+            r.max_input_excess,
+            format!(
+                "{} step ends with an input outside the box (max excess {:e})",
+                r.input_violations, r.max_input_excess
+            ),
+        ));
+    }
+    if let Some(t) = r.first_v_increase {
+        out.push(mk(
+            ViolationKind::VIncrease,
+            t,
+            r.max_v_increase,
+            format!(
+                "V increased at {} step ends (max relative increase {:e})",
+                r.v_increases, r.max_v_increase
+            ),
+        ));
+    }
+    if let Some(f) = &r.failure {
+        out.push(mk(
+            ViolationKind::Failure,
+            f.t,
+            r.final_ratio,
+            f.message.clone(),
+        ));
+    } else if !r.converged {
+        out.push(mk(
+            ViolationKind::NotConverged,
+            r.t_final,
+            r.final_ratio,
+            format!("V(t_end)/V(0) = {:e}", r.final_ratio),
+        ));
+    }
+}
+
+/// Everything [`summarise`] needs besides the records.
+pub(super) struct Measured {
+    pub tolerance_study: ToleranceStudy,
+    pub timing: Timing,
+    pub envelopes: Vec<Envelope>,
+}
+
+/// The summary of `records` (sorted by index) for `cfg` and `variant`.
+pub(super) fn summarise(
+    cfg: &Config,
+    variant: &Variant,
+    records: Vec<SampleRecord>,
+    measured: Measured,
+) -> Summary {
+    let nominal = matches!(variant, Variant::Nominal);
+    let n = records.len();
+    let worst_bound = top_by(&records, |r| r.max_bound_ratio);
+    let mut violations = Vec::new();
+    for r in &records {
+        violations_of(r, &mut violations);
+    }
+    let count = |k: ViolationKind| violations.iter().filter(|v| v.kind == k).count();
+    let bound_violations = count(ViolationKind::Bound);
+    let barrier_violations = count(ViolationKind::Barrier);
+    let failures = count(ViolationKind::Failure);
+    let input_violations = count(ViolationKind::InputBound);
+    let v_increases = count(ViolationKind::VIncrease);
+    violations.truncate(VIOLATIONS_LISTED);
+
+    let strata = STRATA
+        .iter()
+        .map(|(st, _)| {
+            let rs: Vec<&SampleRecord> = records.iter().filter(|r| r.stratum == *st).collect();
+            let settles: Vec<f64> = rs.iter().filter_map(|r| r.t_settle).collect();
+            StratumStats {
+                stratum: *st,
+                count: rs.len(),
+                failures: rs.iter().filter(|r| r.failure.is_some()).count(),
+                bound_violations: rs.iter().filter(|r| r.bound_violation.is_some()).count(),
+                barrier_violations: rs.iter().filter(|r| r.zeta_violation.is_some()).count(),
+                converged: rs.iter().filter(|r| r.converged).count(),
+                reached_stop: rs.iter().filter(|r| r.t_stop.is_some()).count(),
+                settled: settles.len(),
+                max_settle: settles.iter().copied().reduce(f64::max),
+                median_settle: median_f(settles),
+                max_bound_ratio: rs
+                    .iter()
+                    .map(|r| r.max_bound_ratio)
+                    .fold(f64::NEG_INFINITY, nan_max),
+                max_k: rs.iter().map(|r| r.max_k).fold(f64::NEG_INFINITY, nan_max),
+                median_final_ratio: median_f(rs.iter().map(|r| r.final_ratio).collect())
+                    .unwrap_or(f64::NAN),
+                peak_v: rs.iter().map(|r| r.peak_v).fold(0.0, f64::max),
+                peak_q: rs.iter().map(|r| r.peak_q).fold(0.0, f64::max),
+                peak_r: rs.iter().map(|r| r.peak_r).fold(0.0, f64::max),
+                median_field_evals: median_u(rs.iter().map(|r| r.field_evals).collect()),
+                max_field_evals: rs.iter().map(|r| r.field_evals).max().unwrap_or(0),
+                input_violations: rs.iter().filter(|r| r.input_violations > 0).count(),
+                v_increases: rs.iter().filter(|r| r.v_increases > 0).count(),
+                paths: rs.iter().fold(PathCounts::default(), |a, r| a + r.paths),
+            }
+        })
+        .collect();
+
+    let worst_k = top_by(&records, |r| r.max_k);
+    let worst_settle = top_by(&records, |r| match r.t_settle {
+        Some(t) => t,
+        // Unsettled trajectories first, ordered by how far they got.
+        None => cfg.t_end + 1.0 + r.final_ratio.max(0.0).log10().max(-300.0) + 300.0,
+    });
+    let k_estimate_index = worst_k.first().map_or(0, |r| r.index);
+    let input_violation_steps = records.iter().map(|r| r.input_violations).sum();
+    let max_input_excess = records
+        .iter()
+        .map(|r| r.max_input_excess)
+        .fold(f64::NEG_INFINITY, nan_max);
+    let max_v_increase = records
+        .iter()
+        .map(|r| r.max_v_increase)
+        .fold(f64::NEG_INFINITY, nan_max);
+    let paths = records
+        .iter()
+        .fold(PathCounts::default(), |a, r| a + r.paths);
+    Summary {
+        config: *cfg,
+        c: rate_c(&cfg.gains) * cfg.rate_scale,
+        samples: n,
+        bound_violations,
+        barrier_violations,
+        failures,
+        converged: records.iter().filter(|r| r.converged).count(),
+        reached_stop: records.iter().filter(|r| r.t_stop.is_some()).count(),
+        max_bound_ratio: records
+            .iter()
+            .map(|r| r.max_bound_ratio)
+            .fold(f64::NEG_INFINITY, nan_max),
+        k_estimate: worst_k.first().map_or(f64::NAN, |r| r.max_k),
+        k_estimate_index,
+        violations,
+        worst_bound,
+        worst_k,
+        worst_settle,
+        strata,
+        total_field_evals: records.iter().map(|r| r.field_evals).sum(),
+        median_field_evals: median_u(records.iter().map(|r| r.field_evals).collect()),
+        tolerance_study: measured.tolerance_study,
+        envelopes: measured.envelopes,
+        records,
+        timing: measured.timing,
+        // The variant as flown: at a control rate, with the held-r~ bound and
+        // the hold check (`Variant::for_sampled_data`), as every sample ran it.
+        variant: match cfg.control_rate {
+            Some(rate) if !nominal => variant.for_sampled_data(rate).info(),
+            _ => variant.info(),
+        },
+        input_violations,
+        input_violation_steps,
+        max_input_excess,
+        v_increases,
+        max_v_increase,
+        paths,
+    }
+}
