@@ -142,7 +142,7 @@ pub fn run_sample_variant(
         Err(e) => {
             rec.failure = Some(Failure {
                 t: 0.0,
-                reason: FailureReason::of_control(&ControlError::Law(e.clone())),
+                reason: FailureReason::of_control(&ControlError::Law(e)),
                 message: e.to_string(),
             });
             return (rec, None);
