@@ -1,6 +1,6 @@
 //! `nh3d simulate`: closed-loop trajectories of the shipped (generated) law.
 
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -8,6 +8,8 @@ use std::process::ExitCode;
 use clap::{Args, ValueEnum};
 use nh3d_generated as law;
 use nh3d_generated::{Cartesian, Gains, LawError, Spherical, Target};
+// The angle helpers of nh3d_law::Tracker (one copy).
+use nh3d_law::{unwrap_near, wrap};
 use nh3d_sim::{simulate_zoh, solve, Event, Grid, Options, SimError};
 
 use nh3d_certify::{ControlError, Controller, PathCounts, Variant};
@@ -94,16 +96,6 @@ fn sim_msg(e: &SimError<LawError>) -> String {
         SimError::Field { t, source } => format!("law failed at t = {t:e}: {}", law_msg(source)),
         other => other.to_string(),
     }
-}
-
-/// `x` moved by a multiple of `2 pi` into `[-pi, pi]`.
-fn wrap(x: f64) -> f64 {
-    x - TAU * (x / TAU).round()
-}
-
-/// `x` moved by the multiple of `2 pi` nearest `previous`.
-fn unwrap_near(x: f64, previous: f64) -> f64 {
-    x + TAU * ((previous - x) / TAU).round()
 }
 
 /// Parses one `--ic`.

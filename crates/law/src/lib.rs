@@ -12,5 +12,5 @@ mod types;
 pub use coords::{cartesian_to_spherical, spherical_to_cartesian};
 pub use error::{LawError, AXIS_TOL, COS_ZETA_MIN};
 pub use law::{cartesian_field, closed_loop_field, decay, errors, law, lyapunov, open_loop_field};
-pub use tracker::Tracker;
+pub use tracker::{unwrap_near, wrap, Tracker};
 pub use types::{Cartesian, Errors, Gains, Inputs, Spherical, Target};

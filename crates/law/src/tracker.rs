@@ -5,13 +5,17 @@ use core::f64::consts::TAU;
 use crate::law::check_outputs;
 use crate::{cartesian_to_spherical, Cartesian, LawError, Spherical, Target};
 
-/// `x` moved by a multiple of `2 pi` into `[-pi, pi]`.
-fn wrap(x: f64) -> f64 {
+/// `x` moved by a multiple of `2 pi` into `[-pi, pi]` (the one copy; the
+/// first sample of a [`Tracker`] and `nh3d simulate`'s Cartesian starts).
+#[must_use]
+pub fn wrap(x: f64) -> f64 {
     x - TAU * (x / TAU).round()
 }
 
-/// `x` moved by the multiple of `2 pi` that puts it nearest `previous`.
-fn unwrap_near(x: f64, previous: f64) -> f64 {
+/// `x` moved by the multiple of `2 pi` that puts it nearest `previous` (the
+/// one copy; [`Tracker`] and `nh3d simulate`'s Cartesian plant).
+#[must_use]
+pub fn unwrap_near(x: f64, previous: f64) -> f64 {
     x + TAU * ((previous - x) / TAU).round()
 }
 
