@@ -1,15 +1,15 @@
 //! `summary.json`, `report.html` and the SVG figures, written atomically.
 
 use std::fmt::Write as _;
-use std::fs;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
+
+use nh3d_report::{html_escape as esc, register_fonts, OutputError, OutputSet, FONT};
 
 use plotters::prelude::*;
 use serde_json::Value;
 
 use crate::config::CertifyError;
-use crate::run::{SampleRecord, Summary, SPEED_LIMIT};
+use crate::run::{SampleRecord, Summary};
 use crate::sampling::{Stratum, SAMPLING_DESIGN};
 
 /// The SVG figures referenced by `report.html`, in this order: histogram of
@@ -33,41 +33,6 @@ pub fn verdict(s: &Summary) -> String {
         "{} bound violations, {} barrier violations, {} integration failures, {} not converged over {} samples",
         s.bound_violations, s.barrier_violations, s.failures, not_conv, s.samples
     )
-}
-
-/// Registers the embedded DejaVu fonts (crate `dejavu`) for plotters'
-/// `ab_glyph` text backend under the family names the figures use
-/// (`sans-serif`, plus `serif` and `monospace`). With `ab_glyph` enabled
-/// (this crate enables it; the cli does too), drawing text in a family that
-/// was never registered fails with `FontUnavailable` even on the SVG
-/// backend, which measures text. Idempotent; [`write_report`] calls it.
-pub fn register_fonts() {
-    static ONCE: std::sync::Once = std::sync::Once::new();
-    ONCE.call_once(|| {
-        let fonts: [(&str, FontStyle, &'static [u8]); 6] = [
-            ("sans-serif", FontStyle::Normal, dejavu::sans::regular()),
-            ("sans-serif", FontStyle::Bold, dejavu::sans::bold()),
-            ("sans-serif", FontStyle::Oblique, dejavu::sans::oblique()),
-            ("sans-serif", FontStyle::Italic, dejavu::sans::oblique()),
-            ("serif", FontStyle::Normal, dejavu::serif::regular()),
-            ("monospace", FontStyle::Normal, dejavu::sans_mono::regular()),
-        ];
-        for (name, style, bytes) in fonts {
-            // The embedded fonts are valid TrueType files; if registration
-            // failed anyway, drawing reports CertifyError::Plot.
-            let _ = plotters::style::register_font(name, style, bytes);
-        }
-    });
-}
-
-/// `s` escaped for HTML text and attribute values (exported as
-/// `html_escape`, for callers that build an [`HtmlSection`]).
-#[must_use]
-pub fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 fn opt(t: Option<f64>) -> String {
@@ -110,7 +75,7 @@ fn hist_svg(s: &Summary) -> Result<String, CertifyError> {
         let mut ch = ChartBuilder::on(&root)
             .caption(
                 "max over t of V(t) / (V(0) exp(-2ct)) per sample",
-                ("sans-serif", 18),
+                (FONT, 18),
             )
             .margin(10)
             .x_label_area_size(40)
@@ -170,7 +135,7 @@ fn scatter_svg(s: &Summary) -> Result<String, CertifyError> {
                     "time to V <= {:e} V(0) vs |tan zeta0| (unsettled / failed at top)",
                     s.config.settle_ratio
                 ),
-                ("sans-serif", 16),
+                (FONT, 16),
             )
             .margin(10)
             .x_label_area_size(40)
@@ -217,7 +182,7 @@ fn envelope_svg(s: &Summary) -> Result<String, CertifyError> {
         let mut ch = ChartBuilder::on(&root)
             .caption(
                 "V(t)/V(0) of sampled trajectories against exp(-2ct)",
-                ("sans-serif", 18),
+                (FONT, 18),
             )
             .margin(10)
             .x_label_area_size(40)
@@ -382,8 +347,6 @@ fn html(
 ) -> Result<String, CertifyError> {
     let c = &s.config;
     let mut h = String::new();
-    h.push_str("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>nh3d certification report</title>\n<style>body{font-family:sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;line-height:1.4}table{border-collapse:collapse;margin:0.5em 0;font-size:0.9em}td,th{border:1px solid #bbb;padding:2px 6px;text-align:left;vertical-align:top}th{background:#eee}.ok{color:#060;font-weight:bold}.bad{color:#a00;font-weight:bold}code{font-size:0.9em}.verdict{font-size:1.3em;padding:0.5em;border:2px solid}</style></head><body>\n");
-    h.push_str("<h1>nh3d: Monte Carlo certification of Theorem 1</h1>\n");
     let clean = s.bound_violations == 0 && s.barrier_violations == 0;
     let _ = writeln!(
         h,
@@ -440,10 +403,10 @@ fn html(
     for part in SAMPLING_DESIGN.split(". ").filter(|p| !p.trim().is_empty()) {
         let _ = writeln!(h, "<li>{}.</li>", esc(part.trim().trim_end_matches('.')));
     }
-    h.push_str("</ul>\n<h2>Method: integration (rescaled time available, off by default)</h2>\n");
-    let _ = writeln!(h, "<p>Same ODE, reparametrised; accuracy controlled in tau. Each closed loop dTheta/dt = f(Theta) is integrated in the rescaled time tau with t carried as a sixth state: d(Theta, t)/dtau = (f(Theta), 1) / s(Theta), s(Theta) = max(1, |f(Theta)|<sub>inf</sub> / L), L = {SPEED_LIMIT}. As s &ge; 1 &gt; 0, tau &rarr; t is strictly increasing, so the solution curves are exactly those of the original system; steps follow arc length (no component moves faster than L per unit tau) rather than the fastest time scale, and where |f|<sub>inf</sub> &le; L, tau = t. With L = inf (the default) the rescaling is off and tau = t. The nominal law is integrated with DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5. The error control (rtol = {:e}, atol = 1e-3 rtol) acts on the 6-state system in tau, the carried t included. A run stops at the terminal event t = t_end or V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out in tau) using the carried t.</p>", c.rtol);
+    h.push_str("</ul>\n<h2>Method: integration</h2>\n");
+    let _ = writeln!(h, "<p>The nominal closed loop dTheta/dt = f(Theta) is integrated in continuous time with DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5, as a sampled-data loop at the control rate unless run in continuous time. The error control is rtol = {:e}, atol = 1e-3 rtol. A run stops at t_end or at the terminal event V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out).</p>", c.rtol);
     h.push_str("<h2>Checks and tolerance argument</h2>\n<ul>\n");
-    let _ = writeln!(h, "<li>(a) exponential bound: V(t) &le; V(0) e<sup>-2ct</sup> (1 + bound_tol) (eq. Vdot_bound), checked at the initial state, at every accepted integrator step end and at every output sample (dense output, spacing dt_out in tau), with the carried t.</li>");
+    let _ = writeln!(h, "<li>(a) exponential bound: V(t) &le; V(0) e<sup>-2ct</sup> (1 + bound_tol) (eq. Vdot_bound), checked at the initial state, at every accepted integrator step end and at every output sample (dense output, spacing dt_out).</li>");
     h.push_str("<li>(b) barrier: |zeta(t)| &lt; pi/2 at the same points; the law also refuses any state outside D, which would end the run as a failure.</li>\n");
     h.push_str("<li>(c) convergence: V reaches v_stop V(0) (terminal event located on the dense output), or V(t_end)/V(0) &le; e<sup>-2c t_end</sup> (1 + bound_tol).</li>\n");
     h.push_str("<li>(d) K of eq. ges_bound: max over checked t of |Theta(t)|<sub>D</sub> / (|Theta(0)|<sub>D</sub> e<sup>-ct</sup>), |Theta|<sub>D</sub> = rho + |delta| + |gamma| + |tan zeta| + |theta| (eq. metricD). This is a lower estimate of the true K over D (a sup over sampled starts and checked times).</li>\n");
@@ -517,52 +480,30 @@ fn html(
         h.push('\n');
     }
     obligations_html(&mut h, cert)?;
-    h.push_str("<p><small>Generated by nh3d-certify. Full per-sample data: <a href=\"summary.json\">summary.json</a>.</small></p>\n</body></html>\n");
-    Ok(h)
-}
-
-fn io_err(path: &Path) -> impl Fn(std::io::Error) -> CertifyError + '_ {
-    move |e| CertifyError::Io {
-        path: path.to_path_buf(),
+    h.push_str("<p><small>Generated by nh3d-certify. Full per-sample data: <a href=\"summary.json\">summary.json</a>.</small></p>\n");
+    nh3d_report::page(
+        "nh3d certification report",
+        "nh3d: Monte Carlo certification of Theorem 1",
+        &h,
+    )
+    .map_err(|e| CertifyError::Io {
+        path: PathBuf::from("report.html"),
         message: e.to_string(),
-    }
+    })
 }
 
-/// Writes every `(file name, contents)` into `dir` atomically: all contents
-/// go to temporary files in `dir` first (synced), then each is renamed over
-/// its final name. On any error the temporary files are removed, so a final
-/// file is either absent, its previous version, or complete.
-fn write_atomic(dir: &Path, files: &[(&str, Vec<u8>)]) -> Result<Vec<PathBuf>, CertifyError> {
-    let mut temps: Vec<(PathBuf, PathBuf)> = Vec::new();
-    let cleanup = |temps: &[(PathBuf, PathBuf)]| {
-        for (t, _) in temps {
-            let _ = fs::remove_file(t);
-        }
-    };
-    for (name, data) in files {
-        let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-        let fin = dir.join(name);
-        let res = (|| {
-            let mut f = fs::File::create(&tmp)?;
-            f.write_all(data)?;
-            f.sync_all()
-        })();
-        if let Err(e) = res {
-            let _ = fs::remove_file(&tmp);
-            cleanup(&temps);
-            return Err(io_err(&tmp)(e));
-        }
-        temps.push((tmp, fin));
+fn output_err(e: OutputError) -> CertifyError {
+    match e {
+        OutputError::Io { path, message } => CertifyError::Io { path, message },
+        OutputError::Blocked { ref path } => CertifyError::Io {
+            path: path.clone(),
+            message: e.to_string(),
+        },
+        other => CertifyError::Io {
+            path: PathBuf::new(),
+            message: other.to_string(),
+        },
     }
-    let mut done = Vec::new();
-    for (k, (tmp, fin)) in temps.iter().enumerate() {
-        if let Err(e) = fs::rename(tmp, fin) {
-            cleanup(&temps[k..]);
-            return Err(io_err(fin)(e));
-        }
-        done.push(fin.clone());
-    }
-    Ok(done)
 }
 
 /// Writes `summary.json`, `report.html` and the three SVG figures
@@ -570,9 +511,9 @@ fn write_atomic(dir: &Path, files: &[(&str, Vec<u8>)]) -> Result<Vec<PathBuf>, C
 ///
 /// `certificate_json` is the text of `docs/certificate.json` (its
 /// obligations and findings become a table); `None` omits the table.
-/// Everything is rendered in memory first; then each file is written to a
-/// temporary file in `out_dir` and renamed into place, so no file is ever
-/// left half-written. Returns the written paths.
+/// Everything is rendered in memory first, then written as one
+/// `nh3d_report::OutputSet`: the five files appear together or not at all,
+/// never half-written. Returns the written paths.
 ///
 /// # Errors
 /// [`CertifyError::Certificate`] for an unparsable certificate,
@@ -642,12 +583,13 @@ pub fn write_report_with_sections(
         scatter_svg(summary)?,
         envelope_svg(summary)?,
     ];
-    fs::create_dir_all(out_dir).map_err(io_err(out_dir))?;
-    let mut files: Vec<(&str, Vec<u8>)> = vec![("summary.json", json)];
+    // All five files appear together or not at all (nh3d_report::OutputSet).
+    let mut set = OutputSet::new(out_dir).map_err(output_err)?;
+    set.write("summary.json", &json).map_err(output_err)?;
     for (name, svg) in FIGURE_FILES.iter().zip(figs) {
-        files.push((name, svg.into_bytes()));
+        set.write(name, svg.as_bytes()).map_err(output_err)?;
     }
-    // The page last: it references the others.
-    files.push(("report.html", page.into_bytes()));
-    write_atomic(out_dir, &files)
+    set.write("report.html", page.as_bytes())
+        .map_err(output_err)?;
+    set.commit().map_err(output_err)
 }

@@ -30,8 +30,10 @@ pub const INPUT_TOL: f64 = 1e-9;
 /// A controller variant: how `u = (v, q, r~)` is computed from the spherical state.
 ///
 /// The plant of `Saturated` and `Clipped` is the open-loop spherical field
-/// (`nh3d_generated::open_loop_field`) with that `u`, evaluated in
-/// continuous time (the input is recomputed at every field evaluation).
+/// (`nh3d_generated::open_loop_field`) with that `u`: by default run as
+/// flown, a sampled-data loop with the input held between samples
+/// ([`Variant::for_sampled_data`]); in continuous time (the input recomputed
+/// at every field evaluation) only when asked for.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Variant {
     /// The law of Theorem 1, unbounded (`closed_loop_field`).
@@ -386,22 +388,4 @@ impl Controller {
         let u = self.input(state, g)?;
         Ok(open_loop_field(state, u)?)
     }
-}
-
-/// Largest excess of `u = [v, q, r~]` over the box at pitch `theta`
-/// (`v_min <= v <= v_max`, `|q| <= q_max`, `|r~ cos theta| <= r_max`,
-/// `|r~| <= r_tilde_max`); `<= 0` when inside. NaN for a non-finite `u`.
-#[must_use]
-pub fn input_excess(bounds: &Bounds, u: [f64; 3], theta: f64) -> f64 {
-    if !u.iter().all(|x| x.is_finite()) {
-        return f64::NAN;
-    }
-    let mut e = (bounds.v_min() - u[0])
-        .max(u[0] - bounds.v_max())
-        .max(u[1].abs() - bounds.q_max())
-        .max((u[2] * theta.cos()).abs() - bounds.r_max());
-    if let Some(rt) = bounds.r_tilde_max() {
-        e = e.max(u[2].abs() - rt);
-    }
-    e
 }

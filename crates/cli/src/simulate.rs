@@ -1,6 +1,6 @@
 //! `nh3d simulate`: closed-loop trajectories of the shipped (generated) law.
 
-use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -8,12 +8,14 @@ use std::process::ExitCode;
 use clap::{Args, ValueEnum};
 use nh3d_generated as law;
 use nh3d_generated::{Cartesian, Gains, LawError, Spherical, Target};
+// The angle helpers of nh3d_law::Tracker (one copy).
+use nh3d_law::{unwrap_near, wrap};
 use nh3d_sim::{simulate_zoh, solve, Event, Grid, Options, SimError};
 
 use nh3d_certify::{ControlError, Controller, PathCounts, Variant};
+use nh3d_report::OutputSet;
 
 use crate::args::{parse_gains, parse_tuple, VariantOpts, PAPER_GAINS};
-use crate::fsutil::{prepare_dir, write_atomic};
 use crate::CliError;
 
 /// Which model is integrated.
@@ -83,53 +85,7 @@ pub const COS_ZETA_STOP: f64 = 1e-9;
 /// Relative tolerance of the adaptive integrator.
 pub const RTOL: f64 = 1e-9;
 
-/// An initial condition as given and its spherical state.
-#[derive(Clone, Debug)]
-pub struct Ic {
-    /// As written on the command line (or the paper's name).
-    pub label: String,
-    /// Spherical initial state (angles continuous from here on).
-    pub sph: Spherical,
-}
-
-/// One output row.
-#[derive(Clone, Copy, Debug)]
-pub struct Row {
-    /// Time.
-    pub t: f64,
-    /// `x, y, z, psi, theta`.
-    pub cart: [f64; 5],
-    /// `rho, delta, gamma, zeta, theta`.
-    pub sph: [f64; 5],
-    /// `v, q, r` (physical yaw rate `r = r_tilde cos theta`).
-    pub u: [f64; 3],
-    /// Lyapunov function.
-    pub v: f64,
-}
-
-/// How a run ended.
-#[derive(Clone, Debug)]
-pub enum Outcome {
-    /// `t_end` reached.
-    End,
-    /// V fell below [`V_STOP`] at this time.
-    Converged(f64),
-    /// A failure (barrier reached, integrator or law error).
-    Failed(String),
-}
-
-/// A simulated trajectory.
-#[derive(Clone, Debug)]
-pub struct Trajectory {
-    /// The initial condition.
-    pub ic: Ic,
-    /// Output rows.
-    pub rows: Vec<Row>,
-    /// How it ended.
-    pub outcome: Outcome,
-    /// Controller paths (every evaluation; saturated/clipped variants).
-    pub paths: PathCounts,
-}
+pub use crate::traj::{Ic, Outcome, Row, Trajectory};
 
 fn law_msg(e: &LawError) -> String {
     format!("{} ({e:?})", e.kind())
@@ -140,16 +96,6 @@ fn sim_msg(e: &SimError<LawError>) -> String {
         SimError::Field { t, source } => format!("law failed at t = {t:e}: {}", law_msg(source)),
         other => other.to_string(),
     }
-}
-
-/// `x` moved by a multiple of `2 pi` into `[-pi, pi]`.
-fn wrap(x: f64) -> f64 {
-    x - TAU * (x / TAU).round()
-}
-
-/// `x` moved by the multiple of `2 pi` nearest `previous`.
-fn unwrap_near(x: f64, previous: f64) -> f64 {
-    x + TAU * ((previous - x) / TAU).round()
 }
 
 /// Parses one `--ic`.
@@ -228,9 +174,10 @@ pub fn paper_ics() -> Vec<Ic> {
     ]
 }
 
-/// `c = min{k1, k1 k2, k1 k3, k4, k5}`: V(t) <= V(0) exp(-2 c t).
+/// `c = min{k1, k1 k2, k1 k3, k4, k5}` of eq. Vdot_bound
+/// (`nh3d_certify::rate_c`, the one copy): V(t) <= V(0) exp(-2 c t).
 pub fn decay_rate(g: &Gains) -> f64 {
-    g.k1.min(g.k1 * g.k2).min(g.k1 * g.k3).min(g.k4).min(g.k5)
+    nh3d_certify::rate_c(&[g.k1, g.k2, g.k3, g.k4, g.k5])
 }
 
 /// Keeps `delta` continuous along a stream of Cartesian states (target at
@@ -274,13 +221,6 @@ impl Unwrapper {
             theta: y[4],
         })
     }
-}
-
-fn cart_rhs(y: &[f64; 5], u: &[f64; 3]) -> [f64; 5] {
-    let (v, q, r_tilde) = (u[0], u[1], u[2]);
-    let (sp, cp) = y[3].sin_cos();
-    let (st, ct) = y[4].sin_cos();
-    [v * cp * ct, v * sp * ct, v * st, r_tilde, q]
 }
 
 fn row_from(t: f64, s: &Spherical, u: Option<[f64; 3]>, g: &Gains) -> Result<Row, String> {
@@ -501,7 +441,7 @@ fn run_one(ic: &Ic, st: &Setup, rows: &mut Vec<Row>) -> Result<Outcome, String> 
             let field = |_t: f64, y: &[f64; 5]| -> Result<[f64; 5], LawError> {
                 let s = unwrap_field.sph(y)?;
                 let u = law::law(&s, &g)?;
-                Ok(cart_rhs(y, &[u.v, u.q, u.r_tilde]))
+                Ok(nh3d_law::cartesian_field(y, &[u.v, u.q, u.r_tilde]))
             };
             let mut unwrap_event = Unwrapper::new(&s0);
             let mut events = [
@@ -558,7 +498,7 @@ fn run_one(ic: &Ic, st: &Setup, rows: &mut Vec<Row>) -> Result<Outcome, String> 
                 Plant::Spherical => {
                     law::open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([f64::NAN; 5])
                 }
-                Plant::Cartesian => cart_rhs(y, u),
+                Plant::Cartesian => nh3d_law::cartesian_field(y, u),
             };
             let controller = |_t: f64, y: &[f64; 5]| -> Result<[f64; 3], LawError> {
                 let s = match plant {
@@ -709,7 +649,9 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
             .and_then(|_| law::spherical_to_cartesian(&ic.sph, &Target::ORIGIN))
             .map_err(|e| usage(format!("--ic {}: {}", ic.label, law_msg(&e))))?;
     }
-    prepare_dir(&a.out).map_err(CliError::Failure)?;
+    // Every file of the run is staged and moved into place together
+    // (nh3d_report::OutputSet): no new traj_1.csv next to a stale figure.
+    let mut set = OutputSet::new(&a.out).map_err(|e| CliError::Failure(e.to_string()))?;
 
     let setup = Setup {
         gains,
@@ -722,14 +664,13 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
     let trajs: Vec<Trajectory> = ics.iter().map(|ic| simulate_one(ic, &setup)).collect();
     let c = decay_rate(&gains);
 
-    let mut written: Vec<PathBuf> = Vec::new();
+    let failure = |e: nh3d_report::OutputError| CliError::Failure(e.to_string());
     for (i, tr) in trajs.iter().enumerate() {
-        let path = a.out.join(format!("traj_{}.csv", i + 1));
-        write_atomic(&path, traj_csv(tr).as_bytes()).map_err(CliError::Failure)?;
-        written.push(path);
+        set.write(&format!("traj_{}.csv", i + 1), traj_csv(tr).as_bytes())
+            .map_err(failure)?;
     }
-    let figs = crate::plot::render_all(&a.out, &trajs, c).map_err(CliError::Failure)?;
-    written.extend(figs);
+    crate::plot::render_all(&mut set, &trajs, c).map_err(CliError::Failure)?;
+    let written = set.commit().map_err(failure)?;
 
     let mut failed = false;
     let mut report = String::new();
@@ -781,14 +722,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
             let excess = tr
                 .rows
                 .iter()
-                .map(|r| {
-                    let rt = if r.sph[4].cos() == 0.0 {
-                        0.0
-                    } else {
-                        r.u[2] / r.sph[4].cos()
-                    };
-                    nh3d_certify::input_excess(&b, [r.u[0], r.u[1], rt], r.sph[4])
-                })
+                .map(|r| b.input_excess(r.input(), r.sph[4]))
                 .fold(f64::NEG_INFINITY, f64::max);
             let increases = tr
                 .rows
