@@ -1,15 +1,15 @@
 """`python -m derive <command>`.
 
-    prove            run every proof obligation, print the table, exit 1 on failure
-    emit --out DIR   prove, then write DIR/ir.json, DIR/certificate.md,
-                     DIR/certificate.json and DIR/casadi/ (CasADi C, benchmarks only)
+    prove            run the exact proof obligations P1..P8, print the table, exit 1 on failure
+    emit --out DIR   P1..P8, then the CasADi cross-checks C1..C3 (all gating), then write
+                     DIR/ir.json, DIR/certificate.md, DIR/certificate.json and DIR/casadi/
+                     (CasADi C, benchmarks only); exit 1 if any obligation failed
     golden --out F   50-digit reference vectors (mpmath) for the conformance tests
 """
 
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
@@ -24,31 +24,37 @@ def _reexec_with_fixed_hash_seed() -> None:
         os.execve(sys.executable, [sys.executable, "-m", "derive", *sys.argv[1:]], env)
 
 
+def _print_result(r, seconds: float | None) -> None:
+    t = f"{seconds:6.2f} s" if seconds is not None else " " * 8
+    print(f"  {r.id}  {r.status:<7} {t}  {r.title}", flush=True)
+    for c in r.checks:
+        if c["status"] == "failed":
+            print(f"        FAILED: {c['what']}", flush=True)
+            if c.get("counterexample"):
+                print(f"        residual at {c['counterexample']}", flush=True)
+
+
 def run_obligations(verbose: bool = True):
     from . import obligations as o
 
-    steps = [
-        o.p1_dynamics,
-        o.p2_sigma_expansions,
-        o.p3_backstepped,
-        o.p4_main_identity,
-        o.p5_bound,
-        o.p6_rewrites,
-        o.p7_no_inverse_rho,
-    ]
     results = []
-    for step in steps:
+
+    def step(fn, *args):
         t0 = time.perf_counter()
-        r = step()
-        dt = time.perf_counter() - t0
+        r = fn(*args)
         results.append(r)
         if verbose:
-            print(f"  {r.id}  {r.status:<7} {dt:6.2f} s  {r.title}", flush=True)
-            for c in r.checks:
-                if c["status"] != "proved":
-                    print(f"        FAILED: {c['what']}", flush=True)
-                    if c.get("counterexample"):
-                        print(f"        residual at {c['counterexample']}", flush=True)
+            _print_result(r, time.perf_counter() - t0)
+        return r
+
+    step(o.p1_dynamics)
+    step(o.p2_sigma_expansions)
+    step(o.p3_backstepped)
+    p4 = step(o.p4_main_identity)
+    # P5 bounds the W that P4 proved dV/dt = -W for, not a second transcription of it.
+    step(o.p5_bound, p4.proved["W"], p4.proved["V"])
+    step(o.p6_rewrites)
+    step(o.p7_no_inverse_rho)
     return results
 
 
@@ -69,60 +75,52 @@ def casadi_summary() -> dict:
         safe = np.where(x == 0, 1.0, x)
         return np.where(x == 0, 1.0, np.sin(safe) / safe)
 
-    f = sp.lambdify([m.STATE, m.GAINS], [F.v, F.q, F.r_tilde], [{"sinc": np_sinc}, "numpy"])
+    # V and W as P4 proved them (eq:V_def, eq:Vdo), against CasADi's transcription.
+    P = m.printed()
+    f = sp.lambdify([m.STATE, m.GAINS], [F.v, F.q, F.r_tilde, P.V, P.W],
+                    [{"sinc": np_sinc}, "numpy"])
 
-    def sympy_law(state, gains):
+    def sympy_law(states, gains):
+        # Vectorised: states (5, n), gains (5, n) -> (5, n).
         with np.errstate(all="ignore"):
-            return np.array(f(state, gains), dtype=float)
+            return np.array([np.broadcast_to(u, states.shape[1]) for u in f(states, gains)],
+                            dtype=float)
 
-    out = casadi_check.run(law_reference=sympy_law)
-    return out
-
-
-def _order(x: float) -> float:
-    """10^ceil(log10 x): an order-of-magnitude bound, stable across libm versions."""
-    return 10.0 ** math.ceil(math.log10(x)) if x > 0 else 0.0
+    return casadi_check.run(law_reference=sympy_law, near_barrier_mp=True)
 
 
 def emit(out_dir: Path) -> int:
-    from . import casadi_c, certificate, ir
+    from . import casadi_c, certificate, ir, obligations
 
     t_start = time.perf_counter()
     print("proof obligations:", flush=True)
     results = run_obligations()
     src = certificate.sources_sha256()
+    tools = certificate.toolchain()
     specs = ir.function_specs()
-    ir_text = ir.dumps(ir.build_ir(src, specs))
+    ir_text = ir.dumps(ir.build_ir(src, specs, tools))
     p8 = ir.p8_ir_matches(ir_text, specs)
     results.append(p8)
-    print(f"  {p8.id}  {p8.status:<7}          {p8.title}", flush=True)
+    _print_result(p8, None)
     t0 = time.perf_counter()
     cas = casadi_summary()
-    print(
-        f"CasADi cross-check: {cas['points']} points, worst relative residual "
-        f"{cas['worst_relative_residual']:.3e} (tol {cas['tolerance']:.1e}), "
-        f"sympy-vs-CasADi law {cas['law_max_rel_diff']:.3e}, {time.perf_counter() - t0:.2f} s",
-        flush=True,
-    )
-    cas_cert = {
-        "points": cas["points"],
-        "seed": cas.get("seed", 0),
-        "tolerance": cas["tolerance"],
-        "worst_relative_residual": _order(cas["worst_relative_residual"]),
-        "law_max_rel_diff": _order(cas["law_max_rel_diff"]),
-        "passed": bool(cas["passed"]),
-        "note": "residuals are stated as order-of-magnitude bounds (10^ceil(log10 x)) so that "
-        "the committed file does not depend on the last bits of the platform's libm",
-    }
+    print(f"CasADi cross-checks ({cas['points']} points, {time.perf_counter() - t0:.2f} s):", flush=True)
+    for r in obligations.cross_check_results(cas):
+        results.append(r)
+        _print_result(r, None)
+        if r.ok:
+            for c in r.checks:
+                print(f"        {c['what']}", flush=True)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "ir.json").write_text(ir_text)
-    (out_dir / "certificate.json").write_text(certificate.to_json(results, cas_cert, src))
-    (out_dir / "certificate.md").write_text(certificate.to_markdown(results, cas_cert, src))
+    (out_dir / "certificate.json").write_text(certificate.to_json(results, src, tools))
+    (out_dir / "certificate.md").write_text(certificate.to_markdown(results, src, tools))
     casadi_c.emit(out_dir / "casadi")
     total = time.perf_counter() - t_start
-    ok = all(r.ok for r in results) and cas["passed"]
-    print(f"derivation total: {total:.1f} s; {'all obligations proved' if ok else 'FAILED'}", flush=True)
-    return 0 if ok else 1
+    failed = [r.id for r in results if not r.ok]
+    print(f"derivation total: {total:.1f} s; "
+          + ("all obligations proved" if not failed else "FAILED: " + ", ".join(failed)), flush=True)
+    return 0 if not failed else 1
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -145,15 +143,17 @@ def main(argv: list[str] | None = None) -> int:
         print("proof obligations:", flush=True)
         results = run_obligations()
         specs = ir.function_specs()
-        p8 = ir.p8_ir_matches(ir.dumps(ir.build_ir(certificate.sources_sha256(), specs)), specs)
+        p8 = ir.p8_ir_matches(
+            ir.dumps(ir.build_ir(certificate.sources_sha256(), specs, certificate.toolchain())), specs
+        )
         results.append(p8)
-        print(f"  {p8.id}  {p8.status:<7}          {p8.title}", flush=True)
+        _print_result(p8, None)
         for r in results:
             for f in r.findings:
                 print(f"  finding {f['id']} ({f['equation']}): {f['statement']}")
         ok = all(r.ok for r in results)
         print(f"{'all obligations proved' if ok else 'SOME OBLIGATIONS FAILED'} "
-              f"in {time.perf_counter() - t0:.1f} s")
+              f"in {time.perf_counter() - t0:.1f} s (the CasADi cross-checks C1..C3 run in `emit`)")
         return 0 if ok else 1
     if args.command == "emit":
         return emit(args.out)

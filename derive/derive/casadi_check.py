@@ -73,8 +73,16 @@ and m the number of roundings on the longest path of unmarked arithmetic
 `run`). A wrong law (one sign flip in any printed term of q or r_tilde, tan^3
 in C, sigma2's sign) gives rel >= ~4e-2 at generic points, so the check stays
 sensitive; the tests assert each such mutation fails. Near the barrier the
-scale is dominated by the leading terms, and low-order errors there are
-below float64 resolution -- they are caught at the generic points instead.
+scale is dominated by the leading terms (median scale / W ~ 4e15, up to
+1e20): there float64 cannot resolve even a residual of size W (at only ~8%
+of those points is TOLERANCE * scale < W; `run` reports the count per kind).
+So near the barrier `near_barrier_mp_check` evaluates the same CasADi graph
+of dV/dt and W in MP_DPS = 40 digits and gates |dV/dt + W| / W itself.
+
+Two more gates use this transcription (`obligations.cross_check_results`
+turns all three into certificate rows C1..C3): `compare_laws` compares
+CasADi's law with sympy's (this is what catches a change to one of the two
+transcriptions that keeps dV/dt = -W, which the residual cannot see).
 """
 
 from __future__ import annotations
@@ -363,6 +371,10 @@ def build(law_overrides: Mapping[str, Callable] | None = None) -> SimpleNamespac
         ["residual", "dVdt", "W", "scale", "term_scale", "cond_scale"],
     )
     out.V = ca.Function("nh3d_V", [x, k], [V], ["state", "gains"], ["V"])
+    # The unperturbed dV/dt (AD) and W alone, for the higher-precision check.
+    out.decay_parts = ca.Function(
+        "nh3d_decay_parts", [x, k], [dVdt, W], ["state", "gains"], ["dVdt", "W"], {"cse": True}
+    )
     return out
 
 
@@ -431,6 +443,7 @@ def evaluate(fns: SimpleNamespace, states: np.ndarray, gains: np.ndarray) -> dic
         np.asarray(o).ravel() for o in fns.check.map(n)(states.T, gains.T)
     )
     v, q, r = (np.asarray(o).ravel() for o in fns.law.map(n)(states.T, gains.T))
+    V = np.asarray(fns.V.map(n)(states.T, gains.T)).ravel()
     return {
         "residual": res,
         "dVdt": dvdt,
@@ -439,6 +452,136 @@ def evaluate(fns: SimpleNamespace, states: np.ndarray, gains: np.ndarray) -> dic
         "term_scale": tscale,
         "cond_scale": cscale,
         "law": np.column_stack([v, q, r]),
+        "V": V,
+    }
+
+
+LAW_TOLERANCE = 1e-9
+"""Gate on max_points ||u_sympy - u_casadi||_inf / ||u_casadi||_inf, and on the
+relative difference of V and of W (see `compare_laws`; V and W are sums of
+non-negative terms, so each side's error is a few ulp).
+
+Both sides are float64 evaluations of the same function of the same float64
+inputs, by different formulas (CasADi: the printed terms with the sinc form of
+sigma; sympy: the trig-eliminated half-angle form the shipped code runs, P6).
+Each carries a forward error of a few hundred ulp of the largest term it adds
+(the term sums are up to ~1e3 times the result near the barrier), i.e. up to
+~1e-13 of the result: measured worst 3.3e-13 at n = 10,000 (a near-barrier
+point). 1e-9 leaves a factor ~3000 for other platforms' libm, while any
+transcription difference that is not an identity of the printed law shows
+as a relative change of one output, ~1 for the mistakes P1..P8 cannot see
+(a skew coupling q += s e1, r~ += s e2 with s = 1e-3 gives ~1e-3).
+"""
+
+MP_DPS = 40
+"""Working digits of the near-barrier check (`near_barrier_mp_check`)."""
+
+MP_TOLERANCE = 1e-9
+"""Gate on |dV/dt + W| / W, evaluated in MP_DPS digits at the near-barrier points.
+
+Rounding analysis: the check evaluates CasADi's own SX graph of dV/dt (AD) and
+W, instruction by instruction (`casadi_mp`), in mpmath with u_mp = 10^-MP_DPS.
+To first order its error is <= u_mp (K + m S) (module doc, with m <= the
+number of instructions, 257) plus the truncation of the sinc Taylor branch
+(relative <= x^8/9! < 3e-38 for |x| < 1e-4, a relative perturbation of a
+marked intermediate, so also covered by the scale). Hence
+
+    |dV/dt + W| / W  <=  (m 10^-40 + 3e-38) scale / W,
+
+and `near_barrier_mp_check` computes this a-priori bound at every covered
+point and fails if it exceeds MP_TOLERANCE / 1000 (max scale/W measured
+1.3e20, giving ~7e-18). Measured worst |dV/dt + W| / W: ~5e-22. A claim
+dV/dt = +W gives 2; a law whose dV/dt differs from -W by a fraction f of W gives f.
+"""
+
+SINC_TAYLOR_TRUNCATION = 3e-38
+
+
+def _near_barrier(kind: np.ndarray) -> np.ndarray:
+    return (kind == 1) | (kind == 3)
+
+
+COMPARED = ("v", "q", "r_tilde", "V", "W")
+
+
+def compare_laws(
+    mine: np.ndarray,
+    reference: np.ndarray,
+    states: np.ndarray,
+    gains: np.ndarray,
+    tolerance: float = LAW_TOLERANCE,
+) -> dict:
+    """The gate between CasADi's (v, q, r_tilde, V, W) (`mine`, (n, 5)) and a
+    reference transcription ((n, 5), e.g. sympy's): per point, the law normwise
+    ||ref - law||_inf / ||law||_inf, and V, W each relative to themselves (sums
+    of squares, so well conditioned); the worst over points and outputs, with
+    the output, the point and both values where it is worst."""
+    mine = np.asarray(mine, dtype=float)
+    reference = np.asarray(reference, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        law_norm = np.max(np.abs(mine[:, :3]), axis=1)
+        denom = np.column_stack([law_norm, law_norm, law_norm, np.abs(mine[:, 3]), np.abs(mine[:, 4])])
+        diff = np.abs(reference - mine)
+        rel = np.where(denom > 0, diff / np.where(denom > 0, denom, 1.0), diff)
+    rel = np.where(np.isfinite(rel), rel, np.inf)
+    jw, ow = np.unravel_index(int(np.argmax(rel)), rel.shape)
+    worst = float(rel[jw, ow])
+    return {
+        "points": int(mine.shape[0]),
+        "tolerance": float(tolerance),
+        "max_rel_diff": worst,
+        "per_output_max_rel_diff": {name: float(rel[:, i].max()) for i, name in enumerate(COMPARED)},
+        "worst_output": COMPARED[ow],
+        "worst_point": states[jw].tolist() + gains[jw].tolist(),
+        "worst_casadi": float(mine[jw, ow]),
+        "worst_reference": float(reference[jw, ow]),
+        "passed": bool(worst <= tolerance),
+    }
+
+
+def near_barrier_mp_check(
+    decay_parts: ca.Function,
+    states: np.ndarray,
+    gains: np.ndarray,
+    scale_over_w: np.ndarray,
+    dps: int = MP_DPS,
+    tolerance: float = MP_TOLERANCE,
+) -> dict:
+    """|dV/dt + W| / W at the given points, with `decay_parts` (state, gains) ->
+    (dV/dt, W) evaluated in `dps` digits by `casadi_mp`.
+
+    `scale_over_w` is the float64 check's scale / W at the same points, for the
+    a-priori error bound of the evaluation (MP_TOLERANCE's doc)."""
+    import mpmath
+
+    from .casadi_mp import compile_mp
+
+    f = compile_mp(decay_parts)
+    m_ops = decay_parts.n_instructions()
+    n = states.shape[0]
+    rel = np.empty(n)
+    with mpmath.workdps(dps):
+        for j in range(n):
+            (dvdt,), (w,) = f([mpmath.mpf(float(t)) for t in states[j]],
+                              [mpmath.mpf(float(t)) for t in gains[j]])
+            r = abs(dvdt + w) / w if w > 0 else mpmath.inf
+            rel[j] = float(r) if mpmath.isfinite(r) else np.inf
+    bound = (m_ops * 10.0 ** (-dps) + SINC_TAYLOR_TRUNCATION) * np.asarray(scale_over_w)
+    bound = np.where(np.isfinite(bound), bound, np.inf)
+    jw = int(np.argmax(rel)) if n else 0
+    worst = float(rel[jw]) if n else 0.0
+    worst_bound = float(bound.max()) if n else 0.0
+    bound_ok = worst_bound <= tolerance / 1000
+    return {
+        "points": int(n),
+        "dps": int(dps),
+        "tolerance": float(tolerance),
+        "instructions": int(m_ops),
+        "worst_rel_to_W": worst,
+        "worst_point": (states[jw].tolist() + gains[jw].tolist()) if n else None,
+        "a_priori_bound": worst_bound,
+        "a_priori_bound_ok": bool(bound_ok),
+        "passed": bool(n > 0 and bound_ok and worst <= tolerance),
     }
 
 
@@ -448,11 +591,17 @@ def run(
     law_reference: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     law_overrides: Mapping[str, Callable] | None = None,
     tolerance: float = TOLERANCE,
+    near_barrier_mp: bool = False,
+    decay_parts: ca.Function | None = None,
 ) -> dict:
-    """Check dV/dt + W == 0 at n seeded points of D; optionally compare a reference law.
+    """Check dV/dt + W == 0 at n seeded points of D; optionally gate a reference law
+    and run the near-barrier check in higher precision.
 
-    law_reference(state (5,), gains (5,)) -> [v, q, r_tilde] is compared with
-    CasADi's law by ||a - b||_inf / ||b||_inf (b = CasADi), max over points.
+    law_reference(states (5, n), gains (5, n)) -> (5, n) [v, q, r_tilde, V, W]
+    is compared with CasADi's by `compare_laws` (vectorised: one call).
+    near_barrier_mp: also run `near_barrier_mp_check` at every near-barrier
+    point (kinds 1 and 3), with `decay_parts` (default: the law's own
+    (dV/dt, W); the negative tests pass a wrong one).
     """
     fns = build(law_overrides)
     states, gains, kind = sample_points(n, seed)
@@ -460,24 +609,30 @@ def run(
     with np.errstate(invalid="ignore", divide="ignore"):
         rel = np.abs(ev["residual"]) / ev["scale"]
         naive = np.abs(ev["residual"]) / (np.abs(ev["dVdt"]) + ev["W"] + TINY)
+        scale_over_w = ev["scale"] / ev["W"]
     finite = np.isfinite(rel) & np.all(np.isfinite(ev["law"]), axis=1)
     rel_key = np.where(np.isfinite(rel), rel, np.inf)
     i = int(np.argmax(rel_key))
     worst = float(rel_key[i])
+    # Where a residual as large as W itself would exceed the tolerance: the
+    # points at which the float64 check can tell dV/dt = -W from dV/dt = 0.
+    resolves_w = tolerance * scale_over_w < 1.0
 
-    law_max = None
-    law_worst_point = None
+    law_cmp = None
     if law_reference is not None:
-        diffs = np.empty(n)
-        for j in range(n):
-            ref = np.asarray(law_reference(states[j].copy(), gains[j].copy()), dtype=float).ravel()
-            mine = ev["law"][j]
-            denom = np.max(np.abs(mine))
-            diffs[j] = np.max(np.abs(ref - mine)) / denom if denom > 0 else np.max(np.abs(ref))
-        diffs = np.where(np.isfinite(diffs), diffs, np.inf)
-        jw = int(np.argmax(diffs))
-        law_max = float(diffs[jw])
-        law_worst_point = states[jw].tolist() + gains[jw].tolist()
+        ref = np.asarray(law_reference(states.T.copy(), gains.T.copy()), dtype=float)
+        mine = np.column_stack([ev["law"], ev["V"], ev["W"]])
+        law_cmp = compare_laws(mine, ref.reshape(5, n).T, states, gains)
+
+    mp_out = None
+    if near_barrier_mp:
+        near = _near_barrier(kind)
+        mp_out = near_barrier_mp_check(
+            decay_parts if decay_parts is not None else fns.decay_parts,
+            states[near],
+            gains[near],
+            scale_over_w[near],
+        )
 
     per_kind = {}
     for kk, name in enumerate(("generic", "near_barrier", "tiny_e", "near_barrier_tiny_e")):
@@ -489,6 +644,7 @@ def run(
             "max_cond_over_term_scale": float(np.max(ev["cond_scale"][m] / ev["term_scale"][m]))
             if m.any()
             else None,
+            "points_resolving_W": int((resolves_w & m).sum()),
         }
     return {
         "points": int(n),
@@ -500,9 +656,11 @@ def run(
         "tolerance": float(tolerance),
         "all_finite": bool(finite.all()),
         "passed": bool(finite.all() and worst <= tolerance),
+        "points_resolving_W": int(resolves_w.sum()),
         "per_kind": per_kind,
-        "law_max_rel_diff": law_max,
-        "law_worst_point": law_worst_point,
+        "law_comparison": law_cmp,
+        "law_max_rel_diff": None if law_cmp is None else law_cmp["max_rel_diff"],
+        "near_barrier_mp": mp_out,
         "sigma_stable_vs_printed_max_abs": raw_sigma_agreement(),
         "point_layout": list(STATE_NAMES) + list(GAIN_NAMES),
     }

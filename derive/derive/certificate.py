@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import platform
+from importlib import metadata
 from pathlib import Path
 
 from .obligations import Result
@@ -32,12 +34,27 @@ def sources_sha256() -> str:
     return h.hexdigest()
 
 
-def to_json(results: list[Result], casadi: dict | None, src_hash: str) -> str:
+#: The packages whose versions the outputs record (the ones that compute them).
+TOOLCHAIN_PACKAGES = ("sympy", "casadi", "mpmath", "numpy")
+
+
+def toolchain() -> dict[str, str]:
+    """The versions that produced the outputs: Python, then TOOLCHAIN_PACKAGES as
+    installed (`cargo xtask codegen --check` compares them with the pins of
+    derive/requirements.txt)."""
+    out = {"python": platform.python_version()}
+    for name in TOOLCHAIN_PACKAGES:
+        out[name] = metadata.version(name)
+    return out
+
+
+def to_json(results: list[Result], src_hash: str, tools: dict[str, str]) -> str:
     doc = {
         "certificate": "nh3d proof obligations for Theorem 1 (thm:GES_main)",
         "paper": "shared/paper/spherical-3d-nonholonomic.tex",
         "sources_sha256": src_hash,
         "sources": [str(f.relative_to(ROOT)) for f in source_files()],
+        "toolchain": tools,
         "all_proved": all(r.ok for r in results),
         "obligations": [
             {
@@ -51,12 +68,11 @@ def to_json(results: list[Result], casadi: dict | None, src_hash: str) -> str:
             }
             for r in results
         ],
-        "numerical_cross_check": casadi,
     }
     return json.dumps(doc, indent=2, sort_keys=False) + "\n"
 
 
-def to_markdown(results: list[Result], casadi: dict | None, src_hash: str) -> str:
+def to_markdown(results: list[Result], src_hash: str, tools: dict[str, str]) -> str:
     lines = [
         "# nh3d certificate",
         "",
@@ -65,7 +81,13 @@ def to_markdown(results: list[Result], casadi: dict | None, src_hash: str) -> st
         "Proof obligations for Theorem 1 (thm:GES_main) of",
         "`shared/paper/spherical-3d-nonholonomic.tex`, discharged exactly by sympy with the",
         "gains k1..k5 as free positive symbols. Derivation sources sha256:",
-        f"`{src_hash}`.",
+        f"`{src_hash}`. Derived with "
+        + ", ".join(f"{k} {v}" for k, v in tools.items()) + ".",
+        "",
+        "P1..P8 are exact (symbolic); C1..C3 compare with an independent CasADi transcription",
+        "of the paper's law at seeded sample points, each stating the points it covers. Every",
+        "row gates: `python -m derive emit` (and so `cargo xtask codegen`) exits non-zero if",
+        "any row is not proved.",
         "",
         "| id | obligation | paper | status |",
         "| --- | --- | --- | --- |",
@@ -77,6 +99,8 @@ def to_markdown(results: list[Result], casadi: dict | None, src_hash: str) -> st
         lines += [f"## {r.id}: {r.title}", "", f"Method: {r.method}.", ""]
         for c in r.checks:
             lines.append(f"- {c['what']}: {c['status']}")
+            if c.get("finding"):
+                lines.append(f"  - see finding {c['finding']}")
             if "counterexample" in c and c["counterexample"]:
                 lines.append(f"  - counterexample: `{json.dumps(c['counterexample'])}`")
         for f in r.findings:
@@ -84,22 +108,9 @@ def to_markdown(results: list[Result], casadi: dict | None, src_hash: str) -> st
                 "",
                 f"**Finding {f['id']}** ({f['equation']}): {f['statement']}",
                 "",
+                f"- status: {f['status']}",
                 f"- counterexample: `{json.dumps(f['counterexample'])}`",
                 f"- corrected statement: {f['corrected']}",
             ]
         lines.append("")
-    if casadi is not None:
-        lines += [
-            "## Independent numerical cross-check (CasADi)",
-            "",
-            "V and the law rebuilt in CasADi SX from the paper's formulas (not from sympy), dV/dt by",
-            "algorithmic differentiation along eq:spheric_3d_sys, at seeded random points of D",
-            "(including |zeta| within 1e-6 of pi/2 and e1, e2 down to 1e-12).",
-            "",
-            f"- points: {casadi['points']} (seed {casadi['seed']})",
-            f"- worst relative residual of dV/dt + W: {casadi['worst_relative_residual']:.3e}"
-            f" (tolerance {casadi['tolerance']:.1e}): {'passed' if casadi['passed'] else 'FAILED'}",
-            f"- sympy law vs CasADi law, max normwise relative difference: {casadi['law_max_rel_diff']:.3e}",
-            "",
-        ]
     return "\n".join(lines)

@@ -858,7 +858,13 @@ def _reach(dag: _Dag, roots: list[int]) -> set[int]:
     return out
 
 
-def build_ir(sources_sha256: str, specs: list[FunctionSpec] | None = None) -> dict:
+def build_ir(
+    sources_sha256: str,
+    specs: list[FunctionSpec] | None = None,
+    toolchain: dict[str, str] | None = None,
+) -> dict:
+    """The IR document; `toolchain` (certificate.toolchain()) records the versions
+    that produced it (optional only for tests that build an IR in-process)."""
     specs = specs if specs is not None else function_specs()
     built: dict[str, dict] = {}
     for s in specs:
@@ -869,12 +875,15 @@ def build_ir(sources_sha256: str, specs: list[FunctionSpec] | None = None) -> di
             built[s.name] = fuse_functions(s, [built[n] for n in s.fuse])
         else:
             built[s.name] = build_function(s)
-    return {
+    doc = {
         "schema": SCHEMA,
         "generator": "python -m derive emit",
         "sources_sha256": sources_sha256,
-        "functions": [built[s.name] for s in specs],
     }
+    if toolchain is not None:
+        doc["toolchain"] = dict(toolchain)
+    doc["functions"] = [built[s.name] for s in specs]
+    return doc
 
 
 def dumps(ir: dict) -> str:
@@ -884,6 +893,8 @@ def dumps(ir: dict) -> str:
     out.append(f'  "schema": {c(ir["schema"])},')
     out.append(f'  "generator": {c(ir["generator"])},')
     out.append(f'  "sources_sha256": {c(ir["sources_sha256"])},')
+    if "toolchain" in ir:
+        out.append(f'  "toolchain": {c(ir["toolchain"])},')
     out.append('  "functions": [')
     for i, f in enumerate(ir["functions"]):
         out.append("    {")

@@ -31,6 +31,9 @@ class Result:
     status: str  # "proved" | "failed"
     checks: list[dict] = field(default_factory=list)
     findings: list[dict] = field(default_factory=list)
+    # Expressions the obligation proved something about, for the obligations that
+    # build on them (P5 takes V and W from P4); not written to the certificate.
+    proved: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -78,7 +81,13 @@ def counterexample(expr, seed: int = 7, tries: int = 20) -> dict | None:
 
 
 def _finish(res: Result) -> Result:
-    res.status = "proved" if all(c["status"] == "proved" for c in res.checks) else "failed"
+    """proved iff every check is proved, or is a refutation recorded as a finding."""
+    res.status = (
+        "proved"
+        if all(c["status"] == "proved" or (c["status"] == "refuted" and c.get("finding"))
+               for c in res.checks)
+        else "failed"
+    )
     return res
 
 
@@ -209,12 +218,23 @@ def p1_dynamics(field_fn=m.spherical_field_printed) -> Result:
         printed_fails.append(not is_zero(d - printed_in_atoms(p, False)))
         corrected_holds.append(is_zero(d - printed_in_atoms(p, True)))
     fails_at = [n for n, f in zip(names, printed_fails) if f]
+    # Two rows, so that the certificate does not call a refuted statement proved.
     res.checks.append(
         {
-            "what": "general target, theta* free: printed form fails for "
-            + ", ".join(fails_at)
-            + "; corrected form (absolute pitch in sin/cos) holds for all five",
-            "status": "proved" if (fails_at and all(corrected_holds)) else "failed",
+            "what": "general target, theta* free: printed eq:spheric_3d_sys with the caption's "
+            "theta - theta* is false for " + (", ".join(fails_at) or "none of the components"),
+            # "refuted" is an outcome P1 establishes (a statement shown false), not a failure;
+            # if the printed form held after all, the finding would be wrong: "failed".
+            "status": "refuted" if fails_at else "failed",
+            "finding": "F1",
+        }
+    )
+    res.checks.append(
+        {
+            "what": "general target, theta* free: corrected form (absolute pitch "
+            "(theta - theta*) + theta* in every sin/cos) holds for all five components",
+            "status": "proved" if all(corrected_holds) else "failed",
+            "finding": "F1",
         }
     )
     # A concrete counterexample for the printed general-target form.
@@ -229,6 +249,10 @@ def p1_dynamics(field_fn=m.spherical_field_printed) -> Result:
         {
             "id": "F1",
             "equation": "tab:spherical_coords (caption), eq:spheric_3d_sys",
+            "status": "printed form refuted; corrected dynamics proved; the law is not claimed "
+            "for theta* != 0 and such a target is rejected with a typed error (PitchedTarget in "
+            "nh3d-law and nh3d-generated, NH3D_PITCHED_TARGET in the C ABI, exit 2 naming "
+            "--target in the CLI)",
             "statement": "For a target with non-zero pitch theta*, the caption's spherical "
             "pitch theta - theta* does not satisfy eq:spheric_3d_sys: the derived dynamics "
             "contain sin and cos of the absolute pitch (theta - theta*) + theta*.",
@@ -239,9 +263,9 @@ def p1_dynamics(field_fn=m.spherical_field_printed) -> Result:
             },
             "corrected": "eq:spheric_3d_sys holds for any target position and heading "
             "(x*, y*, z*, psi*) with theta* = 0; for theta* != 0 replace theta by "
-            "theta + theta* inside every sin/cos (proved above). The coordinate maps implement the "
-            "caption as printed; Theorem 1's guarantees (and nh3d's certification) are claimed only "
-            "for targets with theta* = 0 (the vehicle parks level).",
+            "theta + theta* inside every sin/cos (proved above). Theorem 1's guarantees (and "
+            "nh3d's certification) are claimed only for targets with theta* = 0 (the vehicle "
+            "parks level), so the coordinate maps refuse any other target pitch.",
         }
     )
     return _finish(res)
@@ -311,22 +335,77 @@ def p4_main_identity(P: m.Printed | None = None) -> Result:
     )
     Vdot = m.time_derivative(P.V, closed_loop_field(P))
     res.checks.append(_check("dV/dt = -W (eq:Vdo)", Vdot, -P.W))
+    res.proved = {"V": P.V, "W": P.W, "e1": P.e1, "e2": P.e2}
     return _finish(res)
 
 
 # --- P5: the decay bound ----------------------------------------------------------
 
 
-def p5_bound(lower: sp.Expr = sp.Integer(1)) -> Result:
+def nonnegative_certificate(expr) -> str | None:
+    """A certificate that `expr` >= 0 for all positive gains and |zeta| < pi/2, or None.
+
+    With cos(zeta) = 1/(1+t), t >= 0, and sin(zeta)^2 = 1 - cos(zeta)^2 (only
+    even powers of sin(zeta) are accepted), `expr` must become num/den with
+    num and den polynomials in (t, k1..k5) whose coefficients are all >= 0 and
+    den != 0: a sum of products of non-negative factors over a positive one.
+    Returns the factored num/den, or None when `expr` is not of that form
+    (which is not a proof that it can be negative).
+    """
+    t = sp.Symbol("t", nonnegative=True)
+    S = sp.Symbol("S_zeta", real=True)
+    e = sp.sympify(expr).xreplace({sp.cos(m.zeta): 1 / (1 + t), sp.sin(m.zeta): S})
+    e = sp.expand(e)
+    if e.has(S):
+        ps = sp.Poly(e, S)
+        if any(mon[0] % 2 for mon, _ in ps.terms()):
+            return None
+        e = e.subs(S**2, 1 - 1 / (1 + t) ** 2)
+    num, den = sp.fraction(sp.together(sp.expand(e)))
+    allowed = {t, *m.GAINS}
+    if not (num.free_symbols | den.free_symbols) <= allowed:
+        return None
+    pn = sp.Poly(sp.expand(num), t, *m.GAINS)
+    pd = sp.Poly(sp.expand(den), t, *m.GAINS)
+    if pd.is_zero:
+        return None
+    if all(c >= 0 for c in pn.coeffs()) and all(c >= 0 for c in pd.coeffs()):
+        return f"({sp.factor(num)})/({sp.factor(den)})"
+    # An overall sign may sit in the denominator.
+    if all(c <= 0 for c in pn.coeffs()) and all(c <= 0 for c in pd.coeffs()):
+        return f"({sp.factor(-num)})/({sp.factor(-den)})"
+    return None
+
+
+#: c of eq:Vdot_bound: the minimum of these (the paper's list).
+C_CANDIDATES = (m.k1, m.k1 * m.k2, m.k1 * m.k3, m.k4, m.k5)
+
+
+def p5_bound(
+    W: sp.Expr | None = None,
+    V: sp.Expr | None = None,
+    lower: sp.Expr = sp.Integer(1),
+    c_candidates=C_CANDIDATES,
+) -> Result:
     """1/cos(zeta) + k3 sin^2(zeta) >= lower on |zeta| < pi/2 (lower = 1 in the
-    paper), and dV/dt <= -2cV. `lower` is a parameter only for the negative test."""
+    paper), and W - 2cV >= 0 for c = min(c_candidates), hence dV/dt = -W <= -2cV.
+
+    W and V are the expressions P4 proved dV/dt = -W for (`run_obligations`
+    passes P4's); `lower`, `c_candidates` and a W other than P4's are
+    parameters only for the negative tests."""
+    P = m.printed()
+    W = P.W if W is None else W
+    V = P.V if V is None else V
     res = Result(
         "P5",
         "1/cos(zeta) + k3 sin^2(zeta) >= 1 on |zeta| < pi/2, hence dV/dt <= -2cV",
         ["eq:Vdo", "eq:Vdot_bound"],
-        "positivity certificate: with cos(zeta) = 1/(1+t), t >= 0, the difference is a ratio of "
-        "polynomials in (t, k3) with non-negative coefficients; then W - 2cV is an exact sum of "
-        "squares times coefficients that are >= 0 because c is the minimum",
+        "W and V taken from P4; with tan(zeta) = T, gamma = E1 - atan(k2 delta cos zeta), "
+        "theta = E2 - atan(eta), both are diagonal quadratic forms in (rho, delta, T, E1, E2), "
+        "checked exactly; each coefficient of W - 2cV is >= its value at c = one of "
+        "{k1, k1 k2, k1 k3, k4, k5} >= c = their minimum (V's coefficients are >= 0), and that "
+        "value is certified >= 0 as a ratio of polynomials in (t, k1..k5) with non-negative "
+        "coefficients, cos(zeta) = 1/(1+t), t >= 0",
         "failed",
     )
     t = sp.Symbol("t", nonnegative=True)
@@ -344,28 +423,53 @@ def p5_bound(lower: sp.Expr = sp.Integer(1)) -> Result:
             "status": "proved" if nonneg else "failed",
         }
     )
-    # W - 2cV = k1 rho^2 (g - 1) + (k1 - c) rho^2 + (k1 k2 - c) delta^2
-    #           + (k1 k3 - c) tan^2 + (k4 - c) e1^2 + (k5 - c) e2^2,
-    # with g = 1/cos + k3 sin^2 >= 1 and c = min{k1, k1k2, k1k3, k4, k5}.
-    P = m.printed()
-    c = sp.Symbol("c", positive=True)
-    g = 1 / sp.cos(m.zeta) + k3 * sp.sin(m.zeta) ** 2
-    decomposition = (
-        m.k1 * m.rho**2 * (g - 1)
-        + (m.k1 - c) * m.rho**2
-        + (m.k1 * m.k2 - c) * m.delta**2
-        + (m.k1 * m.k3 - c) * sp.tan(m.zeta) ** 2
-        + (m.k4 - c) * P.e1**2
-        + (m.k5 - c) * P.e2**2
-    )
-    ok = sp.expand(P.W - 2 * c * P.V - decomposition) == 0
-    res.checks.append(
-        {
-            "what": "W - 2cV = k1 rho^2 (g - 1) + sum (coefficient - c) square (exact), "
-            "every coefficient - c >= 0 for c = min{k1, k1 k2, k1 k3, k4, k5}",
-            "status": "proved" if ok else "failed",
-        }
-    )
+
+    # W and V as quadratic forms in the squares of V_def.
+    T, E1, E2 = sp.symbols("T E1 E2", real=True)
+    squares = (m.rho, m.delta, T, E1, E2)
+    names = ("rho^2", "delta^2", "tan^2(zeta)", "e1^2", "e2^2")
+    to_sq = {
+        m.gamma: E1 - sp.atan(m.k2 * m.delta * sp.cos(m.zeta)),  # eq:e1_def
+        m.theta: E2 - sp.atan(P.eta),  # eq:e2_def
+    }
+
+    def diagonal(expr, label):
+        e = sp.expand(sp.sympify(expr).xreplace(to_sq).xreplace({sp.tan(m.zeta): T}))
+        if e.has(m.gamma, m.theta, sp.atan, sp.tan):
+            return None, f"{label} is not a function of (rho, delta, tan zeta, e1, e2) alone"
+        coeffs = [sp.Integer(0)] * 5
+        for mon, cf in sp.Poly(e, *squares).terms():
+            if sum(mon) != 2 or max(mon) != 2:
+                return None, f"{label} has a term that is not a square: monomial {mon}"
+            coeffs[mon.index(2)] = cf
+        return coeffs, None
+
+    w_coef, w_err = diagonal(W, "W")
+    v_coef, v_err = diagonal(V, "V")
+    if w_err or v_err:
+        res.checks.append({"what": w_err or v_err, "status": "failed"})
+        return _finish(res)
+    for name, wj, vj in zip(names, w_coef, v_coef):
+        v_cert = nonnegative_certificate(vj) if vj != 0 else None
+        cert, via = None, None
+        for cand in c_candidates:
+            cert = nonnegative_certificate(sp.expand(wj - 2 * cand * vj))
+            if cert is not None:
+                via = cand
+                break
+        ok = v_cert is not None and cert is not None
+        res.checks.append(
+            {
+                "what": f"coefficient of {name} in W - 2cV: {wj} - 2 c ({vj}); "
+                + (
+                    f"V's coefficient {vj} >= 0, c <= {via}, and {wj} - 2 ({via}) ({vj}) = {cert} >= 0"
+                    if ok
+                    else ("V's coefficient is not certified >= 0" if v_cert is None
+                          else "no c candidate makes it certifiably >= 0")
+                ),
+                "status": "proved" if ok else "failed",
+            }
+        )
     return _finish(res)
 
 
@@ -450,3 +554,131 @@ def p7_no_inverse_rho(field_exprs=None) -> Result:
         ok = not den.has(m.rho)
         res.checks.append({"what": f"{n}' denominator free of rho", "status": "proved" if ok else "failed"})
     return _finish(res)
+
+
+# --- C1..C3: the independent CasADi transcription, as gating obligations ------------
+
+
+def _order(x: float) -> float:
+    """10^ceil(log10 x): an order-of-magnitude bound, stable across libm versions
+    (so that the committed certificate does not depend on the last bits)."""
+    import math
+
+    if not math.isfinite(x):
+        return x
+    return 10.0 ** math.ceil(math.log10(x)) if x > 0 else 0.0
+
+
+def _fmt_point(point) -> str:
+    from .casadi_check import GAIN_NAMES, STATE_NAMES
+
+    return "(" + ", ".join(f"{n}={v!r}" for n, v in zip(STATE_NAMES + GAIN_NAMES, point)) + ")"
+
+
+def cross_check_results(cas: dict) -> list[Result]:
+    """The CasADi cross-check (`casadi_check.run`) as three obligations, each with
+    its own status and the exact set of points it covers:
+
+    C1  the sympy law (the trig-eliminated form the IR is printed from) equals
+        CasADi's independent transcription of the printed law, at every point;
+    C2  dV/dt + W, float64, relative to the rounding scale, at every point;
+    C3  dV/dt + W relative to W, in MP_DPS digits, at the near-barrier points.
+    """
+    from . import casadi_check as cc
+
+    n = cas["points"]
+    out = []
+    law = cas["law_comparison"]
+    c1 = Result(
+        "C1",
+        "The sympy law, V and W equal the independent CasADi transcription of the printed ones",
+        ["eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl", "eq:V_def", "eq:Vdo"],
+        f"both evaluated in float64 at all {n} seeded points of D (seed {cas['seed']}, every kind: "
+        "generic, |zeta| within 1e-6 of pi/2, e1/e2 down to 1e-12, both); per point "
+        "||u_sympy - u_CasADi||_inf / ||u_CasADi||_inf for the law u = (v, q, r~), and the "
+        "relative difference of V and of W. This is what catches a change to one transcription "
+        "that keeps dV/dt = -W true (P1..P8 prove the sympy law, V and W against each other)",
+        "failed",
+    )
+    if law is None:
+        c1.checks.append({"what": "no reference law was compared", "status": "failed"})
+    else:
+        ok = law["passed"]
+        what = (
+            f"max relative difference <= {_order(law['max_rel_diff']):.0e} "
+            f"(tolerance {law['tolerance']:.0e})"
+            if ok
+            else f"max relative difference {law['max_rel_diff']:.6e} > tolerance "
+            f"{law['tolerance']:.0e}: output {law['worst_output']} at {_fmt_point(law['worst_point'])}: "
+            f"sympy {law['worst_reference']!r}, CasADi {law['worst_casadi']!r}"
+        )
+        c1.checks.append({"what": what, "status": "proved" if ok else "failed"})
+    out.append(_finish(c1))
+
+    c2 = Result(
+        "C2",
+        "dV/dt + W = 0 in float64 against a rounding-error scale (CasADi AD)",
+        ["eq:V_def", "eq:spheric_3d_sys", "eq:Vdo"],
+        f"dV/dt by CasADi's algorithmic differentiation along eq:spheric_3d_sys under the CasADi "
+        f"law, at all {n} points; |dV/dt + W| / scale <= {cas['tolerance']:.0e}, scale = the "
+        "term sums plus the first-order rounding sensitivity (casadi_check module doc). It can "
+        "detect a residual of size W only where tolerance * scale < W: at "
+        f"{cas['points_resolving_W']} of the {n} points (per kind: "
+        + ", ".join(f"{k} {v['points_resolving_W']}/{v['points']}" for k, v in cas["per_kind"].items())
+        + "); the near-barrier points are C3's",
+        "failed",
+    )
+    ok2 = cas["passed"]
+    c2.checks.append(
+        {
+            "what": (
+                f"worst |dV/dt + W| / scale <= {_order(cas['worst_relative_residual']):.0e}"
+                if ok2
+                else f"worst |dV/dt + W| / scale {cas['worst_relative_residual']:.6e} > "
+                f"{cas['tolerance']:.0e} at {_fmt_point(cas['worst_point'])}"
+                + ("" if cas["all_finite"] else " (non-finite values)")
+            ),
+            "status": "proved" if ok2 else "failed",
+        }
+    )
+    out.append(_finish(c2))
+
+    mp = cas["near_barrier_mp"]
+    c3 = Result(
+        "C3",
+        "dV/dt + W = 0 relative to W near the barrier, in higher precision",
+        ["eq:V_def", "eq:spheric_3d_sys", "eq:Vdo", "eq:domainD"],
+        "CasADi's own SX graph of dV/dt (AD) and W, evaluated instruction by instruction in mpmath "
+        f"at {cc.MP_DPS} digits (casadi_mp), at every near-barrier point of the sample "
+        + (f"({mp['points']} points with pi/2 - |zeta| in [1e-9, 1e-6], kinds near_barrier and "
+           "near_barrier_tiny_e)" if mp else "(not run)")
+        + f"; |dV/dt + W| / W <= {cc.MP_TOLERANCE:.0e}, with the a-priori bound of the evaluation "
+        "error (instructions x 10^-digits + sinc truncation) x scale / W required below tolerance / 1000",
+        "failed",
+    )
+    if mp is None:
+        c3.checks.append({"what": "the near-barrier check was not run", "status": "failed"})
+    else:
+        if not mp["a_priori_bound_ok"]:
+            c3.checks.append(
+                {
+                    "what": f"a-priori evaluation error bound {mp['a_priori_bound']:.3e} exceeds "
+                    f"{mp['tolerance'] / 1000:.0e}: more digits needed",
+                    "status": "failed",
+                }
+            )
+        ok3 = mp["worst_rel_to_W"] <= mp["tolerance"]
+        c3.checks.append(
+            {
+                "what": (
+                    f"worst |dV/dt + W| / W <= {_order(mp['worst_rel_to_W']):.0e} "
+                    f"(a-priori evaluation error <= {_order(mp['a_priori_bound']):.0e})"
+                    if ok3
+                    else f"worst |dV/dt + W| / W = {mp['worst_rel_to_W']:.6e} > {mp['tolerance']:.0e} "
+                    f"at {_fmt_point(mp['worst_point'])}"
+                ),
+                "status": "proved" if (ok3 and mp["points"] > 0) else "failed",
+            }
+        )
+    out.append(_finish(c3))
+    return out

@@ -62,7 +62,9 @@ def numpy_law_test_double(state: np.ndarray, gains: np.ndarray) -> np.ndarray:
         + k1 * delta * s1g * N / cz * (1 + e2 * s2t * B)
         + k1 * tz * N / cz**2 * sz * (s2g + e2 * s2g * s2t * B)
     )
-    return np.array([v, q, r])
+    V = 0.5 * (rho**2 + delta**2 + tz**2 + e1**2 + e2**2)
+    W = k1 * rho**2 * (1 / cz + k3 * sz**2) + k1 * k2 * delta**2 + k1 * k3 * tz**2 + k4 * e1**2 + k5 * e2**2
+    return np.array([v, q, r, V, W])
 
 
 def _sum(terms):
@@ -110,7 +112,7 @@ def test_sampler_reaches_the_edges():
 
 
 def test_law_reference_comparison(true_run):
-    # CasADi vs the numpy test double: same formulas, float64 only
+    # CasADi vs the numpy test double: same formulas, float64 only (law, V, W)
     assert true_run["law_max_rel_diff"] is not None
     assert true_run["law_max_rel_diff"] <= 1e-9, true_run["law_max_rel_diff"]
 
@@ -287,3 +289,143 @@ def test_c_harness_matches_casadi_function(tmp_path):
         assert got.shape == (3,)
         rel = np.abs(got - want) / np.maximum(np.abs(want), 1e-300)
         assert np.all(rel <= 1e-12), (kind[i], got, want, rel)
+
+
+# ---------------------------------------------------------------------------
+# The law gate (C1): an identity-preserving change to one transcription
+# ---------------------------------------------------------------------------
+def _skew(s):
+    # dV/dt gets e2 * dq - e1 * dr~ (theta' = q, gamma' = ... - r~, dV/dtheta = e2,
+    # dV/dgamma = e1): with dq = s e1, dr~ = s e2 the two cancel, dV/dt = -W still.
+    return {
+        "q": lambda c: _sum(c.q_terms) + s * c.e1,
+        "r_tilde": lambda c: _sum(c.r_terms) + s * c.e2,
+    }
+
+
+def test_identity_preserving_skew_keeps_the_residual_but_fails_the_law_gate():
+    from derive.obligations import cross_check_results
+
+    r = run(n=N_TEST, law_overrides=_skew(1e-3), law_reference=numpy_law_test_double,
+            near_barrier_mp=True)
+    assert r["passed"], "the skew keeps dV/dt = -W, so the residual check must pass"
+    assert r["near_barrier_mp"]["passed"]
+    law = r["law_comparison"]
+    assert not law["passed"]
+    assert law["max_rel_diff"] > 1e3 * casadi_check.LAW_TOLERANCE
+    c1, c2, c3 = cross_check_results(r)
+    assert (c1.ok, c2.ok, c3.ok) == (False, True, True)
+    (check,) = c1.checks
+    assert check["status"] == "failed"
+    assert f"output {law['worst_output']} at (rho=" in check["what"]
+    assert repr(law["worst_casadi"]) in check["what"] and repr(law["worst_reference"]) in check["what"]
+
+
+def test_law_gate_passes_the_true_law(true_run):
+    assert true_run["law_comparison"]["passed"]
+    assert true_run["law_comparison"]["max_rel_diff"] <= casadi_check.LAW_TOLERANCE
+
+
+# ---------------------------------------------------------------------------
+# The near-barrier check in higher precision (C3)
+# ---------------------------------------------------------------------------
+def _decay_parts(dvdt_of):
+    x = ca.SX.sym("state", 5)
+    k = ca.SX.sym("gains", 5)
+    c = casadi_check._law(x, k, {})
+    _, dvdt, W, _ = casadi_check._residual_parts(c, x)
+    return ca.Function("wrong_decay_parts", [x, k], [dvdt_of(dvdt, W), W])
+
+
+@pytest.fixture(scope="module")
+def near_run():
+    return run(n=N_TEST, near_barrier_mp=True)
+
+
+def test_near_barrier_check_passes_the_true_law_at_every_near_barrier_point(near_run):
+    mp = near_run["near_barrier_mp"]
+    k = near_run["per_kind"]
+    assert mp["points"] == k["near_barrier"]["points"] + k["near_barrier_tiny_e"]["points"]
+    assert mp["passed"], mp
+    assert mp["a_priori_bound_ok"]
+    assert mp["worst_rel_to_W"] <= casadi_check.MP_TOLERANCE
+
+
+def test_float64_check_cannot_resolve_W_at_most_near_barrier_points(near_run):
+    # why C3 exists: there a residual as large as W is below the float64 tolerance
+    k = near_run["per_kind"]["near_barrier"]
+    assert k["points_resolving_W"] < 0.5 * k["points"], k
+    assert near_run["per_kind"]["generic"]["points_resolving_W"] == near_run["per_kind"]["generic"]["points"]
+
+
+def test_near_barrier_check_fails_if_dVdt_were_plus_W():
+    r = run(n=N_TEST, near_barrier_mp=True, decay_parts=_decay_parts(lambda dvdt, W: W))
+    mp = r["near_barrier_mp"]
+    assert not mp["passed"]
+    assert abs(mp["worst_rel_to_W"] - 2.0) < 1e-12
+    from derive.obligations import cross_check_results
+
+    c3 = cross_check_results({**r, "law_comparison": None})[2]
+    assert not c3.ok
+    assert "worst |dV/dt + W| / W = 2.000000e+00" in c3.checks[-1]["what"]
+
+
+def test_near_barrier_check_sees_a_relative_change_far_below_float64_resolution():
+    # dV/dt off by 1e-8 W: at the near-barrier points float64 would need
+    # scale / W < 1e5 to see it (median there ~4e15)
+    r = run(n=N_TEST, near_barrier_mp=True,
+            decay_parts=_decay_parts(lambda dvdt, W: dvdt + 1e-8 * W))
+    assert r["near_barrier_mp"]["worst_rel_to_W"] > casadi_check.MP_TOLERANCE
+    assert not r["near_barrier_mp"]["passed"]
+
+
+def test_mp_evaluation_reproduces_casadi_in_float64_precision():
+    import mpmath
+
+    from derive.casadi_mp import compile_mp
+
+    fns = casadi_check.build()
+    f = compile_mp(fns.decay_parts)
+    states, gains, kind = sample_points(100)
+    generic = kind == 0  # where float64 resolves dV/dt (not near the barrier)
+    for s, g in zip(states[generic], gains[generic]):
+        want = [float(o) for o in fns.decay_parts(s, g)]
+        with mpmath.workdps(40):
+            got = [float(o[0]) for o in f([mpmath.mpf(float(t)) for t in s],
+                                           [mpmath.mpf(float(t)) for t in g])]
+        assert abs(got[1] - want[1]) <= 1e-13 * abs(want[1])
+        assert abs(got[0] - want[0]) <= 1e-9 * (abs(want[0]) + abs(want[1]))
+
+
+def test_mp_compiler_rejects_an_operation_it_does_not_translate():
+    from derive.casadi_mp import UnsupportedOp, compile_mp
+
+    x = ca.SX.sym("x")
+    with pytest.raises(UnsupportedOp):
+        compile_mp(ca.Function("f", [x], [ca.erf(x)]))
+
+
+def test_mp_compiler_keeps_if_else_zero_semantics():
+    import mpmath
+
+    from derive.casadi_mp import compile_mp
+
+    x = ca.SX.sym("x")
+    f = compile_mp(ca.Function("sinc", [x], [casadi_check.sinc(x)]))
+    with mpmath.workdps(30):
+        assert f([mpmath.mpf(0)])[0][0] == 1
+        assert abs(f([mpmath.mpf("0.5")])[0][0] - mpmath.sinc(mpmath.mpf("0.5"))) < 1e-29
+
+
+def test_law_gate_catches_v_and_w_scaled_together():
+    # 2V and 2W keep dV/dt = -W (and P4, P5) true, but are not eq:V_def / eq:Vdo
+    def scaled(states, gains):
+        u = numpy_law_test_double(states, gains)
+        u[3:] *= 2
+        return u
+
+    r = run(n=200, law_reference=scaled)
+    law = r["law_comparison"]
+    assert not law["passed"]
+    assert law["worst_output"] in ("V", "W")
+    assert law["per_output_max_rel_diff"]["q"] <= 1e-9

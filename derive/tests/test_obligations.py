@@ -54,8 +54,10 @@ def test_p3_passes_and_a_wrong_exponent_in_c_fails_e2_dot():
     assert failed_checks(res) == ["eq:backstepped_sys2 e2'"]
 
 
-def test_p4_passes():
-    assert o.p4_main_identity().ok
+def test_p4_passes_and_p5_bounds_the_w_it_proved():
+    p4 = o.p4_main_identity()
+    assert p4.ok
+    assert o.p5_bound(p4.proved["W"], p4.proved["V"]).ok
 
 
 @pytest.mark.parametrize("term", [0, 3])
@@ -164,3 +166,68 @@ def test_p8_fails_when_sinc_of_is_given_the_wrong_sine(ir_text):
     law["results"] = [[n, swap(e)] for n, e in law["results"]]
     res = ir.p8_ir_matches(json.dumps(doc))
     assert not res.ok
+
+
+# --- P5 machine-checked to the end -------------------------------------------------
+
+
+def test_p5_certifies_every_coefficient_of_w_minus_2cv():
+    res = o.p5_bound()
+    assert res.ok
+    squares = [c for c in res.checks if c["what"].startswith("coefficient of")]
+    assert len(squares) == 5 and all(c["status"] == "proved" for c in squares)
+
+
+def test_p5_fails_when_a_coefficient_minus_c_can_be_negative():
+    P = m.printed()
+    W = P.W - m.k4 * P.e1**2 + (m.k4 - m.k5) * P.e1**2  # k4 - k5 is not >= c
+    res = o.p5_bound(W=W)
+    assert not res.ok
+    assert [c["what"].split(":")[0] for c in res.checks if c["status"] != "proved"] == [
+        "coefficient of e1^2 in W - 2cV"
+    ]
+
+
+def test_p5_fails_with_a_wrong_list_for_c():
+    cands = (m.k1, m.k1 * m.k2, m.k1 * m.k3, 2 * m.k4, m.k5)
+    res = o.p5_bound(c_candidates=cands)
+    assert [c["what"].split(":")[0] for c in res.checks if c["status"] != "proved"] == [
+        "coefficient of e1^2 in W - 2cV"
+    ]
+
+
+def test_p5_fails_when_w_has_a_cross_term():
+    P = m.printed()
+    res = o.p5_bound(W=P.W + m.k1 * m.rho * m.delta)
+    assert not res.ok
+    assert any("not a square" in w for w in failed_checks(res))
+
+
+def test_p5_fails_when_w_is_not_a_function_of_the_squares():
+    P = m.printed()
+    res = o.p5_bound(W=P.W + sp.sin(m.gamma) ** 2)
+    assert not res.ok
+
+
+def test_nonnegative_certificate_rejects_odd_sine_and_negative_coefficients():
+    assert o.nonnegative_certificate(m.k1 * sp.sin(m.zeta) ** 2) is not None
+    assert o.nonnegative_certificate(m.k1 * sp.sin(m.zeta)) is None
+    assert o.nonnegative_certificate(m.k1 - m.k2) is None
+    assert o.nonnegative_certificate(1 / sp.cos(m.zeta) - 1) is not None
+
+
+# --- F1 is recorded as what it is ------------------------------------------------
+
+
+def test_f1_records_a_refutation_and_a_proof_not_a_proof_of_the_printed_form():
+    res = o.p1_dynamics()
+    f1_rows = [c for c in res.checks if c.get("finding") == "F1"]
+    assert [c["status"] for c in f1_rows] == ["refuted", "proved"]
+    (finding,) = res.findings
+    assert finding["status"].startswith("printed form refuted; corrected dynamics proved")
+    assert "not claimed for theta* != 0" in finding["status"]
+
+
+def test_a_refuted_row_without_a_finding_fails_the_obligation():
+    res = o.Result("X", "t", [], "m", "failed", checks=[{"what": "w", "status": "refuted"}])
+    assert not o._finish(res).ok

@@ -17,6 +17,7 @@
  *   lyapunov <rho> <delta> <gamma> <zeta> <theta> <status> <name> [<V>]
  *   decay <rho> <delta> <gamma> <zeta> <theta> <status> <name> [<W>]
  *   c2s <x> <y> <z> <psi> <theta> <status> <name> [<rho> <delta> <gamma> <zeta> <theta>]
+ *   pitched_target <status> <name>
  *   null <function> <status> <name>
  *   untouched <function> <0|1>
  *
@@ -102,6 +103,21 @@ int main(void) {
                        s.zeta, s.theta);
             }
             printf("\n");
+        }
+    }
+
+    /* A target with non-zero pitch: Theorem 1 does not cover it (finding F1),
+     * so the map refuses it with its own status. */
+    {
+        const Nh3dTarget pitched = {0.0, 0.0, 0.0, 0.0, 0.3};
+        const Nh3dCartesian pose = {3.0, -4.0, 1.5, 0.7, -0.2};
+        Nh3dSpherical s;
+        Nh3dStatus status = nh3d_cartesian_to_spherical(&pose, &pitched, &s);
+        printf("pitched_target");
+        print_status(status);
+        printf("\n");
+        if (status != NH3D_PITCHED_TARGET) {
+            failures++;
         }
     }
 

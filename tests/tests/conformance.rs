@@ -272,6 +272,15 @@ fn error_kinds_suite<I: LawImpl>() {
         I::cart_to_sph([2.0, 3.0, 1.0 + 1e-15, 0.1, 0.2], [2.0, 3.0, 0.0, 0.0, 0.0]).unwrap_err(),
         "singular-axis"
     );
+    // Finding F1: no numbers for a pitched target, in either map.
+    assert_eq!(
+        I::cart_to_sph([1.0, 2.0, 0.5, 0.1, 0.2], [0.0, 0.0, 0.0, 0.0, 0.3]).unwrap_err(),
+        "pitched-target"
+    );
+    assert_eq!(
+        I::sph_to_cart([1.0, 0.5, 0.2, 0.3, 0.1], [0.0, 0.0, 0.0, 0.0, -0.3]).unwrap_err(),
+        "pitched-target"
+    );
     assert_eq!(
         I::law([1e200, 1e200, 0.2, 0.3, 0.1], g).unwrap_err(),
         "non-finite-output"

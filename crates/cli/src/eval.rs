@@ -36,7 +36,8 @@ pub struct EvalArgs {
     /// Frame of the input columns.
     #[arg(long, value_enum, default_value_t = Frame::Spherical)]
     frame: Frame,
-    /// Target pose `x,y,z,psi,theta` (only with `--frame cartesian`).
+    /// Target pose `x,y,z,psi,theta` (only with `--frame cartesian`); the
+    /// pitch `theta` must be 0 (Theorem 1 covers only level targets, finding F1).
     #[arg(long, allow_hyphen_values = true)]
     target: Option<String>,
     /// Implementation of the law.
@@ -152,7 +153,14 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, CliError> {
     let target = match (&a.target, a.frame) {
         (None, _) => [0.0; 5],
         (Some(t), Frame::Cartesian) => {
-            parse_tuple("--target", CART_HEADER, t).map_err(CliError::Usage)?
+            let target = parse_tuple("--target", CART_HEADER, t).map_err(CliError::Usage)?;
+            // Finding F1: Theorem 1 covers only level targets; refuse the whole
+            // run up front rather than print a `pitched-target` status per row.
+            if target[4] != 0.0 {
+                let e = nh3d_generated::LawError::PitchedTarget { theta: target[4] };
+                return Err(CliError::Usage(format!("--target {t}: {e}")));
+            }
+            target
         }
         (Some(_), Frame::Spherical) => {
             return Err(CliError::Usage(

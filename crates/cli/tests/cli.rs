@@ -109,6 +109,31 @@ fn eval_cartesian_frame_with_target() {
     assert!(rows[1][5..12].iter().all(String::is_empty));
 }
 
+/// Finding F1: a pitched target is refused before any row is evaluated, with
+/// exit 2 and a message naming `--target`, for both implementations.
+#[test]
+fn eval_refuses_a_pitched_target() {
+    for imp in ["generated", "reference"] {
+        let out = run(
+            &[
+                "eval",
+                "--frame",
+                "cartesian",
+                "--impl",
+                imp,
+                "--target",
+                "-1,0,0.5,0,0.2",
+            ],
+            b"x,y,z,psi,theta\n1,1,1,0.3,0.1\n",
+        );
+        assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+        let err = text(&out.stderr);
+        assert!(err.contains("--target -1,0,0.5,0,0.2"), "{err}");
+        assert!(err.contains("theta* = 0.2") && err.contains("F1"), "{err}");
+        assert!(out.stdout.is_empty(), "{}", text(&out.stdout));
+    }
+}
+
 #[test]
 fn eval_bad_rows_give_status_and_exit_1() {
     let input = b"rho,delta,gamma,zeta,theta\n1,0,0,0,0\n1,0,x,0,0\n1,2\n1,0,0,2,0\n\xff\xfe\x00,1,1,1,1\n1,inf,0,0,0\n";

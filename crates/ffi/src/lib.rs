@@ -30,6 +30,11 @@ pub const NH3D_SINGULAR_AXIS: Nh3dStatus = 5;
 pub const NH3D_NON_FINITE_OUTPUT: Nh3dStatus = 6;
 /// A pointer argument is NULL.
 pub const NH3D_NULL_POINTER: Nh3dStatus = 7;
+/// The target's pitch `theta*` is not 0. Theorem 1 is not claimed for a
+/// pitched target: the caption's relative pitch `theta - theta*` does not obey
+/// the spherical dynamics (finding F1 of docs/certificate.md), so the
+/// coordinate maps refuse it.
+pub const NH3D_PITCHED_TARGET: Nh3dStatus = 8;
 
 /// The five gains `k1 .. k5` of Theorem 1; each must be finite and `> 0`.
 #[repr(C)]
@@ -242,6 +247,7 @@ pub fn status_of(e: &LawError) -> Nh3dStatus {
         LawError::NegativeRange { .. } => NH3D_NEGATIVE_RANGE,
         LawError::OutsideDomain { .. } => NH3D_OUTSIDE_DOMAIN,
         LawError::OnSingularAxis { .. } => NH3D_SINGULAR_AXIS,
+        LawError::PitchedTarget { .. } => NH3D_PITCHED_TARGET,
         LawError::NonFiniteOutput { .. } => NH3D_NON_FINITE_OUTPUT,
     }
 }
@@ -427,6 +433,7 @@ pub unsafe extern "C" fn nh3d_closed_loop_field(
 /// target itself this returns `rho = delta = zeta = 0`.
 ///
 /// Returns `NH3D_OK`, `NH3D_NULL_POINTER`, `NH3D_NON_FINITE`,
+/// `NH3D_PITCHED_TARGET` (`target->theta != 0`, see that code),
 /// `NH3D_SINGULAR_AXIS` (on, or numerically too close to, the vertical line
 /// through the target) or `NH3D_NON_FINITE_OUTPUT`.
 ///
@@ -453,7 +460,8 @@ pub unsafe extern "C" fn nh3d_cartesian_to_spherical(
 /// `nh3d_cartesian_to_spherical`).
 ///
 /// Returns `NH3D_OK`, `NH3D_NULL_POINTER`, `NH3D_NON_FINITE`,
-/// `NH3D_NEGATIVE_RANGE`, `NH3D_OUTSIDE_DOMAIN` or `NH3D_NON_FINITE_OUTPUT`.
+/// `NH3D_PITCHED_TARGET`, `NH3D_NEGATIVE_RANGE`, `NH3D_OUTSIDE_DOMAIN` or
+/// `NH3D_NON_FINITE_OUTPUT`.
 ///
 /// # Safety
 ///
@@ -513,8 +521,8 @@ pub extern "C" fn nh3d_gains_paper() -> Nh3dGains {
 
 /// A static, NUL-terminated name of a status code: `"ok"`, `"non-finite"`,
 /// `"invalid-gain"`, `"negative-range"`, `"outside-domain"`,
-/// `"singular-axis"`, `"non-finite-output"` (the Rust `LawError::kind()`
-/// names), `"null-pointer"`, or `"unknown"` for any other value. Never NULL;
+/// `"singular-axis"`, `"pitched-target"`, `"non-finite-output"` (the Rust
+/// `LawError::kind()` names), `"null-pointer"`, or `"unknown"` for any other value. Never NULL;
 /// never free it.
 #[no_mangle]
 #[allow(unsafe_code)] // `no_mangle` only.
@@ -529,6 +537,7 @@ pub extern "C" fn nh3d_status_name(status: Nh3dStatus) -> *const c_char {
         NH3D_SINGULAR_AXIS => c"singular-axis",
         NH3D_NON_FINITE_OUTPUT => c"non-finite-output",
         NH3D_NULL_POINTER => c"null-pointer",
+        NH3D_PITCHED_TARGET => c"pitched-target",
         _ => c"unknown",
     };
     name.as_ptr()
@@ -560,6 +569,7 @@ mod tests {
             LawError::OnSingularAxis {
                 horizontal_range: 0.0,
             },
+            LawError::PitchedTarget { theta: 0.1 },
             LawError::NonFiniteOutput { output: "v" },
         ];
         for e in errors {

@@ -177,6 +177,7 @@ fn c_example_matches_the_rust_law() {
             }
             "untouched" => assert_eq!(t[2], "1", "{line}: output written on error"),
             "bad_gain" => assert_eq!(t[1..], ["2", "invalid-gain"], "{line}"),
+            "pitched_target" => assert_eq!(t[1..], ["8", "pitched-target"], "{line}"),
             other => panic!("unexpected output line kind {other:?}: {line}"),
         }
     }
@@ -188,6 +189,7 @@ fn c_example_matches_the_rust_law() {
         "null law_out",
         "untouched law",
         "bad_gain",
+        "pitched_target",
     ] {
         assert!(seen.contains_key(key), "no `{key}` line:\n{stdout}");
     }

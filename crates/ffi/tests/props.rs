@@ -97,7 +97,7 @@ fn check<const N: usize>(
     out: [f64; N],
     want: Result<[f64; N], law::LawError>,
 ) -> Result<(), TestCaseError> {
-    prop_assert!((0..=7).contains(&status), "{what}: status {status}");
+    prop_assert!((0..=8).contains(&status), "{what}: status {status}");
     if nulls.iter().any(|&n| n) {
         prop_assert_eq!(status, NH3D_NULL_POINTER, "{}", what);
         prop_assert_eq!(bits(out), [SENTINEL; N], "{}: written with NULL", what);
@@ -184,10 +184,13 @@ proptest! {
     }
 
     #[test]
-    fn coordinate_maps(p in five(scalar), t in five(scalar), n in nulls()) {
+    fn coordinate_maps(p in five(scalar), t in five(scalar), n in nulls(), level in any::<bool>()) {
         let [x, y, z, psi, theta] = p;
         let pose = Nh3dCartesian { x, y, z, psi, theta };
         let [x, y, z, psi, theta] = t;
+        // Half the targets level, so that the computing path is exercised
+        // (a pitched target is refused, finding F1).
+        let theta = if level { 0.0 } else { theta };
         let target = Nh3dTarget { x, y, z, psi, theta };
         let lt: law::Target = target.into();
 
@@ -216,7 +219,7 @@ proptest! {
         prop_assert!(!p.is_null());
         // SAFETY: nh3d_status_name returns a static NUL-terminated string.
         let name = unsafe { core::ffi::CStr::from_ptr(p) }.to_str().unwrap();
-        if (0..=7).contains(&status) {
+        if (0..=8).contains(&status) {
             prop_assert_ne!(name, "unknown");
         } else {
             prop_assert_eq!(name, "unknown");
@@ -302,4 +305,65 @@ fn output_may_alias_input() {
     {
         assert!((a - b).abs() < 1e-12, "{a} vs {b}");
     }
+}
+
+/// Finding F1: both coordinate maps refuse a target with non-zero pitch with
+/// `NH3D_PITCHED_TARGET`, named `"pitched-target"`, and write nothing.
+#[test]
+fn pitched_target_is_refused_with_its_own_status() {
+    let pose = Nh3dCartesian {
+        x: 1.0,
+        y: 2.0,
+        z: 0.5,
+        psi: 0.1,
+        theta: 0.2,
+    };
+    let state = Nh3dSpherical {
+        rho: 1.0,
+        delta: 0.3,
+        gamma: -0.2,
+        zeta: 0.4,
+        theta: 0.1,
+    };
+    let pitched = Nh3dTarget {
+        x: 0.0,
+        y: 0.0,
+        z: 0.0,
+        psi: 0.0,
+        theta: 0.25,
+    };
+    let level = Nh3dTarget {
+        theta: 0.0,
+        ..pitched
+    };
+    let mut s = sentinel(spherical);
+    // SAFETY: every pointer points to a live local of its type.
+    let status = unsafe { nh3d_cartesian_to_spherical(&pose, &pitched, &mut s) };
+    assert_eq!(status, NH3D_PITCHED_TARGET);
+    assert_eq!(bits(law::Spherical::from(s).to_array()), [SENTINEL; 5]);
+    let mut c = sentinel(|[x, y, z, psi, theta]| Nh3dCartesian {
+        x,
+        y,
+        z,
+        psi,
+        theta,
+    });
+    // SAFETY: as above.
+    let status = unsafe { nh3d_spherical_to_cartesian(&state, &pitched, &mut c) };
+    assert_eq!(status, NH3D_PITCHED_TARGET);
+    assert_eq!(bits([c.x, c.y, c.z, c.psi, c.theta]), [SENTINEL; 5]);
+    // SAFETY: nh3d_status_name returns a static NUL-terminated string.
+    let name = unsafe { core::ffi::CStr::from_ptr(nh3d_status_name(NH3D_PITCHED_TARGET)) };
+    assert_eq!(name.to_str(), Ok("pitched-target"));
+    // The same calls with a level target succeed.
+    // SAFETY: as above.
+    assert_eq!(
+        unsafe { nh3d_cartesian_to_spherical(&pose, &level, &mut s) },
+        NH3D_OK
+    );
+    // SAFETY: as above.
+    assert_eq!(
+        unsafe { nh3d_spherical_to_cartesian(&state, &level, &mut c) },
+        NH3D_OK
+    );
 }

@@ -4,6 +4,8 @@
 use crate::law::{check_finite, check_outputs, check_state};
 use crate::{Cartesian, LawError, Spherical, Target, AXIS_TOL};
 
+/// A finite target with zero pitch: the only targets Theorem 1 covers
+/// (finding F1, see [`LawError::PitchedTarget`]).
 fn check_target(t: &Target) -> Result<(), LawError> {
     check_finite(&[
         ("target.x", t.x),
@@ -11,7 +13,11 @@ fn check_target(t: &Target) -> Result<(), LawError> {
         ("target.z", t.z),
         ("target.psi", t.psi),
         ("target.theta", t.theta),
-    ])
+    ])?;
+    if t.theta != 0.0 {
+        return Err(LawError::PitchedTarget { theta: t.theta });
+    }
+    Ok(())
 }
 
 fn checked_spherical(s: Spherical) -> Result<Spherical, LawError> {
@@ -50,14 +56,16 @@ fn checked_spherical(s: Spherical) -> Result<Spherical, LawError> {
 /// `atan2(z - z*, h)` equals `asin((z - z*)/rho)` for `h > 0` and is accurate
 /// near `|zeta| = pi/2`, where `asin` is ill-conditioned.
 ///
-/// Note (a caveat of the caption, not of this code): the spherical dynamics
-/// eq:spheric_3d_sys contain the absolute pitch. They hold for the relative
-/// `theta - theta*` only when `theta* = 0`; for `theta* != 0` the map is
-/// computed as printed but the law's guarantees do not carry over.
+/// Only level targets (`theta* = 0`) are accepted: the spherical dynamics
+/// eq:spheric_3d_sys contain the absolute pitch, so they hold for the relative
+/// `theta - theta*` only when `theta* = 0` (finding F1 of the certificate);
+/// for `theta* != 0` Theorem 1 says nothing, and this function returns
+/// [`LawError::PitchedTarget`] instead of numbers no proof covers.
 ///
 /// # Errors
 /// [`LawError::NonFinite`] (`"x"`, `"y"`, `"z"`, `"psi"`, `"theta"`, then
-/// `"target.x"`, ...), [`LawError::OnSingularAxis`] if the horizontal range
+/// `"target.x"`, ...), [`LawError::PitchedTarget`] if `target.theta != 0`
+/// (also `-0.0` is accepted as zero), [`LawError::OnSingularAxis`] if the horizontal range
 /// is `<= AXIS_TOL * rho` with `rho > 0`, [`LawError::NonFiniteOutput`] if a
 /// difference overflows.
 #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
@@ -128,8 +136,11 @@ pub fn cartesian_to_spherical(c: &Cartesian, target: &Target) -> Result<Spherica
 /// the origin: `x = -rho cos(zeta) cos(delta)`, `y = -rho cos(zeta) sin(delta)`,
 /// `z = rho sin(zeta)`, `psi = delta - gamma`.
 ///
+/// As for [`cartesian_to_spherical`], only level targets are accepted.
+///
 /// # Errors
-/// [`LawError::NonFinite`] (state, then target), [`LawError::NegativeRange`],
+/// [`LawError::NonFinite`] (state, then target), [`LawError::PitchedTarget`]
+/// if `target.theta != 0`, [`LawError::NegativeRange`],
 /// [`LawError::OutsideDomain`], [`LawError::NonFiniteOutput`] (`"x"`, `"y"`,
 /// `"z"`, `"psi"`, `"theta"`).
 #[cfg_attr(feature = "no-panic", no_panic::no_panic)]

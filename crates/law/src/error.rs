@@ -57,6 +57,17 @@ pub enum LawError {
         /// The horizontal range to the target.
         horizontal_range: f64,
     },
+    /// The target's pitch `theta*` is not zero. Theorem 1 is not claimed for
+    /// such a target: with `theta* != 0` the caption's relative pitch
+    /// `theta - theta*` of Table tab:spherical_coords does not obey
+    /// eq:spheric_3d_sys, whose trigonometric terms contain the absolute pitch
+    /// (finding F1 of docs/certificate.md: the printed form is refuted, the
+    /// corrected dynamics are proved, the law is not). So the coordinate maps
+    /// give no numbers for it.
+    PitchedTarget {
+        /// The rejected target pitch `theta*`.
+        theta: f64,
+    },
     /// The inputs were admissible but a result overflowed or became NaN;
     /// `output` names the first such result.
     NonFiniteOutput {
@@ -68,7 +79,8 @@ pub enum LawError {
 impl LawError {
     /// A short stable name of the variant, for logs and for comparing two
     /// implementations: `"non-finite"`, `"invalid-gain"`, `"negative-range"`,
-    /// `"outside-domain"`, `"singular-axis"`, `"non-finite-output"`.
+    /// `"outside-domain"`, `"singular-axis"`, `"pitched-target"`,
+    /// `"non-finite-output"`.
     pub fn kind(&self) -> &'static str {
         match self {
             LawError::NonFinite { .. } => "non-finite",
@@ -76,6 +88,7 @@ impl LawError {
             LawError::NegativeRange { .. } => "negative-range",
             LawError::OutsideDomain { .. } => "outside-domain",
             LawError::OnSingularAxis { .. } => "singular-axis",
+            LawError::PitchedTarget { .. } => "pitched-target",
             LawError::NonFiniteOutput { .. } => "non-finite-output",
         }
     }
@@ -98,6 +111,12 @@ impl fmt::Display for LawError {
                 f,
                 "position is on the vertical through the target \
                  (horizontal range {horizontal_range:e}); spherical coordinates are undefined"
+            ),
+            LawError::PitchedTarget { theta } => write!(
+                f,
+                "target pitch theta* = {theta} is not 0: Theorem 1 is not claimed for a pitched \
+                 target (finding F1: the relative pitch theta - theta* does not obey \
+                 eq:spheric_3d_sys)"
             ),
             LawError::NonFiniteOutput { output } => {
                 write!(f, "output `{output}` is not finite (overflow or NaN)")

@@ -139,7 +139,8 @@ pub struct Target {
     pub z: f64,
     /// Target yaw psi* (rad).
     pub psi: f64,
-    /// Target pitch theta* (rad).
+    /// Target pitch theta* (rad). The coordinate maps accept only `0`
+    /// ([`crate::LawError::PitchedTarget`], finding F1).
     pub theta: f64,
 }
 

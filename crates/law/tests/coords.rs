@@ -8,16 +8,18 @@ use core::f64::consts::{PI, TAU};
 
 use common::Rng;
 use nh3d_law::{
-    cartesian_to_spherical, open_loop_field, spherical_to_cartesian, Cartesian, Spherical, Target,
+    cartesian_to_spherical, open_loop_field, spherical_to_cartesian, Cartesian, LawError,
+    Spherical, Target, Tracker,
 };
 
-fn random_target(rng: &mut Rng, level: bool) -> Target {
+/// A random level target (`theta* = 0`: the maps refuse any other, finding F1).
+fn random_target(rng: &mut Rng) -> Target {
     Target {
         x: rng.range(-50.0, 50.0),
         y: rng.range(-50.0, 50.0),
         z: rng.range(-50.0, 50.0),
         psi: rng.range(-10.0, 10.0),
-        theta: if level { 0.0 } else { rng.range(-1.5, 1.5) },
+        theta: 0.0,
     }
 }
 
@@ -64,7 +66,7 @@ fn cartesian_spherical_cartesian_round_trip_general_target() {
     let mut rng = Rng::new(12);
     let mut worst: f64 = 0.0;
     for _ in 0..5000 {
-        let t = random_target(&mut rng, false);
+        let t = random_target(&mut rng);
         let c = random_pose(&mut rng);
         let s = cartesian_to_spherical(&c, &t).unwrap();
         // caption formulas
@@ -88,7 +90,7 @@ fn cartesian_spherical_cartesian_round_trip_general_target() {
 fn spherical_cartesian_spherical_round_trip_general_target() {
     let mut rng = Rng::new(13);
     for _ in 0..5000 {
-        let t = random_target(&mut rng, false);
+        let t = random_target(&mut rng);
         let s = Spherical {
             rho: rng.range(1e-3, 100.0),
             delta: rng.range(-10.0, 10.0),
@@ -126,7 +128,7 @@ fn at_the_target_convention_and_round_trip() {
         y: 2.0,
         z: -3.0,
         psi: 0.4,
-        theta: 0.1,
+        theta: 0.0,
     };
     let c = Cartesian {
         x: 1.0,
@@ -143,7 +145,7 @@ fn at_the_target_convention_and_round_trip() {
             delta: 0.0,
             gamma: -(2.5 - 0.4),
             zeta: 0.0,
-            theta: -0.2 - 0.1
+            theta: -0.2
         }
     );
     let back = spherical_to_cartesian(&s, &t).unwrap();
@@ -173,6 +175,16 @@ fn zeta_accurate_near_the_pole() {
 /// 5-point directional derivative of the map along the Cartesian field
 /// eq:cart_3d_sys with psi_dot = r / cos(theta) = r~ (eq:omega_actual).
 fn mapped_velocity(c: &Cartesian, t: &Target, u: [f64; 3]) -> [f64; 5] {
+    mapped_velocity_with(c, t, u, |c, t| cartesian_to_spherical(c, t).unwrap())
+}
+
+/// [`mapped_velocity`] through the map `map`.
+fn mapped_velocity_with(
+    c: &Cartesian,
+    t: &Target,
+    u: [f64; 3],
+    map: impl Fn(&Cartesian, &Target) -> Spherical,
+) -> [f64; 5] {
     let [v, q, r_tilde] = u;
     let cd = [
         v * c.psi.cos() * c.theta.cos(), // eq:x_dot
@@ -182,7 +194,7 @@ fn mapped_velocity(c: &Cartesian, t: &Target, u: [f64; 3]) -> [f64; 5] {
         q,                               // theta_dot
     ];
     let h = 1e-4;
-    let s0 = cartesian_to_spherical(c, t).unwrap().to_array();
+    let s0 = map(c, t).to_array();
     let at = |k: f64| {
         let p = Cartesian {
             x: c.x + k * h * cd[0],
@@ -191,7 +203,7 @@ fn mapped_velocity(c: &Cartesian, t: &Target, u: [f64; 3]) -> [f64; 5] {
             psi: c.psi + k * h * cd[3],
             theta: c.theta + k * h * cd[4],
         };
-        let mut s = cartesian_to_spherical(&p, t).unwrap().to_array();
+        let mut s = map(&p, t).to_array();
         for i in [1, 2] {
             s[i] = s0[i] + angle_diff(s[i], s0[i]); // no atan2 branch jumps
         }
@@ -210,7 +222,7 @@ fn spherical_dynamics_match_cartesian_dynamics_for_level_targets() {
     let mut rng = Rng::new(14);
     let mut worst: f64 = 0.0;
     for _ in 0..2000 {
-        let t = random_target(&mut rng, true);
+        let t = random_target(&mut rng);
         let c = random_pose(&mut rng);
         let u = [
             rng.range(-3.0, 3.0),
@@ -232,10 +244,21 @@ fn spherical_dynamics_match_cartesian_dynamics_for_level_targets() {
     println!("eq:spheric_3d_sys vs mapped eq:cart_3d_sys: worst relative difference {worst:e}");
 }
 
-/// Finding on the table caption: with theta* != 0 the relative pitch
+/// The caption's map for any target pitch (what `cartesian_to_spherical`
+/// computed before it refused pitched targets): the level map with the
+/// relative pitch `theta - theta*`.
+fn caption_map(c: &Cartesian, t: &Target) -> Spherical {
+    let level = Target { theta: 0.0, ..*t };
+    Spherical {
+        theta: c.theta - t.theta,
+        ..cartesian_to_spherical(c, &level).unwrap()
+    }
+}
+
+/// Finding F1 on the table caption: with theta* != 0 the relative pitch
 /// theta - theta* does not obey eq:spheric_3d_sys (which contains the
-/// absolute pitch), so the map is implemented as printed but Theorem 1's
-/// guarantees need theta* = 0. This test pins the counterexample.
+/// absolute pitch), so Theorem 1's guarantees need theta* = 0. This test
+/// pins the counterexample (with the caption's map computed by hand).
 #[test]
 fn pitched_target_breaks_the_spherical_model() {
     let t = Target {
@@ -253,8 +276,8 @@ fn pitched_target_breaks_the_spherical_model() {
         theta: 0.3,
     };
     let u = [1.0, 0.0, 0.0];
-    let s = cartesian_to_spherical(&c, &t).unwrap();
-    let fd = mapped_velocity(&c, &t, u);
+    let s = caption_map(&c, &t);
+    let fd = mapped_velocity_with(&c, &t, u, caption_map);
     let f = open_loop_field(&s, u).unwrap();
     // rho_dot and zeta_dot differ at first order (sin/cos of 0.3 vs of -0.2)
     assert!((fd[0] - f[0]).abs() > 0.05, "{fd:?} vs {f:?}");
@@ -267,4 +290,52 @@ fn pitched_target_breaks_the_spherical_model() {
     for i in 0..5 {
         assert!((fd0[i] - f0[i]).abs() < 1e-9, "{fd0:?} vs {f0:?}");
     }
+}
+
+/// No numbers outside the theorem: both maps refuse a pitched target with the
+/// typed error naming its pitch (finding F1); `-0.0` is a level target.
+#[test]
+fn pitched_targets_are_rejected_by_both_maps() {
+    let c = Cartesian {
+        x: -3.0,
+        y: 1.0,
+        z: 0.5,
+        psi: 0.2,
+        theta: 0.3,
+    };
+    let s = cartesian_to_spherical(&c, &Target::ORIGIN).unwrap();
+    for pitch in [0.5, -1e-300, 1e-9, -3.0] {
+        let t = Target {
+            theta: pitch,
+            ..Target::ORIGIN
+        };
+        let e = cartesian_to_spherical(&c, &t).unwrap_err();
+        assert_eq!(e, LawError::PitchedTarget { theta: pitch });
+        assert_eq!(e.kind(), "pitched-target");
+        assert!(e.to_string().contains("F1"), "{e}");
+        assert_eq!(
+            spherical_to_cartesian(&s, &t).unwrap_err(),
+            LawError::PitchedTarget { theta: pitch }
+        );
+        assert_eq!(
+            Tracker::new(t).update(&c).unwrap_err(),
+            LawError::PitchedTarget { theta: pitch }
+        );
+    }
+    let negative_zero = Target {
+        theta: -0.0,
+        ..Target::ORIGIN
+    };
+    assert_eq!(cartesian_to_spherical(&c, &negative_zero).unwrap(), s);
+    // a non-finite pitch is reported as such, not as a pitched target
+    let nan = Target {
+        theta: f64::NAN,
+        ..Target::ORIGIN
+    };
+    assert_eq!(
+        cartesian_to_spherical(&c, &nan).unwrap_err(),
+        LawError::NonFinite {
+            field: "target.theta"
+        }
+    );
 }

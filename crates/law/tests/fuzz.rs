@@ -56,12 +56,13 @@ fn any_pose() -> impl Strategy<Value = [f64; 5]> {
     proptest::array::uniform5(any_f64())
 }
 
-const KINDS: [&str; 6] = [
+const KINDS: [&str; 7] = [
     "non-finite",
     "invalid-gain",
     "negative-range",
     "outside-domain",
     "singular-axis",
+    "pitched-target",
     "non-finite-output",
 ];
 
@@ -128,12 +129,16 @@ proptest! {
         s in any_state(),
     ) {
         let c = Cartesian { x: c[0], y: c[1], z: c[2], psi: c[3], theta: c[4] };
-        let t = Target { x: t[0], y: t[1], z: t[2], psi: t[3], theta: t[4] };
-        check(cartesian_to_spherical(&c, &t), |s| s.to_array().to_vec())?;
-        check(spherical_to_cartesian(&s, &t), |c| vec![c.x, c.y, c.z, c.psi, c.theta])?;
-        let mut tracker = Tracker::new(t);
-        check(tracker.update(&c), |s| s.to_array().to_vec())?;
-        let moved = Cartesian { x: c.x + 0.1, psi: c.psi + 0.1, ..c };
-        check(tracker.update(&moved), |s| s.to_array().to_vec())?;
+        // Both the drawn (almost always pitched, hence refused) target and
+        // its level version, which the maps accept (finding F1).
+        let pitched = Target { x: t[0], y: t[1], z: t[2], psi: t[3], theta: t[4] };
+        for t in [pitched, Target { theta: 0.0, ..pitched }] {
+            check(cartesian_to_spherical(&c, &t), |s| s.to_array().to_vec())?;
+            check(spherical_to_cartesian(&s, &t), |c| vec![c.x, c.y, c.z, c.psi, c.theta])?;
+            let mut tracker = Tracker::new(t);
+            check(tracker.update(&c), |s| s.to_array().to_vec())?;
+            let moved = Cartesian { x: c.x + 0.1, psi: c.psi + 0.1, ..c };
+            check(tracker.update(&moved), |s| s.to_array().to_vec())?;
+        }
     }
 }

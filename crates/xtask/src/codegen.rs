@@ -95,6 +95,7 @@ const GENERATED_SRC: &str = "generated/src";
 /// Run codegen against the workspace at `root`.
 pub fn codegen(root: &Path, opts: CodegenOptions) -> Result<(), Error> {
     let mut files: Vec<(String, String)> = Vec::new();
+    let mut toolchain_note = None;
     let ir_text = if opts.skip_derive {
         let p = root.join(IR_PATH);
         std::fs::read_to_string(&p).map_err(|e| {
@@ -120,7 +121,14 @@ pub fn codegen(root: &Path, opts: CodegenOptions) -> Result<(), Error> {
             }
             files.push(((*rel).to_owned(), text));
         }
-        ir_text.ok_or_else(|| Error::msg("no ir.json"))?
+        let ir_text = ir_text.ok_or_else(|| Error::msg("no ir.json"))?;
+        let requirements = std::fs::read_to_string(root.join(python::REQUIREMENTS))?;
+        let committed = std::fs::read_to_string(root.join(IR_PATH)).ok();
+        toolchain_note = python::toolchain_mismatch(&requirements, &ir_text, committed.as_deref());
+        if let Some(note) = &toolchain_note {
+            eprintln!("codegen: warning: {note}");
+        }
+        ir_text
     };
     let rendered: Vec<GeneratedFile> = render::render(&ir_text, root)?;
     files.extend(
@@ -161,6 +169,9 @@ pub fn codegen(root: &Path, opts: CodegenOptions) -> Result<(), Error> {
         }
         Ok(())
     } else {
+        if let Some(note) = toolchain_note {
+            stale.insert(0, format!("codegen --check: {note}"));
+        }
         Err(Error::msg(stale.join("\n")))
     }
 }

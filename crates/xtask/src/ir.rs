@@ -24,6 +24,10 @@ pub struct Ir {
     pub generator: String,
     /// `sources_sha256`, the hash of the derive/ sources.
     pub sources_sha256: String,
+    /// `toolchain`: the versions of Python and of the packages that produced
+    /// the file (`{"python": "3.11.7", "sympy": "1.14.0", ...}`); empty if the
+    /// file has none (hand-written test IRs).
+    pub toolchain: BTreeMap<String, String>,
     /// The functions, in file order.
     pub functions: Vec<Function>,
 }
@@ -527,10 +531,26 @@ impl Ir {
                 )));
             }
         }
+        let toolchain = match obj.get("toolchain") {
+            None => BTreeMap::new(),
+            Some(v) => v
+                .as_object()
+                .ok_or_else(|| Error::msg("IR: `toolchain` must be an object"))?
+                .iter()
+                .map(|(k, v)| {
+                    v.as_str()
+                        .map(|s| (k.clone(), s.to_owned()))
+                        .ok_or_else(|| {
+                            Error::msg(format!("IR: `toolchain.{k}` must be a version string"))
+                        })
+                })
+                .collect::<Result<_, _>>()?,
+        };
         Ok(Ir {
             schema,
             generator: get_str(obj, "generator", "IR")?,
             sources_sha256: get_str(obj, "sources_sha256", "IR")?,
+            toolchain,
             functions,
         })
     }

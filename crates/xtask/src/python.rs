@@ -157,3 +157,115 @@ pub fn pytest(root: &Path) -> Result<(), Error> {
         _ => Err(Error::msg(format!("pytest failed ({status})"))),
     }
 }
+
+/// `name==version` pins of `derive/requirements.txt` (names lower-cased).
+pub fn pinned_versions(requirements: &str) -> Vec<(String, String)> {
+    requirements
+        .lines()
+        .map(|l| l.split('#').next().unwrap_or("").trim())
+        .filter_map(|l| l.split_once("=="))
+        .map(|(name, version)| (name.trim().to_lowercase(), version.trim().to_owned()))
+        .collect()
+}
+
+fn ir_toolchain(ir_text: &str) -> Option<serde_json::Map<String, serde_json::Value>> {
+    let v: serde_json::Value = serde_json::from_str(ir_text).ok()?;
+    v.get("toolchain")?.as_object().cloned()
+}
+
+/// Why the outputs of this venv may differ from the committed ones, if they
+/// can: the versions recorded in the freshly derived IR (`derived_ir`) that
+/// differ from the pins in `requirements`, and a Python version different
+/// from the one recorded in the committed IR (`committed_ir`; Python itself is
+/// not pinned). `None` when everything matches.
+pub fn toolchain_mismatch(
+    requirements: &str,
+    derived_ir: &str,
+    committed_ir: Option<&str>,
+) -> Option<String> {
+    let derived = ir_toolchain(derived_ir)?;
+    let pins = pinned_versions(requirements);
+    let mut lines = Vec::new();
+    for (name, value) in &derived {
+        let Some(have) = value.as_str() else { continue };
+        if name == "python" {
+            let committed = committed_ir
+                .and_then(ir_toolchain)
+                .and_then(|t| t.get("python").and_then(|p| p.as_str().map(str::to_owned)));
+            if let Some(was) = committed {
+                if was != have {
+                    lines.push(format!(
+                        "  Python {have} in {VENV}, the committed outputs were derived with Python {was}"
+                    ));
+                }
+            }
+            continue;
+        }
+        match pins.iter().find(|(n, _)| n == name) {
+            Some((_, pinned)) if pinned != have => lines.push(format!(
+                "  {name} {have} in {VENV}, {REQUIREMENTS} pins {name}=={pinned}"
+            )),
+            Some(_) => {}
+            None => lines.push(format!(
+                "  {name} {have} in {VENV} is not pinned in {REQUIREMENTS}"
+            )),
+        }
+    }
+    if lines.is_empty() {
+        None
+    } else {
+        Some(format!(
+            "the venv's versions differ from the pins, so the derived files can differ for that \
+             reason alone:\n{}\nRecreate the venv (`rm -rf {VENV} && cargo xtask setup`) and rerun.",
+            lines.join("\n")
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const REQ: &str =
+        "# comment\nsympy==1.14.0\nmpmath==1.3.0  # held\ncasadi==3.8.2\nnumpy==2.4.6\n";
+
+    fn ir(python: &str, sympy: &str) -> String {
+        format!(
+            r#"{{"toolchain": {{"python": "{python}", "sympy": "{sympy}", "casadi": "3.8.2", "mpmath": "1.3.0", "numpy": "2.4.6"}}}}"#
+        )
+    }
+
+    #[test]
+    fn pins_are_parsed() {
+        let pins = pinned_versions(REQ);
+        assert_eq!(pins[0], ("sympy".to_owned(), "1.14.0".to_owned()));
+        assert_eq!(pins[1], ("mpmath".to_owned(), "1.3.0".to_owned()));
+        assert_eq!(pins.len(), 4);
+    }
+
+    #[test]
+    fn matching_versions_give_no_note() {
+        let committed = ir("3.11.7", "1.14.0");
+        assert_eq!(
+            toolchain_mismatch(REQ, &ir("3.11.7", "1.14.0"), Some(&committed)),
+            None
+        );
+    }
+
+    #[test]
+    fn a_package_other_than_its_pin_is_named() {
+        let note = toolchain_mismatch(REQ, &ir("3.11.7", "1.13.3"), None).unwrap();
+        assert!(
+            note.contains("sympy 1.13.3 in .venv, derive/requirements.txt pins sympy==1.14.0"),
+            "{note}"
+        );
+    }
+
+    #[test]
+    fn another_python_than_the_committed_one_is_named() {
+        let committed = ir("3.11.7", "1.14.0");
+        let note = toolchain_mismatch(REQ, &ir("3.12.1", "1.14.0"), Some(&committed)).unwrap();
+        assert!(note.contains("Python 3.12.1 in .venv"), "{note}");
+        assert!(note.contains("Python 3.11.7"), "{note}");
+    }
+}
