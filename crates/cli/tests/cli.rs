@@ -134,6 +134,20 @@ fn eval_refuses_a_pitched_target() {
     }
 }
 
+/// `nh3d simulate` always steers to the level origin (Target::ORIGIN): there
+/// is no way to give it a target, pitched or not, and trying is a usage error
+/// naming `--target`.
+#[test]
+fn simulate_takes_no_target() {
+    let out = run(&["simulate", "--target", "0,0,0,0,0.2"], b"");
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("--target"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
 #[test]
 fn eval_bad_rows_give_status_and_exit_1() {
     let input = b"rho,delta,gamma,zeta,theta\n1,0,0,0,0\n1,0,x,0,0\n1,2\n1,0,0,2,0\n\xff\xfe\x00,1,1,1,1\n1,inf,0,0,0\n";
