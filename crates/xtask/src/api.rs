@@ -218,6 +218,36 @@ pub fn parse_listing(text: &str) -> Result<(Version, Vec<String>), String> {
     Ok((version.ok_or("no `version` line")?, api))
 }
 
+/// Whether an added listing line is a variant or field of an exhaustive type:
+/// a variant `E::V` (or its field `E::V.f`) of an enum without
+/// `#[non_exhaustive]`, or a field `S.f` of a struct without private fields
+/// and without `#[non_exhaustive]`.
+fn extends_exhaustive(line: &str, api: &[String]) -> bool {
+    let is_exhaustive = |decl: &str| {
+        api.iter().any(|l| {
+            (l == decl || l.starts_with(&format!("{decl} "))) && !l.contains("non_exhaustive")
+        })
+    };
+    let head = line.split(": ").next().unwrap_or(line).trim();
+    // `E::V` or `E::V.f`: the enum is what precedes the last `::` of the path.
+    let path = head.split('.').next().unwrap_or(head);
+    if let Some((ty, variant)) = path.rsplit_once("::") {
+        if !variant.contains(' ') && is_exhaustive(&format!("enum {ty}")) {
+            return true;
+        }
+    }
+    // `S.f: T` of a struct whose fields are all public.
+    if let Some((ty, _)) = head.split_once('.') {
+        if !ty.contains("::")
+            && is_exhaustive(&format!("struct {ty}"))
+            && !api.iter().any(|l| l == &format!("{ty} has private fields"))
+        {
+            return true;
+        }
+    }
+    false
+}
+
 /// The semver rule between the committed listing and the new one.
 ///
 /// # Errors
@@ -225,8 +255,19 @@ pub fn parse_listing(text: &str) -> Result<(Version, Vec<String>), String> {
 pub fn check_version(old: (Version, &[String]), new: (Version, &[String])) -> Result<(), String> {
     let (old_v, old_api) = old;
     let (new_v, new_api) = new;
-    let removed: Vec<&String> = old_api.iter().filter(|l| !new_api.contains(l)).collect();
     let added: Vec<&String> = new_api.iter().filter(|l| !old_api.contains(l)).collect();
+    // Removed or changed items break users; so does a new variant or field of
+    // an exhaustive type (their matches and struct literals stop compiling).
+    let removed: Vec<&String> = old_api
+        .iter()
+        .filter(|l| !new_api.contains(l))
+        .chain(
+            added
+                .iter()
+                .copied()
+                .filter(|l| extends_exhaustive(l, new_api)),
+        )
+        .collect();
     let show = |ls: &[&String]| {
         ls.iter()
             .take(8)
@@ -327,6 +368,32 @@ mod tests {
         let e = check_version((v010, &old), (v010, &added)).unwrap_err();
         assert!(e.contains("gained") && e.contains("extra"), "{e}");
         assert!(check_version((v010, &old), (Version(0, 1, 1), &added)).is_ok());
+        // A new variant of an exhaustive enum breaks exhaustive matches.
+        let variant = api(&SRC.replace(
+            "Bad { value: f64 }, Other",
+            "Bad { value: f64 }, Other, New",
+        ));
+        let e = check_version((v010, &old), (Version(0, 1, 1), &variant)).unwrap_err();
+        assert!(
+            e.contains("incompatibly") && e.contains("LawError::New"),
+            "{e}"
+        );
+        assert!(check_version((v010, &old), (Version(0, 2, 0), &variant)).is_ok());
+        let open = SRC.replace(
+            "#[derive(Clone, Copy, Debug)]\n        pub enum",
+            "#[derive(Clone, Copy, Debug)]\n        #[non_exhaustive]\n        pub enum",
+        );
+        assert_ne!(open, SRC);
+        let (o1, o2) = (api(&open), api(&open.replace("Other }", "Other, New }")));
+        let o2 = if o2 == o1 {
+            api(&open.replace(
+                "Bad { value: f64 }, Other",
+                "Bad { value: f64 }, Other, New",
+            ))
+        } else {
+            o2
+        };
+        assert!(check_version((v010, &o1), (Version(0, 1, 1), &o2)).is_ok());
         let v1 = Version(1, 4, 2);
         assert!(check_version((v1, &old), (Version(1, 5, 0), &changed)).is_err());
         assert!(check_version((v1, &old), (Version(2, 0, 0), &changed)).is_ok());

@@ -23,7 +23,7 @@ pub const IR_PATH: &str = "generated/ir.json";
 /// workspace by its users). Semver on the listed public API
 /// (`generated/public-api.txt`) is enforced by [`crate::api::check_version`]:
 /// change the API, bump this.
-pub const GENERATED_VERSION: &str = "0.1.0";
+pub const GENERATED_VERSION: &str = "0.2.0";
 
 /// The `rust-version` of `nh3d-generated`: the lowest toolchain it needs,
 /// below the workspace's. `core::error::Error` (1.81) is the newest API it
@@ -493,7 +493,7 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
             &banner(
                 "(public API listing, crates/xtask/src/api.rs)",
                 &ir_sha,
-                &ir.sources_sha256,
+                &ir,
                 CommentStyle::Toml,
             ),
             "nh3d-generated",
