@@ -1,11 +1,13 @@
 #![doc = include_str!("../README.md")]
 
+mod auto;
 mod dop853;
 mod dopri5;
 mod error;
 mod events;
 mod field;
 mod grid;
+mod integrator;
 mod options;
 mod rodas;
 mod solve;
@@ -13,11 +15,11 @@ mod stats;
 mod tracker;
 mod zoh;
 
-pub use dopri5::Integrator;
 pub use error::{InvalidInput, SimError};
 pub use events::{brent, Direction, Event, EventHit, EVENT_T_TOL};
 pub use field::{fallible, infallible, InfallibleField, VectorField};
 pub use grid::{Grid, MAX_GRID_POINTS};
+pub use integrator::Integrator;
 pub use options::{Method, Options};
 pub use solve::{solve, Solution};
 pub use stats::Stats;

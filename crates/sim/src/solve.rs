@@ -1,10 +1,10 @@
 //! Continuous-time driver: adaptive integration sampled on a fixed grid.
 
-use crate::dopri5::Integrator;
 use crate::error::SimError;
 use crate::events::{Event, EventHit};
 use crate::field::VectorField;
 use crate::grid::Grid;
+use crate::integrator::Integrator;
 use crate::options::Options;
 use crate::stats::Stats;
 use crate::tracker::Tracker;

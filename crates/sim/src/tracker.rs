@@ -1,9 +1,9 @@
 //! Shared event bookkeeping of the drivers.
 
-use crate::dopri5::Integrator;
 use crate::error::SimError;
 use crate::events::{brent, Event, EventHit, EVENT_T_TOL};
 use crate::field::VectorField;
+use crate::integrator::Integrator;
 use crate::stats::Stats;
 
 /// Last values of every event function.

@@ -1,10 +1,10 @@
 //! Sampled-data (zero-order-hold) driver.
 
-use crate::dopri5::Integrator;
 use crate::error::SimError;
 use crate::events::{Event, EventHit};
 use crate::field::infallible;
 use crate::grid::Grid;
+use crate::integrator::Integrator;
 use crate::options::Options;
 use crate::stats::Stats;
 use crate::tracker::Tracker;
