@@ -6,6 +6,7 @@
 //! with the other and with 50-digit reference vectors made by the derivation
 //! (`tests/data/golden_law.csv`, `python -m derive golden`).
 
+use approx::{AbsDiffEq, RelativeEq};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -116,6 +117,48 @@ pub fn normwise_rel(a: &[f64], b: &[f64]) -> f64 {
         num
     } else {
         num / den
+    }
+}
+
+/// A vector that `approx` compares normwise, so the suites state their
+/// normwise tolerances through `approx`'s macros:
+/// `relative_eq!(Normwise(a), Normwise(b), max_relative = tol)` holds exactly
+/// when `normwise_rel(a, b) <= tol` (or `||a - b||_inf <= epsilon`, default
+/// 0), and `abs_diff_eq!(Normwise(a), Normwise(b), epsilon = tol)` when
+/// `||a - b||_inf <= tol`. Vectors of different lengths are never equal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Normwise<'a>(pub &'a [f64]);
+
+impl AbsDiffEq for Normwise<'_> {
+    type Epsilon = f64;
+
+    fn default_epsilon() -> f64 {
+        0.0
+    }
+
+    fn abs_diff_eq(&self, other: &Self, epsilon: f64) -> bool {
+        let diff = self
+            .0
+            .iter()
+            .zip(other.0)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        self.0.len() == other.0.len() && diff <= epsilon
+    }
+}
+
+impl RelativeEq for Normwise<'_> {
+    fn default_relative_epsilon() -> f64 {
+        0.0
+    }
+
+    fn default_max_relative() -> f64 {
+        f64::EPSILON
+    }
+
+    fn relative_eq(&self, other: &Self, epsilon: f64, max_relative: f64) -> bool {
+        self.abs_diff_eq(other, epsilon)
+            || (self.0.len() == other.0.len() && normwise_rel(self.0, other.0) <= max_relative)
     }
 }
 
@@ -240,4 +283,50 @@ pub fn load_golden(text: &str) -> Result<Vec<Golden>, String> {
 pub fn golden() -> Vec<Golden> {
     let text = include_str!("../data/golden_law.csv");
     load_golden(text).unwrap_or_else(|e| panic!("tests/data/golden_law.csv: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{normwise_rel, Normwise};
+    use approx::{abs_diff_eq, relative_eq};
+
+    /// `Normwise` is `normwise_rel <= tol` on both sides of the bound, absolute
+    /// against a zero vector, and refuses a wrong vector or a length mismatch.
+    #[test]
+    fn normwise_comparison_is_normwise_rel() {
+        let b = [2.0, -4.0, 1.0];
+        let a = [2.0, -4.0 + 4e-10, 1.0]; // normwise_rel = 1e-10 (to rounding)
+        let rel = normwise_rel(&a, &b);
+        assert!(relative_eq!(Normwise(&a), Normwise(&b), max_relative = rel));
+        assert!(!relative_eq!(
+            Normwise(&a),
+            Normwise(&b),
+            max_relative = rel * (1.0 - 1e-6)
+        ));
+        let wrong = [2.0, -4.0, 1.0 + 1e-6];
+        assert!(!relative_eq!(
+            Normwise(&wrong),
+            Normwise(&b),
+            max_relative = 1e-10
+        ));
+        let zero = [0.0; 3];
+        let small = [0.0, 1e-12, 0.0];
+        assert!(relative_eq!(
+            Normwise(&small),
+            Normwise(&zero),
+            max_relative = 1e-12
+        ));
+        assert!(!relative_eq!(
+            Normwise(&small),
+            Normwise(&zero),
+            max_relative = 1e-13
+        ));
+        assert!(abs_diff_eq!(Normwise(&a), Normwise(&b), epsilon = 4.1e-10));
+        assert!(!abs_diff_eq!(Normwise(&a), Normwise(&b), epsilon = 3.9e-10));
+        assert!(!relative_eq!(
+            Normwise(&b[..2]),
+            Normwise(&b),
+            max_relative = 1.0
+        ));
+    }
 }

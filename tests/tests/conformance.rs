@@ -1,5 +1,6 @@
 //! Generated vs hand-written vs 50-digit reference, one generic suite.
 
+use approx::{assert_relative_ne, relative_eq};
 use nh3d_conformance::*;
 
 /// Each implementation must be within 1e-13 of the 50-digit truth
@@ -136,7 +137,11 @@ fn the_golden_comparison_detects_a_wrong_vector() {
     rows[0].inputs[1] *= 1.0 + 1e-10;
     let row = &rows[0];
     let u = Generated::law(row.state, row.gains).unwrap();
-    assert!(normwise_rel(&u, &row.inputs) > AGREEMENT_TOL);
+    assert_relative_ne!(
+        Normwise(&u),
+        Normwise(&row.inputs),
+        max_relative = AGREEMENT_TOL
+    );
 }
 
 #[test]
@@ -297,7 +302,7 @@ fn law_at_the_target_is_the_limit_of_nearby_states() {
         let at = Generated::law([0.0, s[1], s[2], s[3], s[4]], g).unwrap();
         let near = Generated::law([1e-12, s[1], s[2], s[3], s[4]], g).unwrap();
         assert!(
-            normwise_rel(&near, &at) < 1e-10,
+            relative_eq!(Normwise(&near), Normwise(&at), max_relative = 1e-10),
             "{s:?}: {at:?} vs {near:?}"
         );
     }

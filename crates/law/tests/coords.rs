@@ -4,6 +4,7 @@
 
 mod common;
 
+use approx::{abs_diff_eq, assert_abs_diff_eq};
 use core::f64::consts::{PI, TAU};
 
 use common::Rng;
@@ -44,10 +45,10 @@ fn table_formulas_with_target_at_origin() {
         let c = random_pose(&mut rng);
         let s = cartesian_to_spherical(&c, &Target::ORIGIN).unwrap();
         let rho = (c.x * c.x + c.y * c.y + c.z * c.z).sqrt();
-        assert!((s.rho - rho).abs() <= 1e-14 * rho);
+        assert_abs_diff_eq!(s.rho, rho, epsilon = 1e-14 * rho);
         assert_eq!(s.delta, (-c.y).atan2(-c.x));
         assert_eq!(s.gamma, (-c.y).atan2(-c.x) - c.psi);
-        assert!((s.zeta - (c.z / rho).asin()).abs() <= 1e-12);
+        assert_abs_diff_eq!(s.zeta, (c.z / rho).asin(), epsilon = 1e-12);
         assert_eq!(s.theta, c.theta);
         // inverse with target at the origin
         let back = spherical_to_cartesian(&s, &Target::ORIGIN).unwrap();
@@ -75,11 +76,22 @@ fn cartesian_spherical_cartesian_round_trip_general_target() {
         let scale = 1.0 + s.rho + t.x.abs() + t.y.abs() + t.z.abs();
         for (a, b) in [(back.x, c.x), (back.y, c.y), (back.z, c.z)] {
             worst = worst.max((a - b).abs() / scale);
-            assert!((a - b).abs() <= 1e-14 * scale, "{c:?} {t:?} -> {back:?}");
+            assert!(
+                abs_diff_eq!(a, b, epsilon = 1e-14 * scale),
+                "{c:?} {t:?} -> {back:?}"
+            );
         }
         // psi and theta come back as the same real numbers (no 2 pi shift)
-        assert!((back.psi - c.psi).abs() <= 1e-13 * (1.0 + c.psi.abs() + t.psi.abs()));
-        assert!((back.theta - c.theta).abs() <= 1e-15 * (1.0 + c.theta.abs() + t.theta.abs()));
+        assert_abs_diff_eq!(
+            back.psi,
+            c.psi,
+            epsilon = 1e-13 * (1.0 + c.psi.abs() + t.psi.abs())
+        );
+        assert_abs_diff_eq!(
+            back.theta,
+            c.theta,
+            epsilon = 1e-15 * (1.0 + c.theta.abs() + t.theta.abs())
+        );
     }
     println!("cartesian round trip: worst position error / scale {worst:e}");
 }
@@ -100,10 +112,10 @@ fn spherical_cartesian_spherical_round_trip_general_target() {
         let s2 = cartesian_to_spherical(&c, &t).unwrap();
         let tol = 1e-11 * (1.0 + t.x.abs() + t.y.abs() + t.z.abs()) / s.rho.min(1.0);
         assert!(
-            (s2.rho - s.rho).abs() <= tol * s.rho.max(1.0),
+            abs_diff_eq!(s2.rho, s.rho, epsilon = tol * s.rho.max(1.0)),
             "{s:?} {s2:?}"
         );
-        assert!((s2.zeta - s.zeta).abs() <= tol, "{s:?} {s2:?}");
+        assert!(abs_diff_eq!(s2.zeta, s.zeta, epsilon = tol), "{s:?} {s2:?}");
         // delta comes back modulo 2 pi, and gamma with the same shift
         let k = ((s.delta - s2.delta) / TAU).round();
         assert!(
@@ -111,11 +123,18 @@ fn spherical_cartesian_spherical_round_trip_general_target() {
             "{s:?} {s2:?}"
         );
         assert!(
-            (s2.gamma + k * TAU - s.gamma).abs()
-                <= tol / s.zeta.cos() + 1e-13 * (1.0 + s.gamma.abs()),
+            abs_diff_eq!(
+                s2.gamma + k * TAU,
+                s.gamma,
+                epsilon = tol / s.zeta.cos() + 1e-13 * (1.0 + s.gamma.abs())
+            ),
             "{s:?} {s2:?}"
         );
-        assert!((s2.theta - s.theta).abs() <= 1e-14 * (1.0 + s.theta.abs() + t.theta.abs()));
+        assert_abs_diff_eq!(
+            s2.theta,
+            s.theta,
+            epsilon = 1e-14 * (1.0 + s.theta.abs() + t.theta.abs())
+        );
     }
 }
 
@@ -148,7 +167,8 @@ fn at_the_target_convention_and_round_trip() {
     );
     let back = spherical_to_cartesian(&s, &t).unwrap();
     assert_eq!((back.x, back.y, back.z), (1.0, 2.0, -3.0));
-    assert!((back.psi - c.psi).abs() < 1e-15 && (back.theta - c.theta).abs() < 1e-15);
+    assert_abs_diff_eq!(back.psi, c.psi, epsilon = 1e-15);
+    assert_abs_diff_eq!(back.theta, c.theta, epsilon = 1e-15);
 }
 
 #[test]
@@ -163,8 +183,8 @@ fn zeta_accurate_near_the_pole() {
     };
     let s = cartesian_to_spherical(&c, &Target::ORIGIN).unwrap();
     // limited only by the representation of zeta near pi/2 (ulp 2.2e-16)
-    assert!(((PI / 2.0 - s.zeta) - 1e-9).abs() < 1e-15);
-    assert!((s.zeta.cos() - 1e-9).abs() < 1e-15);
+    assert_abs_diff_eq!(PI / 2.0 - s.zeta, 1e-9, epsilon = 1e-15);
+    assert_abs_diff_eq!(s.zeta.cos(), 1e-9, epsilon = 1e-15);
     // the printed asin form rounds z/rho to 1 and loses the 1e-9 entirely
     let rho = c.x.hypot(c.z);
     assert_eq!((c.z / rho).asin(), PI / 2.0);
@@ -265,6 +285,9 @@ fn pitched_target_breaks_the_spherical_model() {
     let fd0 = mapped_velocity(&c, &t0, u);
     let f0 = open_loop_field(&s0, u).unwrap();
     for i in 0..5 {
-        assert!((fd0[i] - f0[i]).abs() < 1e-9, "{fd0:?} vs {f0:?}");
+        assert!(
+            abs_diff_eq!(fd0[i], f0[i], epsilon = 1e-9),
+            "{fd0:?} vs {f0:?}"
+        );
     }
 }

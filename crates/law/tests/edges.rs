@@ -1,5 +1,6 @@
 //! Edge behaviour: rho = 0, the origin, the domain boundary, and every error kind.
 
+use approx::{abs_diff_eq, assert_abs_diff_eq};
 use core::f64::consts::FRAC_PI_2;
 use nh3d_law::{
     cartesian_to_spherical, closed_loop_field, decay, errors, law, lyapunov, open_loop_field,
@@ -81,14 +82,24 @@ fn law_at_zero_range() {
         };
         let (a1, b1, c1) = quad(1e-2);
         let (a2, b2, c2) = quad(1.0);
-        assert!((a1 - a2).abs() <= 1e-9 * (1.0 + a2.abs()), "{a1} {a2}");
-        assert!((b1 - b2).abs() <= 1e-9 * (1.0 + b2.abs()), "{b1} {b2}");
+        assert!(
+            abs_diff_eq!(a1, a2, epsilon = 1e-9 * (1.0 + a2.abs())),
+            "{a1} {a2}"
+        );
+        assert!(
+            abs_diff_eq!(b1, b2, epsilon = 1e-9 * (1.0 + b2.abs())),
+            "{b1} {b2}"
+        );
         // and v is linear in rho: v / rho = k1 N B
-        assert!((c1 - c2).abs() <= 1e-14 * c2);
+        assert_abs_diff_eq!(c1, c2, epsilon = 1e-14 * c2);
         // continuity
         let u = law(&st(1e-9, d, ga, z, th), &G).unwrap();
-        assert!((u.q - u0.q).abs() < 1e-15 * (1.0 + u0.q.abs()) + 1e-16);
-        assert!((u.r_tilde - u0.r_tilde).abs() < 1e-15 * (1.0 + u0.r_tilde.abs()) + 1e-16);
+        assert_abs_diff_eq!(u.q, u0.q, epsilon = 1e-15 * (1.0 + u0.q.abs()) + 1e-16);
+        assert_abs_diff_eq!(
+            u.r_tilde,
+            u0.r_tilde,
+            epsilon = 1e-15 * (1.0 + u0.r_tilde.abs()) + 1e-16
+        );
 
         // the closed-loop field is finite there and keeps rho = 0
         let f = closed_loop_field(&s0, &G).unwrap();
@@ -112,12 +123,16 @@ fn errors_match_definitions() {
     let e = errors(&s, &G).unwrap();
     let n = (1.0 + k2 * k2 * s.delta * s.delta * s.zeta.cos().powi(2)).sqrt();
     let eta = (k3 * s.zeta.sin() + s.zeta.tan()) / n;
-    assert!((e.e1 - (s.gamma + (k2 * s.delta * s.zeta.cos()).atan())).abs() < 1e-15);
-    assert!((e.e2 - (s.theta + eta.atan())).abs() < 1e-15);
+    assert_abs_diff_eq!(
+        e.e1,
+        s.gamma + (k2 * s.delta * s.zeta.cos()).atan(),
+        epsilon = 1e-15
+    );
+    assert_abs_diff_eq!(e.e2, s.theta + eta.atan(), epsilon = 1e-15);
     // eq:V_def
     let v = lyapunov(&s, &G).unwrap();
     let v_ref = 0.5 * (1.0 + 0.64 + s.zeta.tan().powi(2) + e.e1 * e.e1 + e.e2 * e.e2);
-    assert!((v - v_ref).abs() < 1e-15);
+    assert_abs_diff_eq!(v, v_ref, epsilon = 1e-15);
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! The coordinate tracker keeps delta, gamma, theta continuous.
 
+use approx::{abs_diff_eq, assert_abs_diff_eq};
 use core::f64::consts::{PI, TAU};
 
 use nh3d_law::{cartesian_to_spherical, Cartesian, LawError, Spherical, Target, Tracker};
@@ -10,7 +11,10 @@ fn assert_continuous(prev: &Spherical, s: &Spherical, max_step: f64) {
         (prev.gamma, s.gamma, "gamma"),
         (prev.theta, s.theta, "theta"),
     ] {
-        assert!((a - b).abs() <= max_step, "{name} jumped from {a} to {b}");
+        assert!(
+            abs_diff_eq!(a, b, epsilon = max_step),
+            "{name} jumped from {a} to {b}"
+        );
     }
 }
 
@@ -22,7 +26,10 @@ fn assert_same_modulo_2pi(s: &Spherical, raw: &Spherical) {
         (s.theta, raw.theta),
     ] {
         let d = a - b;
-        assert!((d - TAU * (d / TAU).round()).abs() < 1e-9, "{a} vs {b}");
+        assert!(
+            abs_diff_eq!(d, TAU * (d / TAU).round(), epsilon = 1e-9),
+            "{a} vs {b}"
+        );
     }
     assert_eq!((s.rho, s.zeta), (raw.rho, raw.zeta));
 }
@@ -68,12 +75,12 @@ fn circling_the_target_three_times() {
     let (first, last) = (first.unwrap(), prev.unwrap());
     let turned = last.delta - first.delta;
     assert!(
-        (turned - steps as f64 * dt).abs() < 1e-9,
+        abs_diff_eq!(turned, steps as f64 * dt, epsilon = 1e-9),
         "delta changed by {turned}"
     );
     assert!(turned > 3.0 * TAU - 1e-9 && last.delta.abs() > 3.0 * PI);
     // heading turns with the bearing: gamma stays put
-    assert!((last.gamma - first.gamma).abs() < 1e-9);
+    assert_abs_diff_eq!(last.gamma, first.gamma, epsilon = 1e-9);
     assert_eq!(tracker.last(), Some(&last));
 }
 
@@ -98,7 +105,7 @@ fn heading_and_pitch_spinning_in_place() {
         if let Some(p) = prev {
             assert_continuous(&p, &s, 6.0 * dt);
             assert!(
-                (s.delta - p.delta).abs() < 1e-15,
+                abs_diff_eq!(s.delta, p.delta, epsilon = 1e-15),
                 "position fixed, delta fixed"
             );
         } else {
@@ -108,8 +115,16 @@ fn heading_and_pitch_spinning_in_place() {
     }
     let (first, last) = (first.unwrap(), prev.unwrap());
     // gamma = delta - psi: decreases by the heading change
-    assert!(((last.gamma - first.gamma) + yaw_rate * n as f64 * dt).abs() < 1e-9);
-    assert!(((last.theta - first.theta) - pitch_rate * n as f64 * dt).abs() < 1e-9);
+    assert_abs_diff_eq!(
+        last.gamma - first.gamma,
+        -(yaw_rate * n as f64 * dt),
+        epsilon = 1e-9
+    );
+    assert_abs_diff_eq!(
+        last.theta - first.theta,
+        pitch_rate * n as f64 * dt,
+        epsilon = 1e-9
+    );
 }
 
 #[test]
@@ -142,13 +157,13 @@ fn at_the_target_previous_angles_are_kept() {
     assert_eq!(s2.rho, 0.0);
     assert_eq!((s2.delta, s2.zeta), (s1.delta, s1.zeta));
     // heading and pitch are still defined at the target
-    assert!((s2.gamma - (s1.delta - 0.4 + 0.2)).abs() < 1e-15);
-    assert!((s2.theta - 0.07).abs() < 1e-15);
+    assert_abs_diff_eq!(s2.gamma, s1.delta - 0.4 + 0.2, epsilon = 1e-15);
+    assert_abs_diff_eq!(s2.theta, 0.07, epsilon = 1e-15);
     // a first sample at the target gets the map's convention
     let mut fresh = Tracker::new(target);
     let s = fresh.update(&at).unwrap();
     assert_eq!((s.delta, s.zeta, s.rho), (0.0, 0.0, 0.0));
-    assert!((s.gamma + 0.2).abs() < 1e-15);
+    assert_abs_diff_eq!(s.gamma, -0.2, epsilon = 1e-15);
 }
 
 #[test]
@@ -200,7 +215,8 @@ fn reset_and_errors() {
             theta: 0.0,
         })
         .unwrap();
-    assert!(s.delta.abs() <= PI && (s.delta - (8.0 - TAU)).abs() < 1e-12);
+    assert!(s.delta.abs() <= PI);
+    assert_abs_diff_eq!(s.delta, 8.0 - TAU, epsilon = 1e-12);
     // set_target resets too
     tracker.set_target(Target {
         x: 5.0,

@@ -2,6 +2,7 @@
 //! its convergence order, its 7th-order dense output, event location, the
 //! sampled-data mode, and its cost against SciPy's `DOP853`.
 
+use approx::{abs_diff_eq, assert_abs_diff_eq};
 use nh3d_sim::{
     fallible, infallible, simulate_zoh, solve, Event, Grid, Integrator, Method, Options, SimError,
 };
@@ -223,12 +224,12 @@ fn cos_crossing_zero_located_to_1e_10() {
     .unwrap();
     let hit = sol.terminal.expect("terminal event");
     assert!(
-        (hit.t - PI / 2.0).abs() < 1e-10,
+        abs_diff_eq!(hit.t, PI / 2.0, epsilon = 1e-10),
         "t_e - pi/2 = {:e}",
         hit.t - PI / 2.0
     );
-    assert!(hit.y[0].abs() < 1e-11);
-    assert!((hit.y[1] + 1.0).abs() < 1e-10);
+    assert_abs_diff_eq!(hit.y[0], 0.0, epsilon = 1e-11);
+    assert_abs_diff_eq!(hit.y[1], -1.0, epsilon = 1e-10);
     assert_eq!(sol.last(), (hit.t, hit.y));
     assert_eq!(sol.samples.len(), 17);
 
@@ -244,7 +245,11 @@ fn cos_crossing_zero_located_to_1e_10() {
     .unwrap();
     let hit = sol.terminal.expect("terminal event");
     // Measured: 1.3e-10, 7 steps, 89 evaluations.
-    assert!((hit.t - PI / 2.0).abs() < 1e-9, "{:e}", hit.t - PI / 2.0);
+    assert!(
+        abs_diff_eq!(hit.t, PI / 2.0, epsilon = 1e-9),
+        "{:e}",
+        hit.t - PI / 2.0
+    );
     let s = sol.stats;
     assert_eq!(
         s.field_evals,
@@ -298,8 +303,12 @@ fn zoh_event_inside_a_period() {
     assert!(xk > 0.5 && xk * a < 0.5);
     let s_exact = -((0.5 / xk + 1.0) / 2.0).ln();
     let t_exact = k * period + s_exact;
-    assert!((hit.t - t_exact).abs() < 1e-10, "{:e}", hit.t - t_exact);
-    assert!((hit.y[0] - 0.5).abs() < 1e-12);
+    assert!(
+        abs_diff_eq!(hit.t, t_exact, epsilon = 1e-10),
+        "{:e}",
+        hit.t - t_exact
+    );
+    assert_abs_diff_eq!(hit.y[0], 0.5, epsilon = 1e-12);
 }
 
 /// Same cost as SciPy 1.x `solve_ivp(fun, (0, 10), [1.0], method="DOP853",
@@ -320,7 +329,10 @@ fn field_evaluations_match_scipy_dop853() {
     .unwrap();
     let nfev = sol.stats.field_evals as f64;
     // Measured: 290 (24 accepted, 0 rejected).
-    assert!((nfev / 290.0 - 1.0).abs() <= 0.05, "nfev {nfev} vs 290");
+    assert!(
+        abs_diff_eq!(nfev / 290.0, 1.0, epsilon = 0.05),
+        "nfev {nfev} vs 290"
+    );
 
     let sol = solve(
         infallible(oscillator),
@@ -332,7 +344,10 @@ fn field_evaluations_match_scipy_dop853() {
     .unwrap();
     let nfev = sol.stats.field_evals as f64;
     // Measured: 1802 (150 accepted, 0 rejected).
-    assert!((nfev / 1802.0 - 1.0).abs() <= 0.05, "nfev {nfev} vs 1802");
+    assert!(
+        abs_diff_eq!(nfev / 1802.0, 1.0, epsilon = 0.05),
+        "nfev {nfev} vs 1802"
+    );
 }
 
 #[test]
@@ -371,7 +386,7 @@ fn blow_up_and_field_errors_are_typed() {
         Err(SimError::StepSizeUnderflow { t, .. } | SimError::NonFiniteState { t }) => {
             // Measured: stops at 1 + 9.6e-11 (the numerical solution, about
             // 1e10 there, cannot resolve the pole better).
-            assert!((t - 1.0).abs() < 1e-6, "stopped at {t}");
+            assert!(abs_diff_eq!(t, 1.0, epsilon = 1e-6), "stopped at {t}");
         }
         other => panic!("expected underflow, got {other:?}"),
     }
@@ -411,7 +426,8 @@ fn prepare_dense_is_idempotent_and_free_for_dopri5() {
     assert_eq!(integ.dense(integ.t_prev()), [1.0, 0.0]);
     let (t, y) = (integ.t(), *integ.y());
     let d = integ.dense(t);
-    assert!((d[0] - y[0]).abs() < 1e-15 && (d[1] - y[1]).abs() < 1e-15);
+    assert_abs_diff_eq!(d[0], y[0], epsilon = 1e-15);
+    assert_abs_diff_eq!(d[1], y[1], epsilon = 1e-15);
 
     let mut integ = Integrator::new::<Infallible>(0.0, [1.0, 0.0], &Options::default()).unwrap();
     integ.start(&mut field, 10.0).unwrap();

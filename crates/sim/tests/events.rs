@@ -1,5 +1,6 @@
 //! Event location on the dense output.
 
+use approx::{abs_diff_eq, assert_abs_diff_eq};
 use nh3d_sim::{infallible, solve, Direction, Event, Grid, Options};
 use std::f64::consts::PI;
 
@@ -21,12 +22,12 @@ fn cos_crossing_zero_located_to_1e_10() {
     let hit = sol.terminal.expect("terminal event");
     assert_eq!(hit.index, 0);
     assert!(
-        (hit.t - PI / 2.0).abs() < 1e-10,
+        abs_diff_eq!(hit.t, PI / 2.0, epsilon = 1e-10),
         "t_e - pi/2 = {:e}",
         hit.t - PI / 2.0
     );
-    assert!(hit.y[0].abs() < 1e-11);
-    assert!((hit.y[1] + 1.0).abs() < 1e-10);
+    assert_abs_diff_eq!(hit.y[0], 0.0, epsilon = 1e-11);
+    assert_abs_diff_eq!(hit.y[1], -1.0, epsilon = 1e-10);
     // Samples stop at the event; the event point is the last sample.
     assert_eq!(sol.last(), (hit.t, hit.y));
     assert!(sol.samples.iter().all(|(t, _)| *t <= hit.t));
@@ -47,8 +48,8 @@ fn event_at_default_tolerance_within_1e_9() {
     )
     .unwrap();
     let hit = sol.terminal.unwrap();
-    assert!((hit.t - 1.2345).abs() < 1e-12);
-    assert!((hit.y[0] - (-1.2345f64).exp()).abs() < 1e-9);
+    assert_abs_diff_eq!(hit.t, 1.2345, epsilon = 1e-12);
+    assert_abs_diff_eq!(hit.y[0], (-1.2345f64).exp(), epsilon = 1e-9);
 }
 
 #[test]
@@ -69,7 +70,7 @@ fn direction_and_non_terminal_events() {
     // cos t - 0.5 rises through 0 at t = 2 pi - pi/3 = 5 pi / 3.
     let stop = sol.terminal.unwrap();
     assert_eq!(stop.index, 1);
-    assert!((stop.t - 5.0 * PI / 3.0).abs() < 1e-10);
+    assert_abs_diff_eq!(stop.t, 5.0 * PI / 3.0, epsilon = 1e-10);
     // sin t rises through 0 at t = 0 (start on zero: not an event), then 2 pi > 5 pi / 3.
     // So no recorded hit of event 0 before the stop.
     assert_eq!(sol.events.len(), 1);
@@ -86,8 +87,8 @@ fn direction_and_non_terminal_events() {
     assert!(sol.terminal.is_none());
     let times: Vec<f64> = sol.events.iter().map(|h| h.t).collect();
     assert_eq!(times.len(), 2); // pi and 3 pi
-    assert!((times[0] - PI).abs() < 1e-10);
-    assert!((times[1] - 3.0 * PI).abs() < 1e-10);
+    assert_abs_diff_eq!(times[0], PI, epsilon = 1e-10);
+    assert_abs_diff_eq!(times[1], 3.0 * PI, epsilon = 1e-10);
     assert_eq!(sol.last().0, 10.0);
 }
 
@@ -108,5 +109,5 @@ fn earliest_of_two_events_in_one_step_wins() {
     .unwrap();
     let hit = sol.terminal.unwrap();
     assert_eq!(hit.index, 1);
-    assert!((hit.t - (1.0f64 / 0.99).ln()).abs() < 1e-6);
+    assert_abs_diff_eq!(hit.t, (1.0f64 / 0.99).ln(), epsilon = 1e-6);
 }

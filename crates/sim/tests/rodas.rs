@@ -9,6 +9,7 @@
 // Literature reference values are kept verbatim.
 #![allow(clippy::excessive_precision)]
 
+use approx::{abs_diff_eq, assert_abs_diff_eq};
 use nh3d_sim::{
     infallible, simulate_zoh, solve, Event, Grid, Integrator, Method, Options, SimError, Stats,
 };
@@ -85,7 +86,7 @@ fn robertson_matches_the_literature_to_1e_6_relative() {
     assert!(e40 < 1e-6, "{y40:?}");
     assert!(e11 < 1e-6, "{y11:?}");
     // Mass is conserved (the method is linearly invariant).
-    assert!((y11.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    assert_abs_diff_eq!(y11.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
     // A small number of steps over 11 decades of time.
     assert!(s40.accepted_steps < 200, "{s40:?}");
     assert!(s11.accepted_steps < 700, "{s11:?}");
@@ -147,7 +148,11 @@ fn van_der_pol_mu_1000_rodas_vs_dop853() {
     assert!(ratio_evals > 100.0, "{ratio_evals}");
     let r1000 = [-1.8636462548081643, 7.535430865435212e-4];
     assert!(
-        (y1000[0] - r1000[0]).abs() < 1e-4 && (y1000[1] - r1000[1]).abs() < 1e-6,
+        abs_diff_eq!(y1000[0], r1000[0], epsilon = 1e-4),
+        "{y1000:?}"
+    );
+    assert!(
+        abs_diff_eq!(y1000[1], r1000[1], epsilon = 1e-6),
         "{y1000:?}"
     );
 }
@@ -294,7 +299,7 @@ fn dense_output_and_event() {
     .unwrap();
     let hit = sol.terminal.unwrap();
     println!("event: t_e - pi/2 = {:.2e}", hit.t - PI / 2.0);
-    assert!((hit.t - PI / 2.0).abs() < 1e-8, "{}", hit.t);
+    assert!(abs_diff_eq!(hit.t, PI / 2.0, epsilon = 1e-8), "{}", hit.t);
     assert_eq!(sol.last().0, hit.t);
 }
 
@@ -312,7 +317,7 @@ fn dense_output_local_order() {
         it.start(&mut f, 1.0).unwrap();
         it.step(&mut f, 1.0).unwrap();
         let (t0, t1) = (it.t_prev(), it.t());
-        assert!((t1 - t0 - h).abs() < 1e-15);
+        assert_abs_diff_eq!(t1 - t0, h, epsilon = 1e-15);
         // Local: compare with the exact flow from the step's start.
         let tm = t0 + 0.4 * h;
         let y0 = 1.0; // first step starts at y(0) = 1
@@ -362,7 +367,7 @@ fn auto_switches_on_van_der_pol() {
     assert!(ts > 0.0 && ts < 10.0, "{ts}");
     assert!(sa.jacobian_evals > 0 && sa.lu_decompositions > 0);
     assert!(sa.field_evals < 2 * sr.field_evals, "{sa:?} vs {sr:?}");
-    assert!((ya[0] - yr[0]).abs() < 1e-4, "{ya:?} {yr:?}");
+    assert!(abs_diff_eq!(ya[0], yr[0], epsilon = 1e-4), "{ya:?} {yr:?}");
     assert_eq!(sr.stiff_switch_t, None);
 }
 

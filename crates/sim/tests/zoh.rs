@@ -1,5 +1,6 @@
 //! Sampled-data (zero-order-hold) mode against the exact discrete-time solution.
 
+use approx::{abs_diff_eq, assert_abs_diff_eq};
 use nh3d_sim::{simulate_zoh, Event, Grid, Options, SimError};
 use std::convert::Infallible;
 
@@ -21,7 +22,7 @@ fn scalar_linear_plant_matches_exact_discretisation() {
     let mut x = 1.0;
     let mut worst: f64 = 0.0;
     for (k, s) in sol.samples.iter().enumerate() {
-        assert!((s.t - k as f64 * period).abs() < 1e-12);
+        assert_abs_diff_eq!(s.t, k as f64 * period, epsilon = 1e-12);
         worst = worst.max((s.x[0] - x).abs());
         assert_eq!(s.u[0], -gain * s.x[0]);
         x *= a;
@@ -63,10 +64,14 @@ fn event_inside_a_period() {
     let u = -gain * xk;
     let tau = -((0.5 - u) / (xk - u)).ln();
     let t_exact = k as f64 * period + tau;
-    assert!((hit.t - t_exact).abs() < 1e-10, "{} vs {t_exact}", hit.t);
+    assert!(
+        abs_diff_eq!(hit.t, t_exact, epsilon = 1e-10),
+        "{} vs {t_exact}",
+        hit.t
+    );
     let last = sol.samples.last().unwrap();
     assert_eq!(last.t, hit.t);
-    assert!((last.u[0] - u).abs() < 1e-12);
+    assert_abs_diff_eq!(last.u[0], u, epsilon = 1e-12);
 }
 
 #[derive(Debug, PartialEq)]
@@ -85,7 +90,7 @@ fn controller_error_and_non_finite_input() {
     match r {
         Err(SimError::Field { t, source }) => {
             assert_eq!(source, Refused);
-            assert!((t - 0.3).abs() < 1e-12);
+            assert_abs_diff_eq!(t, 0.3, epsilon = 1e-12);
         }
         other => panic!("expected controller error, got {other:?}"),
     }
