@@ -21,6 +21,6 @@ pub use field::{fallible, infallible, InfallibleField, VectorField};
 pub use grid::{Grid, MAX_GRID_POINTS};
 pub use integrator::Integrator;
 pub use options::{Method, Options};
-pub use solve::{solve, Solution};
+pub use solve::{solve, solve_keep_partial, Failed, Solution};
 pub use stats::Stats;
-pub use zoh::{simulate_zoh, ZohSample, ZohSolution};
+pub use zoh::{simulate_zoh, simulate_zoh_keep_partial, ZohSample, ZohSolution};

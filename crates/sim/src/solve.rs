@@ -61,50 +61,134 @@ impl<const N: usize> Solution<N> {
 /// assert!((hit.t - 2f64.ln()).abs() < 1e-9);
 /// ```
 pub fn solve<const N: usize, F: VectorField<N>>(
-    mut field: F,
+    field: F,
     y0: [f64; N],
     grid: Grid,
     opts: &Options,
     events: &mut [Event<'_, N>],
 ) -> Result<Solution<N>, SimError<F::Error>> {
+    solve_keep_partial(field, y0, grid, opts, events).map_err(|f| f.error)
+}
+
+/// A run that failed part-way: what it computed before the failure, and the
+/// failure. Returned by [`solve_keep_partial`] and
+/// [`simulate_zoh_keep_partial`](crate::simulate_zoh_keep_partial), so that a
+/// caller can still show (or write) the trajectory up to the failure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failed<S, E> {
+    /// The samples and events up to the last accepted step before the
+    /// failure (`terminal` is `None`), and the counters up to the failure.
+    /// No samples if the run failed before its first step (invalid options,
+    /// a non-finite or failing start). Boxed: a solution is large beside
+    /// the error.
+    pub partial: Box<S>,
+    /// Why the run stopped.
+    pub error: SimError<E>,
+}
+
+/// [`solve`], keeping on failure what was computed before it: the same
+/// samples, events and counters as [`solve`] on success, and on failure a
+/// [`Failed`] holding the samples (grid times up to the last accepted step),
+/// events and counters so far beside the error.
+///
+/// # Errors
+/// As [`solve`], wrapped in [`Failed`] with the partial solution.
+pub fn solve_keep_partial<const N: usize, F: VectorField<N>>(
+    mut field: F,
+    y0: [f64; N],
+    grid: Grid,
+    opts: &Options,
+    events: &mut [Event<'_, N>],
+) -> Result<Solution<N>, Failed<Solution<N>, F::Error>> {
+    let out = Solution {
+        samples: Vec::new(),
+        events: Vec::new(),
+        terminal: None,
+        stats: Stats::default(),
+    };
+    with_integrator(grid.t0(), y0, opts, out, |integ, out| {
+        run(&mut field, integ, y0, grid, events, out)
+    })
+}
+
+/// A partial result and the counters it carries ([`Solution`], [`ZohSolution`](crate::ZohSolution)).
+pub(crate) trait Partial {
+    fn stats_mut(&mut self) -> &mut Stats;
+}
+
+impl<const N: usize> Partial for Solution<N> {
+    fn stats_mut(&mut self) -> &mut Stats {
+        &mut self.stats
+    }
+}
+
+/// Runs `run` on a new integrator at `(t0, y0)`, filling `out`; copies the
+/// integrator's counters into `out` whatever the outcome, and on failure
+/// returns `out` as the partial result beside the error.
+pub(crate) fn with_integrator<const N: usize, S: Partial, E>(
+    t0: f64,
+    y0: [f64; N],
+    opts: &Options,
+    mut out: S,
+    run: impl FnOnce(&mut Integrator<N>, &mut S) -> Result<(), SimError<E>>,
+) -> Result<S, Failed<S, E>> {
+    let mut integ = match Integrator::new(t0, y0, opts) {
+        Ok(integ) => integ,
+        Err(error) => {
+            return Err(Failed {
+                partial: Box::new(out),
+                error,
+            })
+        }
+    };
+    let result = run(&mut integ, &mut out);
+    out.stats_mut().take_integrator(&integ.stats());
+    match result {
+        Ok(()) => Ok(out),
+        Err(error) => Err(Failed {
+            partial: Box::new(out),
+            error,
+        }),
+    }
+}
+
+/// The integration loop of [`solve_keep_partial`], appending to `out` as it goes.
+fn run<const N: usize, F: VectorField<N>>(
+    field: &mut F,
+    integ: &mut Integrator<N>,
+    y0: [f64; N],
+    grid: Grid,
+    events: &mut [Event<'_, N>],
+    out: &mut Solution<N>,
+) -> Result<(), SimError<F::Error>> {
     let (t0, t_end) = (grid.t0(), grid.t_end());
-    let mut integ = Integrator::new(t0, y0, opts)?;
-    integ.start(&mut field, t_end)?;
-    let mut stats = Stats::default();
-    let mut tracker = Tracker::new(events, t0, &y0, &mut stats);
-    let mut samples = Vec::with_capacity(grid.len());
-    samples.push((t0, y0));
+    integ.start(field, t_end)?;
+    let mut tracker = Tracker::new(events, t0, &y0, &mut out.stats);
+    out.samples.reserve(grid.len());
+    out.samples.push((t0, y0));
     let mut next = 1usize;
-    let mut hits = Vec::new();
-    let mut terminal = None;
     while integ.t() < t_end {
-        integ.step(&mut field, t_end)?;
-        let hit = tracker.check(events, &mut integ, &mut field, &mut stats, &mut hits)?;
+        integ.step(field, t_end)?;
+        let hit = tracker.check(events, integ, field, &mut out.stats, &mut out.events)?;
         let t_stop = hit.map_or(integ.t(), |h| h.t);
         while next < grid.len() && grid.time(next) <= t_stop {
             let t = grid.time(next);
             let y = if t == integ.t() {
                 *integ.y()
             } else {
-                integ.prepare_dense(&mut field)?;
+                integ.prepare_dense(field)?;
                 integ.dense(t)
             };
-            samples.push((t, y));
+            out.samples.push((t, y));
             next += 1;
         }
         if let Some(h) = hit {
-            if samples.last().is_none_or(|s| s.0 != h.t) {
-                samples.push((h.t, h.y));
+            if out.samples.last().is_none_or(|s| s.0 != h.t) {
+                out.samples.push((h.t, h.y));
             }
-            terminal = Some(h);
+            out.terminal = Some(h);
             break;
         }
     }
-    stats.take_integrator(&integ.stats());
-    Ok(Solution {
-        samples,
-        events: hits,
-        terminal,
-        stats,
-    })
+    Ok(())
 }

@@ -6,6 +6,7 @@ use crate::field::infallible;
 use crate::grid::Grid;
 use crate::integrator::Integrator;
 use crate::options::Options;
+use crate::solve::{with_integrator, Failed, Partial};
 use crate::stats::Stats;
 use crate::tracker::Tracker;
 
@@ -55,8 +56,8 @@ pub struct ZohSolution<const N: usize, const M: usize> {
 /// [`SimError::NonFiniteInput`] when it returns a non-finite input, and the
 /// integrator's errors.
 pub fn simulate_zoh<const N: usize, const M: usize, P, C, E>(
-    mut plant: P,
-    mut controller: C,
+    plant: P,
+    controller: C,
     x0: [f64; N],
     grid: Grid,
     opts: &Options,
@@ -66,9 +67,71 @@ where
     P: FnMut(f64, &[f64; N], &[f64; M]) -> [f64; N],
     C: FnMut(f64, &[f64; N]) -> Result<[f64; M], E>,
 {
+    simulate_zoh_keep_partial(plant, controller, x0, grid, opts, events).map_err(|f| f.error)
+}
+
+/// [`simulate_zoh`], keeping on failure what was computed before it: on
+/// failure a [`Failed`] holding the kept samples up to the last control
+/// instant reached, the events and the counters so far, beside the error.
+///
+/// # Errors
+/// As [`simulate_zoh`], wrapped in [`Failed`] with the partial solution.
+pub fn simulate_zoh_keep_partial<const N: usize, const M: usize, P, C, E>(
+    mut plant: P,
+    mut controller: C,
+    x0: [f64; N],
+    grid: Grid,
+    opts: &Options,
+    events: &mut [Event<'_, N>],
+) -> Result<ZohSolution<N, M>, Failed<ZohSolution<N, M>, E>>
+where
+    P: FnMut(f64, &[f64; N], &[f64; M]) -> [f64; N],
+    C: FnMut(f64, &[f64; N]) -> Result<[f64; M], E>,
+{
+    let out = ZohSolution {
+        samples: Vec::new(),
+        events: Vec::new(),
+        terminal: None,
+        stats: Stats::default(),
+    };
+    with_integrator(grid.t0(), x0, opts, out, |integ, out| {
+        run(
+            &mut plant,
+            &mut controller,
+            integ,
+            x0,
+            grid,
+            opts,
+            events,
+            out,
+        )
+    })
+}
+
+impl<const N: usize, const M: usize> Partial for ZohSolution<N, M> {
+    fn stats_mut(&mut self) -> &mut Stats {
+        &mut self.stats
+    }
+}
+
+/// The period loop of [`simulate_zoh_keep_partial`], appending to `out` as
+/// it goes.
+#[allow(clippy::too_many_arguments)] // the driver's inputs plus the integrator and the output
+fn run<const N: usize, const M: usize, P, C, E>(
+    plant: &mut P,
+    controller: &mut C,
+    integ: &mut Integrator<N>,
+    x0: [f64; N],
+    grid: Grid,
+    opts: &Options,
+    events: &mut [Event<'_, N>],
+    out: &mut ZohSolution<N, M>,
+) -> Result<(), SimError<E>>
+where
+    P: FnMut(f64, &[f64; N], &[f64; M]) -> [f64; N],
+    C: FnMut(f64, &[f64; N]) -> Result<[f64; M], E>,
+{
     let t0 = grid.t0();
-    let mut integ = Integrator::new(t0, x0, opts)?;
-    let mut stats = Stats::default();
     let mut control = |t: f64, x: &[f64; N], stats: &mut Stats| -> Result<[f64; M], SimError<E>> {
         stats.controller_evals += 1;
         let u = controller(t, x).map_err(|source| SimError::Field { t, source })?;
@@ -78,16 +141,14 @@ where
             Err(SimError::NonFiniteInput { t })
         }
     };
-    let mut u = control(t0, &x0, &mut stats)?;
-    let mut tracker = Tracker::new(events, t0, &x0, &mut stats);
+    let mut u = control(t0, &x0, &mut out.stats)?;
+    let mut tracker = Tracker::new(events, t0, &x0, &mut out.stats);
     let keep = opts.zoh_keep_every.max(1);
     // Reserve for the kept instants, but not gigabytes up front: a run that a
     // terminal event stops early never needs them.
-    let mut samples = Vec::with_capacity((grid.len() / keep + 2).min(1 << 16));
-    samples.push(ZohSample { t: t0, x: x0, u });
+    out.samples.reserve((grid.len() / keep + 2).min(1 << 16));
+    out.samples.push(ZohSample { t: t0, x: x0, u });
     let last = grid.len() - 1;
-    let mut hits = Vec::new();
-    let mut terminal = None;
     'periods: for k in 1..grid.len() {
         let t_next = grid.time(k);
         {
@@ -97,30 +158,24 @@ where
             while integ.t() < t_next {
                 integ.step(&mut fld, t_next).map_err(SimError::widen)?;
                 let hit = tracker
-                    .check(events, &mut integ, &mut fld, &mut stats, &mut hits)
+                    .check(events, integ, &mut fld, &mut out.stats, &mut out.events)
                     .map_err(SimError::widen)?;
                 if let Some(h) = hit {
-                    samples.push(ZohSample {
+                    out.samples.push(ZohSample {
                         t: h.t,
                         x: h.y,
                         u: held,
                     });
-                    terminal = Some(h);
+                    out.terminal = Some(h);
                     break 'periods;
                 }
             }
         }
         let x = *integ.y();
-        u = control(t_next, &x, &mut stats)?;
+        u = control(t_next, &x, &mut out.stats)?;
         if k % keep == 0 || k == last {
-            samples.push(ZohSample { t: t_next, x, u });
+            out.samples.push(ZohSample { t: t_next, x, u });
         }
     }
-    stats.take_integrator(&integ.stats());
-    Ok(ZohSolution {
-        samples,
-        events: hits,
-        terminal,
-        stats,
-    })
+    Ok(())
 }
