@@ -19,7 +19,11 @@ ROOT = DERIVE_DIR.parent.parent
 
 
 def source_files() -> list[Path]:
-    files = sorted(DERIVE_DIR.glob("*.py")) + [DERIVE_DIR.parent / "requirements.txt"]
+    # The pins (pyproject.toml) and the hashed lock compiled from them.
+    files = sorted(DERIVE_DIR.glob("*.py")) + [
+        DERIVE_DIR.parent / "pyproject.toml",
+        DERIVE_DIR.parent / "requirements.lock",
+    ]
     return files
 
 
@@ -41,7 +45,7 @@ TOOLCHAIN_PACKAGES = ("sympy", "casadi", "mpmath", "numpy")
 def toolchain() -> dict[str, str]:
     """The versions that produced the outputs: Python, then TOOLCHAIN_PACKAGES as
     installed (`cargo xtask codegen --check` compares them with the pins of
-    derive/requirements.txt)."""
+    derive/requirements.lock)."""
     out = {"python": platform.python_version()}
     for name in TOOLCHAIN_PACKAGES:
         out[name] = metadata.version(name)

@@ -23,7 +23,8 @@ def test_emit_fails_on_an_identity_preserving_change_to_the_sympy_law(tmp_path):
     copy = tmp_path / "derive"
     shutil.copytree(DERIVE_DIR / "derive", copy / "derive",
                     ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copy(DERIVE_DIR / "requirements.txt", copy / "requirements.txt")
+    for pins in ("pyproject.toml", "requirements.lock"):
+        shutil.copy(DERIVE_DIR / pins, copy / pins)
     model = copy / "derive" / "model.py"
     text = model.read_text()
     assert text.count(RETURN) == 1

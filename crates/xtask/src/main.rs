@@ -17,8 +17,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Create .venv/ and install derive/requirements.txt (idempotent).
+    /// Create .venv/ from the hashed lock derive/requirements.lock (idempotent; a fresh venv when the lock or the interpreter changed).
     Setup,
+    /// Recompile derive/requirements.lock from the pins in derive/pyproject.toml (needs the network).
+    Lock,
     /// Run the derivation: writes ir.json, certificate.md, certificate.json to DIR.
     Derive {
         /// Output directory (default: a fresh temp dir, printed and kept).
@@ -52,6 +54,7 @@ fn main() -> ExitCode {
     let root = project_root();
     let result: Result<u8, Error> = match cli.command {
         Cmd::Setup => python::setup(&root).map(|_| 0),
+        Cmd::Lock => python::lock(&root).map(|_| 0),
         Cmd::Derive { out } => (|| {
             let dir = match out {
                 Some(d) => {

@@ -30,7 +30,7 @@ pub struct Step {
 /// `cargo xtask test` and nothing else.
 pub const STEPS: &[Step] = &[
     Step {
-        name: "setup (.venv from derive/requirements.txt)",
+        name: "setup (.venv from the hashed lock derive/requirements.lock)",
         run: step_setup,
     },
     Step {

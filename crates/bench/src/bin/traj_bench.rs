@@ -195,7 +195,7 @@ fn main() -> ExitCode {
     let script = root.join("crates/bench/python/traj_reference.py");
     if !python.is_file() {
         eprintln!(
-            "traj_bench: no Python venv at {} (needs sympy, scipy, casadi; see derive/requirements.txt); \
+            "traj_bench: no Python venv at {} (needs sympy, scipy, casadi; `cargo xtask setup` makes it from derive/requirements.lock); \
              cannot measure scipy/CVODES",
             python.display()
         );
