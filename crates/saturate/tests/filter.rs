@@ -23,7 +23,7 @@ fn passthrough_is_exact_and_skips_solver() {
     };
     let n = nh3d_generated::law(&s, &Gains::PAPER).unwrap();
     let out = f.filter(&s, &Gains::PAPER).unwrap();
-    assert_eq!(out.path, Path::Passthrough);
+    assert_eq!(out.path, FilterPath::Passthrough);
     assert_eq!(
         out.u.map(f64::to_bits),
         [n.v, n.q, n.r_tilde].map(f64::to_bits)
@@ -35,7 +35,11 @@ fn passthrough_is_exact_and_skips_solver() {
 fn every_output_in_bounds_with_hard_decrease() {
     let mut r = rng(5);
     let mut f = SafetyFilter::new(Bounds::DEFAULT, FilterConfig::DEFAULT).unwrap();
-    let forced = FilterConfig::new(0.1, 0.5, [1.0; 3], 100.0, 1).unwrap();
+    // Clarabel with one iteration: the fallback path (the exact solver has
+    // no iteration limit).
+    let forced = FilterConfig::new(0.1, 0.5, [1.0; 3], 100.0, 1)
+        .unwrap()
+        .with_solver(Solver::Clarabel);
     let mut g = SafetyFilter::new(Bounds::DEFAULT, forced).unwrap();
     let mut n_fb = 0;
     for _ in 0..5_000 {
@@ -49,7 +53,7 @@ fn every_output_in_bounds_with_hard_decrease() {
             assert!((out.u[2] * s.theta.cos()).abs() <= 1.0 + 1e-12);
             assert!(out.a_dot_u < 0.0, "V must strictly decrease: {out:?}");
             assert!(out.a_dot_u <= -0.5 * (1.0 - HARD_REL_TOL) * out.d_star);
-            if matches!(out.path, Path::Fallback(FallbackReason::Status(_))) {
+            if matches!(out.path, FilterPath::Fallback(FallbackReason::Status(_))) {
                 n_fb += 1;
             }
         }
@@ -259,7 +263,8 @@ fn polish_leaves_a_degenerate_vertex_instead_of_cycling() {
 /// solve counted.
 #[test]
 fn resolve_last_qp_repeats_the_last_solve() {
-    let mut f = SafetyFilter::new(Bounds::DEFAULT, FilterConfig::DEFAULT).unwrap();
+    let cfg = FilterConfig::DEFAULT.with_solver(Solver::Clarabel);
+    let mut f = SafetyFilter::new(Bounds::DEFAULT, cfg).unwrap();
     let s = Spherical {
         rho: 1.0,
         delta: 0.3,
@@ -268,7 +273,7 @@ fn resolve_last_qp_repeats_the_last_solve() {
         theta: 0.1,
     };
     let out = f.filter(&s, &Gains::PAPER).unwrap();
-    let Path::Qp(status) = out.path else {
+    let FilterPath::Qp(QpAnswer::Clarabel(status)) = out.path else {
         panic!("expected the QP path, got {:?}", out.path)
     };
     let (n, it) = (f.qp_solves(), f.last_qp().iterations);

@@ -36,7 +36,7 @@ fn strict_decrease_and_bounds_with_beta() {
         };
         let (lo, hi) = Bounds::DEFAULT.input_box(s.theta);
         assert!((0..3).all(|i| out.u[i] >= lo[i] && out.u[i] <= hi[i]));
-        let level = out.d_star.min(0.5 * out.v);
+        let level = out.d_star.min(0.5 * out.lyapunov);
         assert!(level > 0.0 && level <= out.d_star);
         assert!(out.a_dot_u < 0.0, "{out:?}");
         assert!(
@@ -64,10 +64,10 @@ fn beta_lets_the_nominal_law_through_near_the_origin() {
     let mut beta = SafetyFilter::new(Bounds::DEFAULT, cfg).unwrap();
     let a = issue.filter(&s, &Gains::PAPER).unwrap();
     let b = beta.filter(&s, &Gains::PAPER).unwrap();
-    assert_ne!(a.path, Path::Passthrough);
-    assert_eq!(b.path, Path::Passthrough);
+    assert_ne!(a.path, FilterPath::Passthrough);
+    assert_eq!(b.path, FilterPath::Passthrough);
     assert_eq!(b.u, [n.v, n.q, n.r_tilde]);
     // The issue's form takes at least kappa of the maximal decrease.
     assert!(a.a_dot_u <= -0.5 * (1.0 - HARD_REL_TOL) * a.d_star);
-    assert!(b.a_dot_u <= -0.25 * b.v);
+    assert!(b.a_dot_u <= -0.25 * b.lyapunov);
 }

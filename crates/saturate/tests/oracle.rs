@@ -6,7 +6,7 @@ mod common;
 
 use common::*;
 use nh3d_generated::{Gains, Spherical};
-use nh3d_saturate::{Bounds, FilterConfig, Path, QpData, SafetyFilter};
+use nh3d_saturate::{Bounds, FilterConfig, FilterPath, QpData, SafetyFilter, Solver};
 use rand::RngExt;
 
 /// Agreement with the oracle, as a fraction of the box width.
@@ -83,7 +83,10 @@ fn qp_cases(target: usize) -> (Vec<Case>, usize, usize) {
     ];
     let mut filters: Vec<SafetyFilter> = bounds_list
         .iter()
-        .flat_map(|b| cfgs.iter().map(|c| SafetyFilter::new(*b, *c).unwrap()))
+        .flat_map(|b| {
+            cfgs.iter()
+                .map(|c| SafetyFilter::new(*b, c.with_solver(Solver::Clarabel)).unwrap())
+        })
         .collect();
     let n_filters = filters.len();
     let mut cases = Vec::new();
@@ -117,12 +120,12 @@ fn qp_cases(target: usize) -> (Vec<Case>, usize, usize) {
         // Every answer, whatever the path, is in the box and meets the hard row.
         let (lo, hi) = f.bounds().input_box(s.theta);
         assert!((0..3).all(|i| out.u[i] >= lo[i] && out.u[i] <= hi[i]));
-        let level = f.config().hard_level(out.d_star, out.v);
+        let level = f.config().hard_level(out.d_star, out.lyapunov);
         assert!(out.a_dot_u <= -f.config().kappa() * (1.0 - 1e-6) * level);
         match out.path {
-            Path::Qp(_) => {}
-            Path::Passthrough => continue,
-            Path::Fallback(_) => {
+            FilterPath::Qp(_) => {}
+            FilterPath::Passthrough => continue,
+            FilterPath::Fallback(_) => {
                 fallbacks += 1;
                 continue;
             }

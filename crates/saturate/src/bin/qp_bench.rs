@@ -11,7 +11,7 @@
 //! law in the same generated call (`filter`) is printed above it.
 
 use nh3d_generated::{Gains, Spherical};
-use nh3d_saturate::{Bounds, FilterConfig, Path, SafetyFilter};
+use nh3d_saturate::{Bounds, FilterConfig, FilterPath, SafetyFilter};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -43,7 +43,7 @@ fn main() {
             ..s
         };
         if let Ok(o) = f.filter(&s, &g) {
-            if matches!(o.path, Path::Qp(_)) && qp_states.len() < 200 {
+            if matches!(o.path, FilterPath::Qp(_)) && qp_states.len() < 200 {
                 qp_states.push(s);
             }
         }
@@ -51,7 +51,7 @@ fn main() {
         let mut fp = SafetyFilter::new(Bounds::new(-1e3, 1e3, 1e3, 1e3, None).expect("b"), cfg)
             .expect("filter");
         if let Ok(o) = fp.filter(&small, &g) {
-            if o.path == Path::Passthrough && pass.len() < 50 {
+            if o.path == FilterPath::Passthrough && pass.len() < 50 {
                 pass.push(small);
             }
         }
@@ -107,7 +107,7 @@ fn main() {
                 theta: scale * s.theta,
             };
             if let Ok(o) = fc.filter(&near, &g) {
-                if o.path == Path::Passthrough {
+                if o.path == FilterPath::Passthrough {
                     pass_cert.push(near);
                     if pass_cert.len() == 50 {
                         break 'scan;
