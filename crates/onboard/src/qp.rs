@@ -382,6 +382,9 @@ impl ScaledQp {
     /// matrix is singular or the result not finite.
     fn solve_on(&self, set: ActiveSet) -> Option<EqSolution> {
         // Fixed inputs (a box row active) and the decay rows in the set.
+        // (Indices taken from the small index arrays below are masked with
+        // `& 3` / `& 7` so that the no-panic proof sees them in range; they
+        // are in range anyway.)
         let mut x = [0.0; 4];
         let mut fixed = [false; 4];
         for i in 0..3 {
@@ -414,27 +417,27 @@ impl ScaledQp {
         let mut m = [[0.0f64; 6]; 6];
         let mut b = [0.0f64; 6];
         for (k, &l) in free.iter().enumerate().take(nf) {
-            m[k % 6][k % 6] = self.p[l];
-            b[k % 6] = -self.q[l];
+            m[k % 6][k % 6] = self.p[l & 3];
+            b[k % 6] = -self.q[l & 3];
         }
         for (j, &r) in decay.iter().enumerate().take(nd) {
             let row = self.row(r);
             let c = (nf + j) % 6;
-            let mut rhs = self.h[r];
+            let mut rhs = self.h[r & 7];
             for l in 0..4 {
                 if fixed[l] {
                     rhs -= row[l] * x[l];
                 }
             }
             for (k, &l) in free.iter().enumerate().take(nf) {
-                m[c][k % 6] = row[l];
-                m[k % 6][c] = row[l];
+                m[c][k % 6] = row[l & 3];
+                m[k % 6][c] = row[l & 3];
             }
             b[c] = rhs;
         }
         let y = solve_full_pivot(m, b, n)?;
         for (k, &l) in free.iter().enumerate().take(nf) {
-            x[l] = y[k % 6];
+            x[l & 3] = y[k % 6];
         }
         let mut lambda = [0.0; N_ROWS];
         for (j, &r) in decay.iter().enumerate().take(nd) {

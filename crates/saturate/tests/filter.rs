@@ -190,7 +190,71 @@ fn range_rate_caps_the_speed_near_the_target() {
 /// answer is the unique optimum, the same from the empty guess.
 #[test]
 fn polish_leaves_a_degenerate_vertex_instead_of_cycling() {
-    let cases = [
+    let cases = degenerate_cases();
+    let guesses = [
+        [false, true, false, false, false, true, false, true],
+        [false, true, false, false, false, false, false, true],
+    ];
+    for (qp, guess) in cases.iter().zip(guesses) {
+        let x = qp.polish(&guess).expect("polish at a degenerate vertex");
+        let y = qp.polish(&[false; 8]).expect("polish from the empty guess");
+        for i in 0..4 {
+            assert!((x[i] - y[i]).abs() <= 1e-12, "{x:?} vs {y:?}");
+        }
+        for i in 0..8 {
+            let r = qp.row(i);
+            let gx: f64 = (0..4).map(|l| r[l] * x[l]).sum();
+            assert!(gx <= qp.h[i] + 1e-12, "row {i}: {gx} > {}", qp.h[i]);
+        }
+    }
+}
+
+/// `resolve_last_qp` (the benchmark's Clarabel-alone figure) solves the QP
+/// the last step loaded: the same status, the same iteration count, one more
+/// solve counted.
+#[test]
+fn resolve_last_qp_repeats_the_last_solve() {
+    let cfg = FilterConfig::DEFAULT.with_solver(Solver::Clarabel);
+    let mut f = SafetyFilter::new(Bounds::DEFAULT, cfg).unwrap();
+    let s = Spherical {
+        rho: 1.0,
+        delta: 0.3,
+        gamma: -0.2,
+        zeta: 1.47,
+        theta: 0.1,
+    };
+    let out = f.filter(&s, &Gains::PAPER).unwrap();
+    let FilterPath::Qp(QpAnswer::Clarabel(status)) = out.path else {
+        panic!("expected the QP path, got {:?}", out.path)
+    };
+    let (n, it) = (f.qp_solves(), f.last_qp().iterations);
+    assert_eq!(f.resolve_last_qp(), (status, it));
+    assert_eq!(f.qp_solves(), n + 1);
+}
+
+/// The exact solver of nh3d-onboard at the same two degenerate vertices: from
+/// the interior-point guesses, from the empty set and from every warm start
+/// it returns the polished optimum.
+#[test]
+fn exact_solver_at_the_degenerate_vertices() {
+    for qp in degenerate_cases() {
+        let y = qp.polish(&[false; 8]).expect("polish");
+        for m in 0u8..=255 {
+            let s = qp.solve(ActiveSet(m)).expect("exact optimum");
+            for i in 0..4 {
+                assert!(
+                    (s.x[i] - y[i]).abs() <= 1e-12,
+                    "warm {m:#b}: {:?} vs {y:?}",
+                    s.x
+                );
+            }
+        }
+    }
+}
+
+/// The two oracle QPs at degenerate vertices.
+fn degenerate_cases() -> [ScaledQp; 2] {
+    [
         nh3d_saturate::ScaledQp {
             p: [0.01, 0.01, 0.01, 1.0],
             q: [
@@ -239,44 +303,5 @@ fn polish_leaves_a_degenerate_vertex_instead_of_cycling() {
                 -1.8035174101022396e-5,
             ],
         },
-    ];
-    let guesses = [
-        [false, true, false, false, false, true, false, true],
-        [false, true, false, false, false, false, false, true],
-    ];
-    for (qp, guess) in cases.iter().zip(guesses) {
-        let x = qp.polish(&guess).expect("polish at a degenerate vertex");
-        let y = qp.polish(&[false; 8]).expect("polish from the empty guess");
-        for i in 0..4 {
-            assert!((x[i] - y[i]).abs() <= 1e-12, "{x:?} vs {y:?}");
-        }
-        for i in 0..8 {
-            let r = qp.row(i);
-            let gx: f64 = (0..4).map(|l| r[l] * x[l]).sum();
-            assert!(gx <= qp.h[i] + 1e-12, "row {i}: {gx} > {}", qp.h[i]);
-        }
-    }
-}
-
-/// `resolve_last_qp` (the benchmark's Clarabel-alone figure) solves the QP
-/// the last step loaded: the same status, the same iteration count, one more
-/// solve counted.
-#[test]
-fn resolve_last_qp_repeats_the_last_solve() {
-    let cfg = FilterConfig::DEFAULT.with_solver(Solver::Clarabel);
-    let mut f = SafetyFilter::new(Bounds::DEFAULT, cfg).unwrap();
-    let s = Spherical {
-        rho: 1.0,
-        delta: 0.3,
-        gamma: -0.2,
-        zeta: 1.47,
-        theta: 0.1,
-    };
-    let out = f.filter(&s, &Gains::PAPER).unwrap();
-    let FilterPath::Qp(QpAnswer::Clarabel(status)) = out.path else {
-        panic!("expected the QP path, got {:?}", out.path)
-    };
-    let (n, it) = (f.qp_solves(), f.last_qp().iterations);
-    assert_eq!(f.resolve_last_qp(), (status, it));
-    assert_eq!(f.qp_solves(), n + 1);
+    ]
 }

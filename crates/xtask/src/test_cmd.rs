@@ -46,7 +46,7 @@ pub const STEPS: &[Step] = &[
         run: step_cargo_test,
     },
     Step {
-        name: "no_std build: cargo build -p nh3d-generated --no-default-features",
+        name: "no_std build: cargo build -p nh3d-generated -p nh3d-onboard --no-default-features",
         run: step_no_std,
     },
     Step {
@@ -59,7 +59,7 @@ pub const STEPS: &[Step] = &[
     },
     Step {
         name:
-            "no-panic proof: probe binaries, profile nopanic (fat LTO): generated, reference, C ABI",
+            "no-panic proof: probe binaries, profile nopanic (fat LTO): generated, reference, on-board filter, C ABI",
         run: step_no_panic,
     },
     Step {
@@ -97,7 +97,14 @@ fn step_cargo_test(ctx: &TestCtx) -> Result<(), Error> {
 fn step_no_std(ctx: &TestCtx) -> Result<(), Error> {
     cargo(
         &ctx.root,
-        &["build", "-p", "nh3d-generated", "--no-default-features"],
+        &[
+            "build",
+            "-p",
+            "nh3d-generated",
+            "-p",
+            "nh3d-onboard",
+            "--no-default-features",
+        ],
     )
 }
 
@@ -184,6 +191,21 @@ fn step_no_panic(ctx: &TestCtx) -> Result<(), Error> {
             "--features",
             "no-panic",
             "--bin",
+            "nopanic_probe",
+        ],
+    )?;
+    // The on-board bounded filter (exact QP solver, hold check): same proof.
+    cargo(
+        &ctx.root,
+        &[
+            "run",
+            "--profile",
+            "nopanic",
+            "-p",
+            "nh3d-onboard",
+            "--features",
+            "no-panic",
+            "--example",
             "nopanic_probe",
         ],
     )?;
