@@ -5,7 +5,9 @@
 use core::fmt;
 
 use nh3d_generated::{closed_loop_field, law, open_loop_field, Gains, LawError, Spherical};
-use nh3d_saturate::{clipped, Bounds, FilterConfig, FilterError, Path, SafetyFilter};
+use nh3d_saturate::{
+    clipped, Bounds, FilterConfig, FilterError, FilterPath, HoldAction, SafetyFilter, Solver,
+};
 use serde::{Deserialize, Serialize};
 
 /// `beta` of the hard row `a.u <= -kappa min(d*, beta V)` used by
@@ -163,6 +165,7 @@ impl Variant {
             hard_beta: cfg.and_then(FilterConfig::hard_beta),
             range_rate: cfg.and_then(FilterConfig::range_rate),
             hold_period: cfg.and_then(FilterConfig::hold),
+            solver: cfg.map(|c| c.solver().name().to_owned()),
         }
     }
 }
@@ -195,15 +198,19 @@ pub struct VariantInfo {
     /// sampled loop, `FilterConfig::with_hold`), if any.
     #[serde(default)]
     pub hold_period: Option<f64>,
+    /// QP solver of the saturated variant: `exact`, `clarabel` or
+    /// `cross-check` (`nh3d_saturate::Solver`).
+    #[serde(default)]
+    pub solver: Option<String>,
 }
 
 /// How often each code path produced the input (over every controller
 /// evaluation: field evaluations and step-end checks).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PathCounts {
     /// Nominal law returned unchanged (nominal variant, or filter passthrough).
     pub passthrough: u64,
-    /// Clarabel QP answer.
+    /// QP answer (exact solver or Clarabel, `VariantInfo::solver`).
     pub qp: u64,
     /// Closed-form fallback of the filter.
     pub fallback: u64,
@@ -219,12 +226,26 @@ pub struct PathCounts {
     /// count says why.
     #[serde(default)]
     pub hold_stopped: u64,
+    /// Evaluations where no halving of the answer passed the hold check and
+    /// the stall repair held the scaled steepest vertex instead
+    /// (`nh3d_onboard::hold`); counted in `hold_scaled` too.
+    #[serde(default)]
+    pub hold_repaired: u64,
+    /// QPs answered by both solvers (`--solver cross-check`).
+    #[serde(default)]
+    pub cross_checked: u64,
+    /// Their largest disagreement, `max_i |u_exact - u_clarabel| / box width`.
+    #[serde(default)]
+    pub cross_max_disagreement: f64,
+    /// QPs where one solver answered and the other fell back.
+    #[serde(default)]
+    pub cross_path_mismatches: u64,
 }
 
 impl core::ops::Add for PathCounts {
     type Output = PathCounts;
 
-    /// Componentwise sum.
+    /// Componentwise sum (maximum for the cross-check disagreement).
     fn add(self, o: PathCounts) -> PathCounts {
         PathCounts {
             passthrough: self.passthrough + o.passthrough,
@@ -233,6 +254,10 @@ impl core::ops::Add for PathCounts {
             clipped: self.clipped + o.clipped,
             hold_scaled: self.hold_scaled + o.hold_scaled,
             hold_stopped: self.hold_stopped + o.hold_stopped,
+            hold_repaired: self.hold_repaired + o.hold_repaired,
+            cross_checked: self.cross_checked + o.cross_checked,
+            cross_max_disagreement: self.cross_max_disagreement.max(o.cross_max_disagreement),
+            cross_path_mismatches: self.cross_path_mismatches + o.cross_path_mismatches,
         }
     }
 }
@@ -349,9 +374,18 @@ impl Controller {
             (Variant::Saturated { .. }, Some(f)) => {
                 let out = f.filter(state, g)?;
                 match out.path {
-                    Path::Passthrough => self.counts.passthrough += 1,
-                    Path::Qp(_) => self.counts.qp += 1,
-                    Path::Fallback(_) => self.counts.fallback += 1,
+                    FilterPath::Passthrough => self.counts.passthrough += 1,
+                    FilterPath::Qp(_) => self.counts.qp += 1,
+                    FilterPath::Fallback(_) => self.counts.fallback += 1,
+                }
+                if out.hold == HoldAction::Steepest {
+                    self.counts.hold_repaired += 1;
+                }
+                if f.config().solver() == Solver::CrossCheck {
+                    let c = f.cross_check();
+                    self.counts.cross_checked = c.qps;
+                    self.counts.cross_max_disagreement = c.max_disagreement;
+                    self.counts.cross_path_mismatches = c.path_mismatches;
                 }
                 if out.hold_scale < 1.0 {
                     self.counts.hold_scaled += 1;

@@ -198,6 +198,12 @@ pub struct VariantOpts {
     /// a positive number in 1/s (default 10), or `none` for the box alone.
     #[arg(long, allow_hyphen_values = true)]
     pub range_rate: Option<String>,
+    /// QP solver of the saturated variant: `exact` (nh3d-onboard's exact
+    /// active-set solver, what the vehicle runs), `clarabel` (interior point
+    /// plus polish, the solver of record) or `cross-check` (both on every QP,
+    /// Clarabel's answer used, the largest disagreement reported).
+    #[arg(long, default_value = "exact")]
+    pub solver: nh3d_saturate::Solver,
 }
 
 impl VariantOpts {
@@ -210,6 +216,7 @@ impl VariantOpts {
             alpha: None,
             hard_beta: None,
             range_rate: None,
+            solver: nh3d_saturate::Solver::Exact,
         }
     }
 
@@ -236,7 +243,7 @@ impl VariantOpts {
                             .map_err(|_| format!("{flag}: {t:?} is not a number or `none`")),
                     }
                 };
-                let mut config = config;
+                let mut config = config.with_solver(self.solver);
                 if let Some(beta) = opt("--hard-beta", self.hard_beta.as_deref())? {
                     config = config
                         .with_hard_beta(beta)

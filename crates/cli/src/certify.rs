@@ -168,7 +168,7 @@ fn bounded_line(s: &Summary) -> String {
         ));
     }
     format!(
-        "variant {}: input violations {} trajectories / {} steps (max excess {:.3e}); V increases {} trajectories (max rel. {:.3e}); barrier {}; failures {}; converged (V <= 1e-6) {}/{}; paths passthrough {}, QP {}, fallback {}, clipped {}\nper stratum:{per}",
+        "variant {}: input violations {} trajectories / {} steps (max excess {:.3e}); V increases {} trajectories (max rel. {:.3e}); barrier {}; failures {}; converged (V <= 1e-6) {}/{}; paths passthrough {}, QP {}, fallback {}, clipped {}; hold check scaled {}, repaired {}, stopped {}{}\nper stratum:{per}",
         s.variant.name,
         s.input_violations,
         s.input_violation_steps,
@@ -182,8 +182,24 @@ fn bounded_line(s: &Summary) -> String {
         s.paths.passthrough,
         s.paths.qp,
         s.paths.fallback,
-        s.paths.clipped
+        s.paths.clipped,
+        s.paths.hold_scaled,
+        s.paths.hold_repaired,
+        s.paths.hold_stopped,
+        solver_note(s)
     )
+}
+
+/// The QP solver of a saturated run and, for `cross-check`, what it found.
+fn solver_note(s: &Summary) -> String {
+    match s.variant.solver.as_deref() {
+        None => String::new(),
+        Some("cross-check") => format!(
+            "; QP solver cross-check (Clarabel's answers flown, exact solver alongside): {} QPs, largest disagreement {:.3e} of the box, {} path mismatches",
+            s.paths.cross_checked, s.paths.cross_max_disagreement, s.paths.cross_path_mismatches
+        ),
+        Some(name) => format!("; QP solver {name}"),
+    }
 }
 
 fn certify_into(

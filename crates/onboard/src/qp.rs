@@ -14,8 +14,8 @@
 //! 1. Start from the caller's active set (the previous step's), cut to a
 //!    regular one (below).
 //! 2. Up to [`WARM_ROUNDS`] rounds: solve the equality-constrained QP on the
-//!    set ([`ScaledQp::solve_on`]); if every row holds and every multiplier is
-//!    `>= 0` (to [`KKT_TOL`]) it is the optimum, return it. Otherwise add the
+//!    set; if every row holds (to [`KKT_TOL`]) and every multiplier is
+//!    `>= 0` (exactly) it is the optimum, return it. Otherwise add the
 //!    most violated row or drop the most negative multiplier; where the row
 //!    coming in would make the set dependent (a degenerate vertex, where more
 //!    rows meet than the point needs), both at once, or the rounds cycle
@@ -67,8 +67,8 @@
 /// Rows of the scaled QP.
 pub const N_ROWS: usize = 8;
 
-/// Relative tolerance of the KKT test (primal rows and multiplier signs, in
-/// the scaled units where the data are of order one).
+/// Relative tolerance of the KKT test's primal rows (in the scaled units
+/// where the data are of order one). The multipliers' sign test is exact.
 pub const KKT_TOL: f64 = 1e-10;
 
 /// Warm-started correction rounds before the enumeration.
@@ -142,7 +142,7 @@ pub struct Certificate {
     pub max_row_residual: f64,
     /// Smallest multiplier relative to the largest (`1` if none is larger):
     /// `min_i lambda_i / max(1, max |lambda|)`, 0 for inactive rows.
-    /// `>= -KKT_TOL` when certified.
+    /// `>= 0` when certified (exact sign test).
     pub min_multiplier: f64,
     /// Stationarity residual `|P x + q + G' lambda|_inf` relative to
     /// `1 + max_l (|p_l x_l| + |q_l|)`.
@@ -341,15 +341,20 @@ impl ScaledQp {
             }
         }
         let lam_scale = sol.lambda.iter().fold(1.0f64, |m, l| m.max(l.abs()));
+        // The sign test is exact (no tolerance): on near-LP instances (nominal
+        // inputs ~1e12 near the singular set) one input's whole pull in the
+        // objective is ~1e-11 of the others', so a multiplier of -1e-11
+        // relative to the largest is a genuinely wrong set (measured: 41 of
+        // 20,000 states of tests/agreement.rs with a 1e-10 relative
+        // tolerance). A truly zero multiplier that rounds below 0 only drops
+        // a weakly active row, which then holds to rounding (primal test).
         let mut worst_dual = None;
         let mut min_lam = 0.0f64;
         for (i, &l) in sol.lambda.iter().enumerate() {
             let rel = l / lam_scale;
-            if rel < min_lam {
+            if l < 0.0 && rel <= min_lam {
                 min_lam = rel;
-                if rel < -KKT_TOL {
-                    worst_dual = Some(i);
-                }
+                worst_dual = Some(i);
             }
         }
         // Stationarity P x + q + G' lambda (exact by construction up to

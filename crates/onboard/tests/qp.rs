@@ -35,10 +35,7 @@ fn regular_set_count_is_the_stated_worst_case() {
 
 #[test]
 fn optimum_from_every_warm_start() {
-    for (h7, want) in [
-        (10.0, [1.0, 0.0, 0.0, 0.0]),
-        (-0.5, [0.5, -1.0, -1.0, 0.0]),
-    ] {
+    for (h7, want) in [(10.0, [1.0, 0.0, 0.0, 0.0]), (-0.5, [0.5, -1.0, -1.0, 0.0])] {
         let qp = toy(h7);
         let mut max_solves = 0;
         for m in 0u8..=255 {

@@ -88,6 +88,9 @@ pub struct Filtered {
     pub hold: HoldAction,
     /// The exact solver's KKT certificate, when it produced the answer.
     pub certificate: Option<Certificate>,
+    /// Equality-constrained solves of the exact solver at this step (0 when
+    /// it did not run).
+    pub kkt_solves: u32,
 }
 
 /// Why a filter step failed.
@@ -414,6 +417,7 @@ impl SafetyFilter {
                     hold_scale: held.scale,
                     hold: held.action,
                     certificate: out.certificate,
+                    kkt_solves: out.kkt_solves,
                     ..self.finish(data, held.u, out.path)
                 }
             }
@@ -458,6 +462,7 @@ impl SafetyFilter {
         };
         Filtered {
             certificate: o.certificate,
+            kkt_solves: o.kkt_solves,
             ..self.finish(data, o.u, path)
         }
     }
@@ -499,6 +504,7 @@ impl SafetyFilter {
             hold_scale: 1.0,
             hold: HoldAction::Kept,
             certificate: None,
+            kkt_solves: 0,
         }
     }
 

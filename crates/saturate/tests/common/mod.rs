@@ -245,18 +245,28 @@ fn try_set_verbose(d: &Dense, set: &[usize], verbose: bool) -> Option<([f64; 4],
                 x0[t] += cc[j] * basis[j][t];
             }
         }
-        // Null-space basis: complete the orthonormal basis with unit vectors.
+        // Null-space basis: complete the orthonormal basis with unit vectors,
+        // the ones most orthogonal to the active rows first, orthogonalised
+        // twice ("twice is enough"): a unit vector nearly in the span of the
+        // rows (a row dominated by one input near the singular set) would
+        // lose its digits to cancellation (measured: 2.5e-8 of the box on 2
+        // of 100,000 agreement states when taken in index order).
         let mut full = basis.clone();
-        for e in 0..4 {
+        let mut order = [0usize, 1, 2, 3];
+        let in_span = |e: usize| basis.iter().map(|b| b[e] * b[e]).sum::<f64>();
+        order.sort_by(|&i, &j| in_span(i).total_cmp(&in_span(j)));
+        for e in order {
             if full.len() == 4 {
                 break;
             }
             let mut v = [0.0; 4];
             v[e] = 1.0;
-            for b in &full {
-                let r = dot4(v, *b);
-                for t in 0..4 {
-                    v[t] -= r * b[t];
+            for _ in 0..2 {
+                for b in &full {
+                    let r = dot4(v, *b);
+                    for t in 0..4 {
+                        v[t] -= r * b[t];
+                    }
                 }
             }
             let n = dot4(v, v).sqrt();
