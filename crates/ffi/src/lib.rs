@@ -514,7 +514,8 @@ pub extern "C" fn nh3d_gains_paper() -> Nh3dGains {
 /// A static, NUL-terminated name of a status code: `"ok"`, `"non-finite"`,
 /// `"invalid-gain"`, `"negative-range"`, `"outside-domain"`,
 /// `"singular-axis"`, `"non-finite-output"` (the Rust `LawError::kind()`
-/// names), `"null-pointer"`, or `"unknown"` for any other value. Never NULL;
+/// names), `"null-pointer"`, `"invalid-bounds"`, `"invalid-filter-config"`,
+/// or `"unknown"` for any other value. Never NULL;
 /// never free it.
 #[no_mangle]
 #[allow(unsafe_code)] // `no_mangle` only.
@@ -529,7 +530,7 @@ pub extern "C" fn nh3d_status_name(status: Nh3dStatus) -> *const c_char {
         NH3D_SINGULAR_AXIS => c"singular-axis",
         NH3D_NON_FINITE_OUTPUT => c"non-finite-output",
         NH3D_NULL_POINTER => c"null-pointer",
-        _ => c"unknown",
+        other => bounded_status_name(other).unwrap_or(c"unknown"),
     };
     name.as_ptr()
 }
@@ -541,6 +542,313 @@ pub extern "C" fn nh3d_status_name(status: Nh3dStatus) -> *const c_char {
 #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub extern "C" fn nh3d_version() -> *const c_char {
     concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr().cast()
+}
+
+// ------------------------------------------------ bounded law (nh3d-onboard) ---
+// The CLF-QP safety filter of nh3d-onboard (no_std, exact QP solver, hold
+// check) behind the same conventions: plain structs, status codes, nothing
+// written on error. Status codes 20.. are this block's.
+
+/// `nh3d_saturated_law`: the bounds are invalid (non-finite, `v_min > 0`,
+/// `v_min > v_max`, a non-positive limit, `has_r_tilde_max` not 0 or 1).
+pub const NH3D_INVALID_BOUNDS: Nh3dStatus = 20;
+/// `nh3d_saturated_law`: the filter configuration is invalid (`alpha < 0`,
+/// `kappa` not in (0, 1), a weight or the slack penalty not `> 0`, a negative
+/// or non-finite `hard_beta`, `range_rate` or `hold_period`).
+pub const NH3D_INVALID_FILTER_CONFIG: Nh3dStatus = 21;
+
+fn bounded_status_name(status: Nh3dStatus) -> Option<&'static core::ffi::CStr> {
+    match status {
+        NH3D_INVALID_BOUNDS => Some(c"invalid-bounds"),
+        NH3D_INVALID_FILTER_CONFIG => Some(c"invalid-filter-config"),
+        _ => None,
+    }
+}
+
+/// Input limits of the bounded law: `v_min <= v <= v_max` (`v_min <= 0`),
+/// `|q| <= q_max`, `|r_tilde cos(theta)| <= r_max`, and `|r_tilde| <=
+/// r_tilde_max` when `has_r_tilde_max` is 1 (0: no such limit).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dBounds {
+    /// Minimum surge speed (`<= 0`).
+    pub v_min: f64,
+    /// Maximum surge speed (`> 0`).
+    pub v_max: f64,
+    /// Pitch-rate limit (`> 0`).
+    pub q_max: f64,
+    /// Physical yaw-rate limit (`> 0`).
+    pub r_max: f64,
+    /// Limit on `r_tilde` itself (`> 0`; used when `has_r_tilde_max` is 1).
+    pub r_tilde_max: f64,
+    /// 1: `r_tilde_max` applies; 0: it does not.
+    pub has_r_tilde_max: i32,
+}
+
+/// Parameters of the filter's QP (see nh3d-saturate's README). Optional
+/// parts are off when 0: `hard_beta = 0` gives the hard row `a.u <= -kappa
+/// d*` (else `-kappa min(d*, hard_beta V)`), `range_rate = 0` no speed cap
+/// `|v| <= range_rate rho`, `hold_period = 0` no sampled-data hold check
+/// (else the hold, in seconds, checked by RK4 prediction).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dFilterConfig {
+    /// Soft decay rate (`>= 0`).
+    pub alpha: f64,
+    /// Hard fraction, `0 < kappa < 1`.
+    pub kappa: f64,
+    /// Weight of `v` (`> 0`).
+    pub h_v: f64,
+    /// Weight of `q` (`> 0`).
+    pub h_q: f64,
+    /// Weight of `r_tilde` (`> 0`).
+    pub h_r_tilde: f64,
+    /// Penalty of the normalised slack (`> 0`).
+    pub slack_penalty: f64,
+    /// `beta` of the hard row (`> 0`), or 0 for `-kappa d*`.
+    pub hard_beta: f64,
+    /// Range-rate speed cap in 1/s (`> 0`), or 0 for none.
+    pub range_rate: f64,
+    /// Hold period in seconds (`> 0`), or 0 for no hold check.
+    pub hold_period: f64,
+}
+
+/// Caller-owned warm start of the exact QP solver: the previous step's
+/// active set (bit i for row i; bits above 7 are ignored). Start with 0;
+/// `nh3d_saturated_law` updates it on `NH3D_OK` only. Any value is safe (a
+/// bad warm start only costs solves).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Nh3dFilterContext {
+    /// Active set of the previous QP.
+    pub active_set: u32,
+}
+
+/// `Nh3dBoundedOutput.path`: the nominal law passed unchanged.
+pub const NH3D_PATH_PASSTHROUGH: i32 = 0;
+/// `Nh3dBoundedOutput.path`: the exact, KKT-certified QP answer.
+pub const NH3D_PATH_QP: i32 = 1;
+/// `Nh3dBoundedOutput.path`: the closed-form fallback.
+pub const NH3D_PATH_FALLBACK: i32 = 2;
+/// `Nh3dBoundedOutput.path`: the hold check scaled the answer (`hold_scale <
+/// 1`; `instant_path` says which path it came from).
+pub const NH3D_PATH_HOLD_SCALED: i32 = 3;
+
+/// The bounded inputs and how they were obtained.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dBoundedOutput {
+    /// Surge velocity.
+    pub v: f64,
+    /// Pitch rate.
+    pub q: f64,
+    /// Virtual yaw-rate input.
+    pub r_tilde: f64,
+    /// Actual yaw rate `r = r_tilde cos(theta)` (eq:omega_actual).
+    pub r: f64,
+    /// The barrier CLF `V` at the state.
+    pub lyapunov: f64,
+    /// `dV/dt = a.u` under the returned input.
+    pub a_dot_u: f64,
+    /// Factor of the hold check (1: unchanged, 0: held still).
+    pub hold_scale: f64,
+    /// `NH3D_PATH_*`.
+    pub path: i32,
+    /// The path before the hold check (`NH3D_PATH_PASSTHROUGH`, `_QP`, `_FALLBACK`).
+    pub instant_path: i32,
+    /// Equality-constrained solves of the exact QP solver at this step.
+    pub kkt_solves: i32,
+}
+
+fn bounds_of(b: &Nh3dBounds) -> Option<nh3d_onboard::Bounds> {
+    let rt = match b.has_r_tilde_max {
+        0 => None,
+        1 => Some(b.r_tilde_max),
+        _ => return None,
+    };
+    nh3d_onboard::Bounds::new(b.v_min, b.v_max, b.q_max, b.r_max, rt).ok()
+}
+
+fn config_of(c: &Nh3dFilterConfig) -> Option<nh3d_onboard::FilterConfig> {
+    // 0 switches an optional part off; anything else must be valid.
+    let opt = |x: f64| if x == 0.0 { None } else { Some(x) };
+    nh3d_onboard::FilterConfig::new(
+        c.alpha,
+        c.kappa,
+        [c.h_v, c.h_q, c.h_r_tilde],
+        c.slack_penalty,
+    )
+    .and_then(|f| f.with_hard_beta(opt(c.hard_beta)))
+    .and_then(|f| f.with_range_rate(opt(c.range_rate)))
+    .and_then(|f| f.with_hold(opt(c.hold_period)))
+    .ok()
+}
+
+fn bounded(
+    state: Nh3dSpherical,
+    gains: Nh3dGains,
+    bounds: &Nh3dBounds,
+    config: &Nh3dFilterConfig,
+    ctx: Nh3dFilterContext,
+) -> Result<(Nh3dBoundedOutput, Nh3dFilterContext), Nh3dStatus> {
+    let b = bounds_of(bounds).ok_or(NH3D_INVALID_BOUNDS)?;
+    let c = config_of(config).ok_or(NH3D_INVALID_FILTER_CONFIG)?;
+    let s: law::Spherical = state.into();
+    let filter = nh3d_onboard::ExactFilter::new(b, c);
+    let mut warm = nh3d_onboard::ActiveSet((ctx.active_set & 0xff) as u8);
+    let out = filter
+        .filter(&s, &gains.into(), &mut warm)
+        .map_err(|e| match e {
+            nh3d_onboard::FilterError::Law(l) => status_of(&l),
+            nh3d_onboard::FilterError::NonFiniteNominal => NH3D_NON_FINITE_OUTPUT,
+        })?;
+    let instant_path = match out.path {
+        nh3d_onboard::FilterPath::Passthrough => NH3D_PATH_PASSTHROUGH,
+        nh3d_onboard::FilterPath::Qp => NH3D_PATH_QP,
+        nh3d_onboard::FilterPath::Fallback(_) => NH3D_PATH_FALLBACK,
+    };
+    let [v, q, r_tilde] = out.u;
+    let o = Nh3dBoundedOutput {
+        v,
+        q,
+        r_tilde,
+        r: r_tilde * law::primitives::cos(s.theta),
+        lyapunov: out.lyapunov,
+        a_dot_u: out.a_dot_u,
+        hold_scale: out.hold_scale,
+        path: if out.hold_scale < 1.0 {
+            NH3D_PATH_HOLD_SCALED
+        } else {
+            instant_path
+        },
+        instant_path,
+        kkt_solves: out.kkt_solves as i32,
+    };
+    let finite = [
+        o.v,
+        o.q,
+        o.r_tilde,
+        o.r,
+        o.lyapunov,
+        o.a_dot_u,
+        o.hold_scale,
+    ]
+    .iter()
+    .all(|x| x.is_finite());
+    if !finite {
+        return Err(NH3D_NON_FINITE_OUTPUT);
+    }
+    Ok((
+        o,
+        Nh3dFilterContext {
+            active_set: u32::from(warm.0),
+        },
+    ))
+}
+
+/// The bounded law: the paper's law filtered by the CLF-QP safety filter of
+/// nh3d-onboard (exact active-set QP solver with a KKT certificate,
+/// closed-form fallback, optional range-rate cap and sampled-data hold
+/// check): inputs inside `bounds` with `V` decreasing (see nh3d-saturate's
+/// README for the problem and the proof). `rho` must be `> 0` (the input row
+/// has `1/rho`). `context` is the caller's warm start, read and, on
+/// `NH3D_OK`, updated.
+///
+/// Returns `NH3D_OK`, `NH3D_NULL_POINTER`, `NH3D_INVALID_BOUNDS`,
+/// `NH3D_INVALID_FILTER_CONFIG`, or a law status (`NH3D_NON_FINITE`,
+/// `NH3D_NEGATIVE_RANGE`, `NH3D_OUTSIDE_DOMAIN`, `NH3D_INVALID_GAIN`,
+/// `NH3D_NON_FINITE_OUTPUT`, the last also at `rho = 0`); `*out` and
+/// `*context` are written only on `NH3D_OK`.
+///
+/// # Safety
+///
+/// Each pointer is NULL or valid for one read (`state`, `gains`, `bounds`,
+/// `config`, `context`) and one write (`out`, `context`) of its type; it need
+/// not be aligned.
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_saturated_law(
+    state: *const Nh3dSpherical,
+    gains: *const Nh3dGains,
+    bounds: *const Nh3dBounds,
+    config: *const Nh3dFilterConfig,
+    context: *mut Nh3dFilterContext,
+    out: *mut Nh3dBoundedOutput,
+) -> Nh3dStatus {
+    if state.is_null()
+        || gains.is_null()
+        || bounds.is_null()
+        || config.is_null()
+        || context.is_null()
+        || out.is_null()
+    {
+        return NH3D_NULL_POINTER;
+    }
+    // SAFETY: every pointer is non-null and, by this function's contract,
+    // valid for one read of its type; `read_unaligned` needs no alignment, and
+    // the types are `Copy` structs of `f64`s and integers (any bit pattern valid).
+    let (s, g, b, c, ctx) = unsafe {
+        (
+            state.read_unaligned(),
+            gains.read_unaligned(),
+            bounds.read_unaligned(),
+            config.read_unaligned(),
+            context.read_unaligned(),
+        )
+    };
+    match bounded(s, g, &b, &c, ctx) {
+        Ok((o, new_ctx)) => {
+            // SAFETY: `out` and `context` are non-null and valid for one write
+            // (contract); the inputs were copied out first, so aliasing is harmless.
+            unsafe {
+                out.write_unaligned(o);
+                context.write_unaligned(new_ctx);
+            }
+            NH3D_OK
+        }
+        Err(status) => status,
+    }
+}
+
+/// Inputs `[v, q, r_tilde]` held over a sample (`nh3d_open_loop_field`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dHeldInputs {
+    /// Surge velocity.
+    pub v: f64,
+    /// Pitch rate.
+    pub q: f64,
+    /// Virtual yaw-rate input.
+    pub r_tilde: f64,
+}
+
+/// The open-loop kinematics (eq. spheric_3d_sys) for held inputs: what a sampled loop integrates between
+/// samples. Statuses as `nh3d_law` (`NH3D_NON_FINITE_OUTPUT` at `rho = 0`).
+///
+/// # Safety
+///
+/// As `nh3d_law` (`inputs` like `gains`).
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_open_loop_field(
+    state: *const Nh3dSpherical,
+    inputs: *const Nh3dHeldInputs,
+    out: *mut Nh3dField,
+) -> Nh3dStatus {
+    // SAFETY: forwarded contract of this function.
+    unsafe {
+        call2(state, inputs, out, |s, u| {
+            law::open_loop_field(&s.into(), [u.v, u.q, u.r_tilde]).map(|f| Nh3dField {
+                rho_dot: f[0],
+                delta_dot: f[1],
+                gamma_dot: f[2],
+                zeta_dot: f[3],
+                theta_dot: f[4],
+            })
+        })
+    }
 }
 
 #[cfg(test)]

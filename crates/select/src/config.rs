@@ -370,6 +370,10 @@ pub struct CandidateSpec {
     /// > 0). Default 10 (nh3d_certify::DEFAULT_RANGE_RATE, as certified).
     #[serde(default)]
     pub range_rate: Option<f64>,
+    /// Saturated only: QP solver, `"exact"` (default: nh3d-onboard's exact
+    /// solver, as flown), `"clarabel"` or `"cross-check"` (`nh3d_saturate::Solver`).
+    #[serde(default)]
+    pub solver: Option<String>,
 }
 
 /// A validated candidate.
@@ -397,7 +401,7 @@ impl Candidate {
         let gs = format!("k = ({}, {}, {}, {}, {})", g.k1, g.k2, g.k3, g.k4, g.k5);
         match &self.variant {
             Variant::Saturated { config, .. } => format!(
-                "CLF-QP alpha {}, kappa {}, H {:?}, hard beta {}, range rate {}, {gs}",
+                "CLF-QP alpha {}, kappa {}, H {:?}, hard beta {}, range rate {}, QP solver {}, {gs}",
                 config.alpha(),
                 config.kappa(),
                 config.h(),
@@ -406,7 +410,8 @@ impl Candidate {
                     .map_or_else(|| "none".to_owned(), |b| b.to_string()),
                 config
                     .range_rate()
-                    .map_or_else(|| "none".to_owned(), |b| b.to_string())
+                    .map_or_else(|| "none".to_owned(), |b| b.to_string()),
+                config.solver()
             ),
             Variant::Clipped { .. } => format!("nominal clamped to the box, {gs}"),
             Variant::Nominal => format!("law of Theorem 1, {gs}"),
@@ -756,6 +761,13 @@ impl SelectConfig {
                     .map_err(|e| invalid(text, cand, &key("alpha"), e.to_string()))?
                     .with_range_rate(Some(c.range_rate.unwrap_or(DEFAULT_RANGE_RATE)))
                     .map_err(|e| invalid(text, cand, &key("range_rate"), e.to_string()))?;
+                    let solver = match c.solver.as_deref() {
+                        None => nh3d_saturate::Solver::Exact,
+                        Some(name) => name.parse().map_err(|e: nh3d_saturate::UnknownSolver| {
+                            invalid(text, cand, &key("solver"), e.to_string())
+                        })?,
+                    };
+                    let cfg = cfg.with_solver(solver);
                     Variant::Saturated {
                         bounds,
                         config: cfg,
@@ -768,6 +780,7 @@ impl SelectConfig {
                         ("h", c.h.is_some()),
                         ("hard_beta", c.hard_beta.is_some()),
                         ("range_rate", c.range_rate.is_some()),
+                        ("solver", c.solver.is_some()),
                     ] {
                         if set {
                             return Err(invalid(

@@ -1,7 +1,16 @@
 //! Median per-step time of the QP path and of the passthrough path of
 //! [`nh3d_saturate::SafetyFilter`]. Run with
 //! `cargo run --release -p nh3d-saturate --bin qp_bench`.
-//! Ends with `qp_step_us: X` and `passthrough_ns: Y`.
+//! Ends with `qp_step_us: X`, `passthrough_ns: Y`, `exact_vs_clarabel: R1`
+//! and `sampled_step_vs_law: R2`.
+//!
+//! `R1` is the exact solver's solve (nh3d-onboard, `ScaledQp::solve`) over
+//! Clarabel's solve of the same QPs (medians; the exact solve is timed both
+//! cold and warm-started from the previous, unrelated state's active set, and
+//! the slower of the two is used). `R2` is the whole certified sampled step
+//! (the configuration nh3d-certify flies at 1 kHz, exact solver, hold check
+//! included) over the generated law alone on the same states; computed on the
+//! QP-path states and on the certified passthrough states, the larger used.
 //!
 //! `X` is a QP-path step of `SafetyFilter::filter` (the paper law, `V`, the
 //! row, Clarabel and the polish). `Y` is the passthrough path proper: the
@@ -11,7 +20,7 @@
 //! law in the same generated call (`filter`) is printed above it.
 
 use nh3d_generated::{Gains, Spherical};
-use nh3d_saturate::{Bounds, FilterConfig, FilterPath, SafetyFilter};
+use nh3d_saturate::{ActiveSet, Bounds, FilterConfig, FilterPath, SafetyFilter, Solver};
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -22,7 +31,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() {
     let g = Gains::PAPER;
-    let mut f = SafetyFilter::new(Bounds::DEFAULT, FilterConfig::DEFAULT).expect("filter");
+    let mut f = SafetyFilter::new(
+        Bounds::DEFAULT,
+        FilterConfig::DEFAULT.with_solver(Solver::Clarabel),
+    )
+    .expect("filter");
     // A deterministic set of states: QP-path states and passthrough states.
     let mut qp_states = Vec::new();
     let mut pass = Vec::new();
@@ -94,6 +107,28 @@ fn main() {
     let mut r_terms = Vec::new();
     let mut r_fused = Vec::new();
     let mut r_pass_cert = Vec::new();
+    let (mut r_exact_cold, mut r_exact_warm) = (Vec::new(), Vec::new());
+    let (mut r_law_qp, mut r_law_pass) = (Vec::new(), Vec::new());
+    // The same QPs for the exact solver: the scaled problem of each QP state
+    // and, as its warm start, the active set of the previous state's answer.
+    let scaled: Vec<nh3d_saturate::ScaledQp> = qp_states
+        .iter()
+        .map(|s| {
+            let n = nh3d_generated::law(s, &g).expect("law");
+            let data = f.qp_data(s, &g, [n.v, n.q, n.r_tilde]).expect("data");
+            data.scaled(f.config().onboard(), f.exact().scale())
+                .expect("scaled QP")
+                .qp
+        })
+        .collect();
+    let mut warms = vec![ActiveSet::EMPTY];
+    for qp in &scaled {
+        warms.push(
+            qp.solve(*warms.last().expect("warm"))
+                .expect("exact")
+                .active,
+        );
+    }
     // Passthrough states of the certified configuration (near the target,
     // where the nominal law passes): the hold check runs there too.
     let mut pass_cert = Vec::new();
@@ -138,6 +173,30 @@ fn main() {
             c.push(per_call(t0, 1));
         }
         r_clarabel.push(median(c));
+        let (mut ec, mut ew) = (Vec::new(), Vec::new());
+        for (qp, warm) in scaled.iter().zip(&warms) {
+            let t0 = Instant::now();
+            for _ in 0..REP {
+                black_box(black_box(qp).solve(black_box(ActiveSet::EMPTY)).ok());
+            }
+            ec.push(per_call(t0, REP));
+            let t0 = Instant::now();
+            for _ in 0..REP {
+                black_box(black_box(qp).solve(black_box(*warm)).ok());
+            }
+            ew.push(per_call(t0, REP));
+        }
+        r_exact_cold.push(median(ec));
+        r_exact_warm.push(median(ew));
+        let mut l = Vec::new();
+        for s in &qp_states {
+            let t0 = Instant::now();
+            for _ in 0..REP {
+                black_box(nh3d_generated::law(black_box(s), &g).ok());
+            }
+            l.push(per_call(t0, REP));
+        }
+        r_law_qp.push(median(l));
         r_qp_cert.push(median(b));
         let (mut p, mut n, mut t, mut u) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         for (s, un) in pass.iter().zip(&noms) {
@@ -173,6 +232,15 @@ fn main() {
         }
         if !c.is_empty() {
             r_pass_cert.push(median(c));
+            let mut l = Vec::new();
+            for s in &pass_cert {
+                let t0 = Instant::now();
+                for _ in 0..REP {
+                    black_box(nh3d_generated::law(black_box(s), &g).ok());
+                }
+                l.push(per_call(t0, REP));
+            }
+            r_law_pass.push(median(l));
         }
         r_nominal.push(median(n));
         r_terms.push(median(t));
@@ -198,7 +266,7 @@ fn main() {
         qp_us / clarabel_us
     );
     println!(
-        "median step of the certified configuration on the same states (hold check included): {:.2} us",
+        "median step of the certified configuration on the same states (exact solver, hold check included): {:.2} us",
         median(r_qp_cert) * 1e6
     );
     println!(
@@ -219,6 +287,35 @@ fn main() {
         median(r_fused) * 1e9,
         median(r_terms) * 1e9
     );
+    let cold_us = median(r_exact_cold) * 1e6;
+    let warm_us = median(r_exact_warm) * 1e6;
+    println!(
+        "median exact solve (nh3d-onboard) on the same QPs: cold {:.1} ns, warm-started from the previous state's set {:.1} ns",
+        cold_us * 1e3,
+        warm_us * 1e3
+    );
+    let law_qp_us = median(r_law_qp) * 1e6;
+    let step_qp_us = median(r_qp_cert) * 1e6;
+    println!(
+        "QP-path states: certified sampled step (exact, hold check) {step_qp_us:.3} us, generated law alone {law_qp_us:.3} us: x{:.2}",
+        step_qp_us / law_qp_us
+    );
+    let mut step_vs_law = step_qp_us / law_qp_us;
+    if !r_law_pass.is_empty() {
+        let law_pass_us = median(r_law_pass) * 1e6;
+        let step_pass_us = median(r_pass_cert) * 1e6;
+        println!(
+            "certified passthrough states: certified sampled step {step_pass_us:.3} us, generated law alone {law_pass_us:.3} us: x{:.2}",
+            step_pass_us / law_pass_us
+        );
+        step_vs_law = step_vs_law.max(step_pass_us / law_pass_us);
+    }
     println!("qp_step_us: {qp_us:.2}");
     println!("passthrough_ns: {pass_ns:.1}");
+    println!(
+        "exact_vs_clarabel: {:.4}   (exact {:.3} us / Clarabel {clarabel_us:.2} us; goal <= 0.05)",
+        cold_us.max(warm_us) / clarabel_us,
+        cold_us.max(warm_us)
+    );
+    println!("sampled_step_vs_law: {step_vs_law:.2}   (goal <= 3)");
 }
