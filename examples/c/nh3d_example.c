@@ -23,6 +23,7 @@
  * The numbers in brackets are printed only when the status is NH3D_OK.
  * Exit status 0 unless a check in this file itself fails.
  */
+#include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <string.h>
@@ -143,6 +144,114 @@ int main(void) {
         printf("bad_gain");
         print_status(nh3d_law(&states[0], &bad, &u));
         printf("\n");
+    }
+
+    /* The bounded law in a sampled closed loop: start 0.1 m off the vertical
+     * at 1 m height (tan zeta0 = 10), the certified configuration at 1 kHz
+     * (input held over each period, RK4 with 4 substeps of the open-loop
+     * kinematics), 30 s. Prints the peak |v|, |q|, |r| (inside the box) and
+     * the final V. */
+    {
+        const Nh3dCartesian start = {0.1, 0.0, 1.0, 0.0, 0.0};
+        const Nh3dTarget target = {0.0, 0.0, 0.0, 0.0, 0.0};
+        const Nh3dBounds box = {0.0, 1.0, 1.0, 1.0, 1.0, 1};
+        const Nh3dFilterConfig cfg = {0.1, 0.5, 1.0, 1.0, 1.0, 100.0,
+                                      0.5, 10.0, 1e-3};
+        const double period = 1e-3;
+        const int samples = 30000, substeps = 4;
+        Nh3dFilterContext ctx = {0};
+        Nh3dSpherical s;
+        double peak_v = 0.0, peak_q = 0.0, peak_r = 0.0, v_first = 0.0, v_last = 0.0;
+        long qp = 0, scaled = 0, solves = 0;
+        int k, ok = 1;
+        if (nh3d_cartesian_to_spherical(&start, &target, &s) != NH3D_OK) {
+            failures++;
+            ok = 0;
+        }
+        for (k = 0; ok && k < samples; k++) {
+            Nh3dBoundedOutput o;
+            Nh3dHeldInputs u;
+            int j;
+            if (nh3d_saturated_law(&s, &gains, &box, &cfg, &ctx, &o) != NH3D_OK) {
+                ok = 0;
+                break;
+            }
+            if (k == 0) {
+                v_first = o.lyapunov;
+            }
+            v_last = o.lyapunov;
+            peak_v = fabs(o.v) > peak_v ? fabs(o.v) : peak_v;
+            peak_q = fabs(o.q) > peak_q ? fabs(o.q) : peak_q;
+            peak_r = fabs(o.r) > peak_r ? fabs(o.r) : peak_r;
+            qp += o.instant_path == NH3D_PATH_QP;
+            scaled += o.path == NH3D_PATH_HOLD_SCALED;
+            solves += o.kkt_solves;
+            u.v = o.v;
+            u.q = o.q;
+            u.r_tilde = o.r_tilde;
+            for (j = 0; ok && j < substeps; j++) {
+                const double h = period / substeps;
+                Nh3dField k1, k2, k3, k4;
+                Nh3dSpherical y;
+                ok = nh3d_open_loop_field(&s, &u, &k1) == NH3D_OK;
+                y = s;
+                y.rho += 0.5 * h * k1.rho_dot; y.delta += 0.5 * h * k1.delta_dot;
+                y.gamma += 0.5 * h * k1.gamma_dot; y.zeta += 0.5 * h * k1.zeta_dot;
+                y.theta += 0.5 * h * k1.theta_dot;
+                ok = ok && nh3d_open_loop_field(&y, &u, &k2) == NH3D_OK;
+                y = s;
+                y.rho += 0.5 * h * k2.rho_dot; y.delta += 0.5 * h * k2.delta_dot;
+                y.gamma += 0.5 * h * k2.gamma_dot; y.zeta += 0.5 * h * k2.zeta_dot;
+                y.theta += 0.5 * h * k2.theta_dot;
+                ok = ok && nh3d_open_loop_field(&y, &u, &k3) == NH3D_OK;
+                y = s;
+                y.rho += h * k3.rho_dot; y.delta += h * k3.delta_dot;
+                y.gamma += h * k3.gamma_dot; y.zeta += h * k3.zeta_dot;
+                y.theta += h * k3.theta_dot;
+                ok = ok && nh3d_open_loop_field(&y, &u, &k4) == NH3D_OK;
+                if (ok) {
+                    s.rho += h / 6.0 * (k1.rho_dot + 2.0 * k2.rho_dot + 2.0 * k3.rho_dot + k4.rho_dot);
+                    s.delta += h / 6.0 * (k1.delta_dot + 2.0 * k2.delta_dot + 2.0 * k3.delta_dot + k4.delta_dot);
+                    s.gamma += h / 6.0 * (k1.gamma_dot + 2.0 * k2.gamma_dot + 2.0 * k3.gamma_dot + k4.gamma_dot);
+                    s.zeta += h / 6.0 * (k1.zeta_dot + 2.0 * k2.zeta_dot + 2.0 * k3.zeta_dot + k4.zeta_dot);
+                    s.theta += h / 6.0 * (k1.theta_dot + 2.0 * k2.theta_dot + 2.0 * k3.theta_dot + k4.theta_dot);
+                }
+            }
+        }
+        if (!ok) {
+            failures++;
+        }
+        printf("bounded %d %d %.17g %.17g %.17g %.17g %.17g %ld %ld %ld\n", ok, k,
+               peak_v, peak_q, peak_r, v_first, v_last, qp, scaled, solves);
+    }
+
+    /* The bounded law's typed errors; nothing written on error. */
+    {
+        Nh3dBounds bad_box = {0.5, 1.0, 1.0, 1.0, 0.0, 0}; /* v_min > 0 */
+        Nh3dFilterConfig bad_cfg = {0.1, 1.5, 1.0, 1.0, 1.0, 100.0, 0.0, 0.0, 0.0};
+        const Nh3dBounds box = {0.0, 1.0, 1.0, 1.0, 0.0, 0};
+        const Nh3dFilterConfig cfg = {0.1, 0.5, 1.0, 1.0, 1.0, 100.0, 0.0, 0.0, 0.0};
+        Nh3dFilterContext ctx = {0}, ctx_before;
+        Nh3dBoundedOutput o, before;
+        Nh3dSpherical nan_state = states[0];
+        memset(&o, 0xA5, sizeof o);
+        before = o;
+        ctx_before = ctx;
+        nan_state.theta = NAN;
+        printf("bounded_bad_bounds");
+        print_status(nh3d_saturated_law(&states[0], &gains, &bad_box, &cfg, &ctx, &o));
+        printf("\nbounded_bad_config");
+        print_status(nh3d_saturated_law(&states[0], &gains, &box, &bad_cfg, &ctx, &o));
+        printf("\nbounded_nan_state");
+        print_status(nh3d_saturated_law(&nan_state, &gains, &box, &cfg, &ctx, &o));
+        printf("\nbounded_null");
+        print_status(nh3d_saturated_law(&states[0], &gains, &box, &cfg, NULL, &o));
+        printf("\n");
+        printf("bounded_untouched %d\n", memcmp(&o, &before, sizeof o) == 0 &&
+                                             memcmp(&ctx, &ctx_before, sizeof ctx) == 0);
+        if (memcmp(&o, &before, sizeof o) != 0) {
+            failures++;
+        }
     }
 
     return failures == 0 ? 0 : 1;

@@ -177,6 +177,14 @@ fn c_example_matches_the_rust_law() {
             }
             "untouched" => assert_eq!(t[2], "1", "{line}: output written on error"),
             "bad_gain" => assert_eq!(t[1..], ["2", "invalid-gain"], "{line}"),
+            "bounded" => check_bounded_loop(line, &t[1..]),
+            "bounded_bad_bounds" => assert_eq!(t[1..], ["20", "invalid-bounds"], "{line}"),
+            "bounded_bad_config" => {
+                assert_eq!(t[1..], ["21", "invalid-filter-config"], "{line}");
+            }
+            "bounded_nan_state" => assert_eq!(t[1..], ["1", "non-finite"], "{line}"),
+            "bounded_null" => assert_eq!(t[1..], ["7", "null-pointer"], "{line}"),
+            "bounded_untouched" => assert_eq!(t[1], "1", "{line}: output written on error"),
             other => panic!("unexpected output line kind {other:?}: {line}"),
         }
     }
@@ -188,7 +196,78 @@ fn c_example_matches_the_rust_law() {
         "null law_out",
         "untouched law",
         "bad_gain",
+        "bounded",
+        "bounded_bad_bounds",
+        "bounded_bad_config",
+        "bounded_nan_state",
+        "bounded_null",
+        "bounded_untouched",
     ] {
         assert!(seen.contains_key(key), "no `{key}` line:\n{stdout}");
     }
+}
+
+/// The C example's bounded closed loop (`bounded ok samples peak_v peak_q
+/// peak_r V0 V_final qp_steps hold_scaled kkt_solves`): every sample
+/// succeeded, the peaks are inside the box (`v` in [0, 1], `|q| <= 1`,
+/// `|r| <= 1`), `V` fell from its start by orders of magnitude, and the
+/// same loop run in Rust (nh3d-onboard directly) gives the same final `V`.
+fn check_bounded_loop(line: &str, t: &[&str]) {
+    assert_eq!(t[0], "1", "{line}: a sample failed");
+    let samples: usize = t[1].parse().expect("samples");
+    let [peak_v, peak_q, peak_r, v0, v_end] = [2, 3, 4, 5, 6].map(|i| num(t[i]));
+    assert!(
+        peak_v <= 1.0 && peak_q <= 1.0 && peak_r <= 1.0 + 1e-12,
+        "{line}"
+    );
+    assert!(
+        peak_v > 0.0 && peak_q > 0.0,
+        "{line}: the loop did not move"
+    );
+    assert!(v0 > 50.0, "{line}: tan zeta0 = 10 gives V0 > 50");
+    assert!(v_end < 1e-3 * v0, "{line}: V did not fall");
+    let rust_v_end = rust_bounded_loop(samples);
+    assert!(
+        (v_end - rust_v_end).abs() <= 1e-9 * v0,
+        "{line}: Rust loop ends at V = {rust_v_end:e}"
+    );
+}
+
+fn rust_bounded_loop(samples: usize) -> f64 {
+    use nh3d_onboard::{ActiveSet, Bounds, ExactFilter, FilterConfig};
+    let b = Bounds::new(0.0, 1.0, 1.0, 1.0, Some(1.0)).unwrap();
+    let c = FilterConfig::new(0.1, 0.5, [1.0; 3], 100.0)
+        .and_then(|c| c.with_hard_beta(Some(0.5)))
+        .and_then(|c| c.with_range_rate(Some(10.0)))
+        .and_then(|c| c.with_hold(Some(1e-3)))
+        .unwrap();
+    let f = ExactFilter::new(b, c);
+    let start = law::Cartesian {
+        x: 0.1,
+        y: 0.0,
+        z: 1.0,
+        psi: 0.0,
+        theta: 0.0,
+    };
+    let mut s = law::cartesian_to_spherical(&start, &law::Target::ORIGIN).unwrap();
+    let mut warm = ActiveSet::EMPTY;
+    let mut v_last = f64::NAN;
+    let h = 1e-3 / 4.0;
+    for _ in 0..samples {
+        let o = f.filter(&s, &law::Gains::PAPER, &mut warm).unwrap();
+        v_last = o.lyapunov;
+        for _ in 0..4 {
+            let field =
+                |x: [f64; 5]| law::open_loop_field(&law::Spherical::from_array(x), o.u).unwrap();
+            let x = s.to_array();
+            let k1 = field(x);
+            let k2 = field(std::array::from_fn(|i| x[i] + 0.5 * h * k1[i]));
+            let k3 = field(std::array::from_fn(|i| x[i] + 0.5 * h * k2[i]));
+            let k4 = field(std::array::from_fn(|i| x[i] + h * k3[i]));
+            s = law::Spherical::from_array(std::array::from_fn(|i| {
+                x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            }));
+        }
+    }
+    v_last
 }

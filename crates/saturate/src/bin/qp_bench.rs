@@ -267,7 +267,7 @@ fn main() {
     );
     println!(
         "median step of the certified configuration on the same states (exact solver, hold check included): {:.2} us",
-        median(r_qp_cert) * 1e6
+        median(r_qp_cert.clone()) * 1e6
     );
     println!(
         "median passthrough step with the paper law in the same call (law + row + V + checks): {with_law_ns:.1} ns"
@@ -279,7 +279,7 @@ fn main() {
         println!(
             "median passthrough step of the certified configuration ({} states; hold check included): {:.1} ns",
             pass_cert.len(),
-            median(r_pass_cert) * 1e9
+            median(r_pass_cert.clone()) * 1e9
         );
     }
     println!(
@@ -295,7 +295,7 @@ fn main() {
         warm_us * 1e3
     );
     let law_qp_us = median(r_law_qp) * 1e6;
-    let step_qp_us = median(r_qp_cert) * 1e6;
+    let step_qp_us = median(r_qp_cert.clone()) * 1e6;
     println!(
         "QP-path states: certified sampled step (exact, hold check) {step_qp_us:.3} us, generated law alone {law_qp_us:.3} us: x{:.2}",
         step_qp_us / law_qp_us
