@@ -75,7 +75,7 @@ impl QpData {
     #[must_use]
     pub fn scaled(&self, cfg: &FilterConfig, scale: [f64; 3]) -> Option<ScaledProblem> {
         let ds = self.d_star;
-        if !(ds > 0.0) {
+        if ds.is_nan() || ds <= 0.0 {
             return None;
         }
         // Per-state variable scales T_i = min(S_i, d*/|a_i|): u_i = T_i w_i.
@@ -204,7 +204,7 @@ pub fn fallback(data: &QpData, cfg: &FilterConfig) -> [f64; 3] {
     let t = if ac <= tau {
         0.0
     } else if ac > aw {
-        ((ac - tau) / (ac - aw)).max(0.0).min(1.0)
+        ((ac - tau) / (ac - aw)).clamp(0.0, 1.0)
     } else {
         1.0
     };

@@ -490,7 +490,7 @@ fn solve_full_pivot(mut m: [[f64; 6]; 6], mut b: [f64; 6], n: usize) -> Option<[
                 }
             }
         }
-        if !(best > 0.0) {
+        if best.is_nan() || best <= 0.0 {
             return None;
         }
         m.swap(k % 6, pr % 6);

@@ -1,5 +1,6 @@
 //! The exact solver on hand-made problems: the worst-case set count, the
 //! optimum from every warm start, degenerate vertices, typed failures.
+#![allow(clippy::needless_range_loop)]
 
 use nh3d_onboard::qp::{MAX_REGULAR_SETS, N_ROWS};
 use nh3d_onboard::{ActiveSet, QpError, ScaledQp, MAX_KKT_SOLVES};

@@ -472,7 +472,7 @@ impl SafetyFilter {
         if data.admits(u_nom, self.exact.config()) {
             return self.finish(data, u_nom, FilterPath::Passthrough);
         }
-        if !(data.d_star > 0.0) {
+        if data.d_star.is_nan() || data.d_star <= 0.0 {
             let u = clamp_to_box(u_nom, data.lo, data.hi);
             return self.finish(
                 data,
