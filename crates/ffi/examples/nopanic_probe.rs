@@ -71,6 +71,52 @@ fn main() {
         sum += i64::from(nh3d_spherical_to_cartesian(&s, &t, black_box(&mut cp)));
         sum += i64::from(nh3d_check_gains(&g));
         sum += i64::from(nh3d_law(black_box(core::ptr::null()), &g, &mut u));
+        let bounds = black_box(Nh3dBounds {
+            v_min: 0.0,
+            v_max: 1.0,
+            q_max: 1.0,
+            r_max: 1.0,
+            r_tilde_max: 1.0,
+            has_r_tilde_max: 1,
+        });
+        let cfg = black_box(Nh3dFilterConfig {
+            alpha: 0.1,
+            kappa: 0.5,
+            h_v: 1.0,
+            h_q: 1.0,
+            h_r_tilde: 1.0,
+            slack_penalty: 100.0,
+            hard_beta: 0.5,
+            range_rate: 10.0,
+            hold_period: 1e-3,
+        });
+        let mut ctx = Nh3dFilterContext { active_set: 0 };
+        let mut o = Nh3dBoundedOutput {
+            v: 0.0,
+            q: 0.0,
+            r_tilde: 0.0,
+            r: 0.0,
+            lyapunov: 0.0,
+            a_dot_u: 0.0,
+            hold_scale: 0.0,
+            path: 0,
+            instant_path: 0,
+            kkt_solves: 0,
+        };
+        sum += i64::from(nh3d_saturated_law(
+            &s,
+            &g,
+            &bounds,
+            &cfg,
+            black_box(&mut ctx),
+            black_box(&mut o),
+        ));
+        let held = black_box(Nh3dHeldInputs {
+            v: o.v,
+            q: o.q,
+            r_tilde: o.r_tilde,
+        });
+        sum += i64::from(nh3d_open_loop_field(&s, &held, black_box(&mut f)));
     }
     let names = nh3d_status_name(black_box(4)) as usize + nh3d_version() as usize;
     println!(

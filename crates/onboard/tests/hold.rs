@@ -24,7 +24,14 @@ fn an_ascent_answer_is_repaired_with_the_steepest_vertex() {
     let w = box_steepest_vertex(t.input_row, lo, hi);
     // The opposite vertex direction: a.u > 0, V rises for every scale.
     let ascent = box_steepest_vertex(t.input_row.map(|x| -x), lo, hi);
-    assert!(t.input_row.iter().zip(ascent).map(|(a, u)| a * u).sum::<f64>() > 0.0);
+    assert!(
+        t.input_row
+            .iter()
+            .zip(ascent)
+            .map(|(a, u)| a * u)
+            .sum::<f64>()
+            > 0.0
+    );
     let held = hold_check(&s, &g, ascent, w, h);
     assert_eq!(held.action, HoldAction::Steepest, "{held:?}");
     assert!(held.scale > 0.0 && held.scale <= 1.0);
