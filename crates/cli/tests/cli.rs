@@ -373,6 +373,7 @@ fn certify_bad_input_exits_2_and_writes_nothing() {
         &["--samples", "x"][..],
         &["--gains", "1,1,1,1,0"][..],
         &["--t-end", "-1"][..],
+        &["--variant", "saturated", "--solver", "ipopt"][..],
     ] {
         let dir = tmp("certify-bad");
         let _ = std::fs::remove_dir_all(&dir);
@@ -548,6 +549,13 @@ fn certify_saturated_small_run_no_violations() {
     let rise = sj["max_v_increase"].as_f64().unwrap();
     assert!(rise <= 0.0, "largest relative V step change {rise:e}");
     assert_eq!(sj["paths"]["hold_stopped"].as_u64(), Some(0));
+    // The report states the QP solver (the exact on-board solver by default).
+    assert!(so.contains("; QP solver exact"), "{so}");
+    assert!(
+        html.contains("QP solver exact"),
+        "bounded section lacks the solver"
+    );
+    assert_eq!(sj["variant"]["solver"].as_str(), Some("exact"));
     // The summary describes the variant as flown at the default 1 kHz: the
     // held r~ bounded by r_max, the hold check over one period.
     assert_eq!(sj["variant"]["r_tilde_max"].as_f64(), Some(1.0));
