@@ -327,3 +327,48 @@ fn invalid_control_rate_is_rejected_naming_the_key() {
         parse(&text).unwrap_or_else(|e| panic!("{value}: {e}"));
     }
 }
+
+/// `solver` of a saturated candidate: exact by default, any of the three
+/// names, an unknown name rejected naming the key; not for other kinds.
+#[test]
+fn candidate_solver_key() {
+    use nh3d_certify::Variant;
+    let good = std::fs::read_to_string(example("impossible.toml")).unwrap();
+    let solver_of = |text: &str| {
+        let cfg = parse(text).unwrap();
+        let cands = cfg.candidates(text).unwrap();
+        cands
+            .iter()
+            .find_map(|c| match c.variant {
+                Variant::Saturated { config, .. } => Some(config.solver()),
+                _ => None,
+            })
+            .unwrap()
+    };
+    assert_eq!(solver_of(&good), nh3d_saturate::Solver::Exact);
+    let with = |name: &str| {
+        good.replacen(
+            "kind = \"saturated\"",
+            &format!("kind = \"saturated\"\nsolver = \"{name}\""),
+            1,
+        )
+    };
+    assert_eq!(
+        solver_of(&with("clarabel")),
+        nh3d_saturate::Solver::Clarabel
+    );
+    assert_eq!(
+        solver_of(&with("cross-check")),
+        nh3d_saturate::Solver::CrossCheck
+    );
+    let bad = with("ipopt");
+    match parse(&bad).and_then(|c| c.candidates(&bad).map(|_| c)) {
+        Err(SelectError::Invalid { key, .. }) => assert!(key.ends_with(".solver"), "{key}"),
+        other => panic!("expected an invalid solver, got {other:?}"),
+    }
+    let bad = good.replace(
+        "kind = \"nominal\"",
+        "kind = \"nominal\"\nsolver = \"exact\"",
+    );
+    assert!(parse(&bad).and_then(|c| c.candidates(&bad)).is_err());
+}
