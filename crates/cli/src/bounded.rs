@@ -79,7 +79,7 @@ fn measure(variant: Variant, traj: Trajectory, b: &Bounds) -> VariantRun {
             *p = p.max(u.abs());
         }
         // A non-finite input counts as infinitely outside the box.
-        let e = b.input_excess(r.input(), r.sph[4]);
+        let e = b.excess(r.input(), r.sph[4].cos());
         let e = if e.is_nan() { f64::INFINITY } else { e };
         max_excess = max_excess.max(e);
         if e > nh3d_certify::INPUT_TOL {

@@ -722,7 +722,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
             let excess = tr
                 .rows
                 .iter()
-                .map(|r| b.input_excess(r.input(), r.sph[4]))
+                .map(|r| b.excess(r.input(), r.sph[4].cos()))
                 .fold(f64::NEG_INFINITY, f64::max);
             let increases = tr
                 .rows

@@ -1,4 +1,4 @@
-//! `Bounds::input_excess` and `Bounds::relative_input_excess`: the one
+//! `Bounds::excess` and `Bounds::relative_excess`: the one
 //! input-excess measure (issue 16, item 2).
 
 use nh3d_saturate::Bounds;
@@ -7,10 +7,10 @@ use nh3d_saturate::Bounds;
 fn inside_the_box_is_the_negative_margin() {
     let b = Bounds::new(0.0, 2.0, 1.0, 0.5, None).unwrap();
     // Tightest face: v = 1.9 is 0.1 below v_max.
-    let e = b.input_excess([1.9, 0.0, 0.0], 0.0);
+    let e = b.excess([1.9, 0.0, 0.0], 1.0);
     assert!((e + 0.1).abs() < 1e-12, "{e}");
     // Relative: 0.1 of the span 2, against |q| = 0.5 of 1 (0.5 margin).
-    let r = b.relative_input_excess([1.9, 0.5, 0.0], 0.0);
+    let r = b.relative_excess([1.9, 0.5, 0.0], 1.0);
     assert!((r + 0.05).abs() < 1e-12, "{r}");
 }
 
@@ -27,11 +27,11 @@ fn each_face_is_measured() {
         ([0.0, 0.0, 3.0], 0.1f64.acos(), 1.0),
     ];
     for (u, theta, want) in cases {
-        let e = b.input_excess(u, theta);
+        let e = b.excess(u, theta.cos());
         assert!((e - want).abs() < 1e-12, "{u:?}: {e} != {want}");
     }
     // Relative: v = 1.25 over v_max by 0.25 of the span 2.
-    let r = b.relative_input_excess([1.25, 0.0, 0.0], 0.0);
+    let r = b.relative_excess([1.25, 0.0, 0.0], 1.0);
     assert!((r - 0.125).abs() < 1e-12, "{r}");
 }
 
@@ -39,8 +39,8 @@ fn each_face_is_measured() {
 fn non_finite_input_is_nan_not_inside() {
     let b = Bounds::DEFAULT;
     for u in [[f64::NAN, 0.0, 0.0], [0.0, f64::INFINITY, 0.0]] {
-        assert!(b.input_excess(u, 0.0).is_nan());
-        assert!(b.relative_input_excess(u, 0.0).is_nan());
+        assert!(b.excess(u, 1.0).is_nan());
+        assert!(b.relative_excess(u, 1.0).is_nan());
     }
-    assert!(b.input_excess([0.5, 0.0, 0.0], f64::NAN).is_nan());
+    assert!(b.excess([0.5, 0.0, 0.0], f64::NAN).is_nan());
 }

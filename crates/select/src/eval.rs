@@ -87,11 +87,11 @@ pub struct Trajectory {
 }
 
 /// Relative input excess of `u = [v, q, r~]` at pitch `theta`
-/// ([`Bounds::relative_input_excess`]); a non-finite input ranks as
+/// ([`Bounds::relative_excess`]); a non-finite input ranks as
 /// infinitely far outside.
 #[must_use]
 pub fn excess(b: &Bounds, u: [f64; 3], theta: f64) -> f64 {
-    let e = b.relative_input_excess(u, theta);
+    let e = b.relative_excess(u, theta.cos());
     if e.is_nan() {
         f64::INFINITY
     } else {
@@ -180,7 +180,7 @@ impl Monitor {
         self.peak_r = self.peak_r.max((u[2] * theta.cos()).abs());
         self.peak_rt = self.peak_rt.max(u[2].abs());
         self.max_excess = self.max_excess.max(excess(&self.bounds, u, theta));
-        let a = self.bounds.input_excess(u, theta);
+        let a = self.bounds.excess(u, theta.cos());
         if a.is_nan() || a > self.tol {
             self.violations += 1;
         }

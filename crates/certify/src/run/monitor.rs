@@ -123,7 +123,7 @@ impl Monitor {
             r.peak_q = r.peak_q.max(u[1].abs());
             r.peak_r = r.peak_r.max((u[2] * y[4].cos()).abs());
             if let Some(b) = &self.bounds {
-                let e = b.input_excess(u, y[4]);
+                let e = b.excess(u, y[4].cos());
                 r.max_input_excess = nan_max(r.max_input_excess, e);
                 if e > INPUT_TOL || e.is_nan() {
                     r.input_violations += 1;
