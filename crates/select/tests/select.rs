@@ -444,6 +444,8 @@ fn candidate_count_is_bounded() {
         }
         other => panic!("expected a duplicate-name error, got {other:?}"),
     }
+}
+
 /// `solver` of a saturated candidate: exact by default, any of the three
 /// names, an unknown name rejected naming the key; not for other kinds.
 #[test]

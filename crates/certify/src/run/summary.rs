@@ -22,7 +22,7 @@ pub enum ViolationKind {
     /// Neither the stop level nor the decay ratio at `t_end` was reached
     /// (bounded variants: `V <= V_CONVERGED` not reached by `t_end`).
     NotConverged,
-    /// An input left the box by more than [`INPUT_TOL`] (bounded variants).
+    /// An input left the box by more than [`INPUT_TOL`](crate::INPUT_TOL) (bounded variants).
     InputBound,
     /// `V` increased between consecutive accepted steps.
     VIncrease,
@@ -125,7 +125,7 @@ pub struct Timing {
     pub threads: usize,
 }
 
-/// Result of [`run`].
+/// Result of [`run`](crate::run).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// The configuration.

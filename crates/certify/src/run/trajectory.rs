@@ -62,7 +62,7 @@ pub struct SampleRecord {
     /// Last time reached.
     pub t_final: f64,
     /// Horizon of this trajectory: `t_end`, or for the bounded variants
-    /// [`bounded_horizon`] (longer for far starts).
+    /// [`bounded_horizon`](super::bounded_horizon) (longer for far starts).
     #[serde(default)]
     pub t_end: f64,
     /// `V(t_final) / V(0)`.
@@ -85,7 +85,7 @@ pub struct SampleRecord {
     /// Rejected steps.
     pub rejected_steps: u64,
     /// Step ends at which an input exceeded the box by more than
-    /// [`INPUT_TOL`] (bounded variants; 0 for the nominal law, which has no box).
+    /// [`INPUT_TOL`](crate::INPUT_TOL) (bounded variants; 0 for the nominal law, which has no box).
     #[serde(default)]
     pub input_violations: u64,
     /// First time of an input violation.
