@@ -199,7 +199,7 @@ impl ScaledQp {
         match i {
             0..=5 => {
                 let mut r = [0.0; 4];
-                r[(i / 2) & 3] = if i % 2 == 0 { 1.0 } else { -1.0 };
+                r[(i / 2) & 3] = if i.is_multiple_of(2) { 1.0 } else { -1.0 };
                 r
             }
             6 => [g0, g1, g2, -1.0],
