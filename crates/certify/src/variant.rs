@@ -239,6 +239,17 @@ pub struct PathCounts {
     /// Their largest disagreement, `max_i |u_exact - u_clarabel| / box width`.
     #[serde(default)]
     pub cross_max_disagreement: f64,
+    /// The largest on QPs where Clarabel's answer was polished (both answers
+    /// KKT-checked; `nh3d_saturate::CrossCheck`).
+    #[serde(default)]
+    pub cross_max_disagreement_polished: f64,
+    /// QPs where Clarabel's interior-point answer was used unpolished.
+    #[serde(default)]
+    pub cross_unpolished: u64,
+    /// The largest disagreement on those (Clarabel's error: the exact answer
+    /// is KKT-certified).
+    #[serde(default)]
+    pub cross_max_disagreement_unpolished: f64,
     /// QPs where one solver answered and the other fell back.
     #[serde(default)]
     pub cross_path_mismatches: u64,
@@ -247,7 +258,7 @@ pub struct PathCounts {
 impl core::ops::Add for PathCounts {
     type Output = PathCounts;
 
-    /// Componentwise sum (maximum for the cross-check disagreement).
+    /// Componentwise sum (maximum for the cross-check disagreements).
     fn add(self, o: PathCounts) -> PathCounts {
         PathCounts {
             passthrough: self.passthrough + o.passthrough,
@@ -259,6 +270,13 @@ impl core::ops::Add for PathCounts {
             hold_repaired: self.hold_repaired + o.hold_repaired,
             cross_checked: self.cross_checked + o.cross_checked,
             cross_max_disagreement: self.cross_max_disagreement.max(o.cross_max_disagreement),
+            cross_max_disagreement_polished: self
+                .cross_max_disagreement_polished
+                .max(o.cross_max_disagreement_polished),
+            cross_unpolished: self.cross_unpolished + o.cross_unpolished,
+            cross_max_disagreement_unpolished: self
+                .cross_max_disagreement_unpolished
+                .max(o.cross_max_disagreement_unpolished),
             cross_path_mismatches: self.cross_path_mismatches + o.cross_path_mismatches,
         }
     }
@@ -387,6 +405,9 @@ impl Controller {
                     let c = f.cross_check();
                     self.counts.cross_checked = c.qps;
                     self.counts.cross_max_disagreement = c.max_disagreement;
+                    self.counts.cross_max_disagreement_polished = c.max_disagreement_polished;
+                    self.counts.cross_unpolished = c.unpolished;
+                    self.counts.cross_max_disagreement_unpolished = c.max_disagreement_unpolished;
                     self.counts.cross_path_mismatches = c.path_mismatches;
                 }
                 if out.hold_scale < 1.0 {

@@ -194,8 +194,13 @@ fn solver_note(s: &Summary) -> String {
     match s.variant.solver.as_deref() {
         None => String::new(),
         Some("cross-check") => format!(
-            "; QP solver cross-check (Clarabel's answers flown, exact solver alongside): {} QPs, largest disagreement {:.3e} of the box, {} path mismatches",
-            s.paths.cross_checked, s.paths.cross_max_disagreement, s.paths.cross_path_mismatches
+            "; QP solver cross-check (Clarabel's answers flown, exact solver alongside): {} QPs, largest disagreement {:.3e} of the box ({:.3e} on polished answers; {:.3e} on {} unpolished, Clarabel's error against the certified exact answer), {} path mismatches",
+            s.paths.cross_checked,
+            s.paths.cross_max_disagreement,
+            s.paths.cross_max_disagreement_polished,
+            s.paths.cross_max_disagreement_unpolished,
+            s.paths.cross_unpolished,
+            s.paths.cross_path_mismatches
         ),
         Some(name) => format!("; QP solver {name}"),
     }

@@ -145,15 +145,55 @@ pub struct QpStats {
 }
 
 /// What [`Solver::CrossCheck`] recorded so far.
+///
+/// The disagreement of one QP is `max_i |u_exact_i - u_clarabel_i| /
+/// (hi_i - lo_i)` (a NaN counts as infinite). It is split by where Clarabel's
+/// answer came from, because the two populations mean different things:
+/// - polished: Clarabel took the QP path and [`Polish::polish`] returned a
+///   point that passed its KKT test, so both answers claim to be the unique
+///   optimum of the same strictly convex QP; anything above rounding here is
+///   a bug in one of them.
+/// - unpolished: Clarabel took the QP path with its own interior-point
+///   answer (the polish certified nothing). That answer is only within
+///   [`IPM_TOL`] of the optimum in objective, which on near-LP instances is
+///   up to half the box along a flat edge. When the exact solver answered on
+///   the QP path its answer is KKT-certified ([`Filtered::certificate`]), so
+///   such a disagreement is Clarabel's error.
+///
+/// QPs where one solver fell back and the other did not are counted in
+/// `path_mismatches`; their disagreement enters only `max_disagreement`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CrossCheck {
     /// QPs solved by both solvers.
     pub qps: u64,
-    /// Largest `max_i |u_exact_i - u_clarabel_i| / (hi_i - lo_i)` over them
-    /// (0 when both took the QP path and agreed bit for bit).
+    /// Largest disagreement over all of them (0 when both agreed bit for
+    /// bit): the maximum of the two buckets below and of the path mismatches.
     pub max_disagreement: f64,
+    /// Largest disagreement where Clarabel's answer was polished.
+    pub max_disagreement_polished: f64,
+    /// QPs where Clarabel took the QP path unpolished.
+    pub unpolished: u64,
+    /// Largest disagreement over those.
+    pub max_disagreement_unpolished: f64,
     /// QPs where one solver answered and the other fell back.
     pub path_mismatches: u64,
+}
+
+/// `max_i |u_i - v_i| / (hi_i - lo_i)`, the cross-check's measure of one QP
+/// ([`CrossCheck`]); NaN-safe: a NaN difference is the largest disagreement
+/// there is (infinite).
+#[must_use]
+pub fn box_disagreement(data: &QpData, u: [f64; 3], v: [f64; 3]) -> f64 {
+    let mut d = 0.0f64;
+    for i in 0..3 {
+        let di = (u[i] - v[i]).abs() / (data.hi[i] - data.lo[i]);
+        // `f64::max` drops a NaN operand, so test each term.
+        if di.is_nan() {
+            return f64::INFINITY;
+        }
+        d = d.max(di);
+    }
+    d
 }
 
 const N_VAR: usize = 4;
@@ -425,22 +465,24 @@ impl SafetyFilter {
         }
     }
 
+    /// Record one cross-checked QP: `c` is Clarabel's answer (its polish
+    /// flag in `self.last`, set by this step's solve when `c` took the QP
+    /// path), `e` the exact solver's.
     fn record_cross(&mut self, data: &QpData, c: &Filtered, e: &Filtered) {
-        self.cross.qps += 1;
+        let d = box_disagreement(data, c.u, e.u);
+        let x = &mut self.cross;
+        x.qps += 1;
         let c_qp = matches!(c.path, FilterPath::Qp(_));
         let e_qp = matches!(e.path, FilterPath::Qp(_));
         if c_qp != e_qp {
-            self.cross.path_mismatches += 1;
+            x.path_mismatches += 1;
+        } else if c_qp && self.last.polished {
+            x.max_disagreement_polished = x.max_disagreement_polished.max(d);
+        } else if c_qp {
+            x.unpolished += 1;
+            x.max_disagreement_unpolished = x.max_disagreement_unpolished.max(d);
         }
-        let mut d = 0.0f64;
-        for i in 0..3 {
-            d = d.max((c.u[i] - e.u[i]).abs() / (data.hi[i] - data.lo[i]));
-        }
-        // NaN-safe: a NaN difference is the largest disagreement there is.
-        if d.is_nan() {
-            d = f64::INFINITY;
-        }
-        self.cross.max_disagreement = self.cross.max_disagreement.max(d);
+        x.max_disagreement = x.max_disagreement.max(d);
     }
 
     /// The exact filter at the sample instant (nh3d-onboard's own path).

@@ -11,7 +11,7 @@ mod polish;
 
 pub use config::{ConfigError, FilterConfig, Solver, UnknownSolver};
 pub use filter::{
-    CrossCheck, FallbackReason, FilterError, FilterPath, Filtered, QpAnswer, QpStats, SafetyFilter,
+    box_disagreement, CrossCheck, FallbackReason, FilterError, FilterPath, Filtered, QpAnswer, QpStats, SafetyFilter,
     IPM_TOL,
 };
 pub use nh3d_onboard::{
