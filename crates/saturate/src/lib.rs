@@ -11,8 +11,8 @@ mod polish;
 
 pub use config::{ConfigError, FilterConfig, Solver, UnknownSolver};
 pub use filter::{
-    box_disagreement, CrossCheck, FallbackReason, FilterError, FilterPath, Filtered, QpAnswer, QpStats, SafetyFilter,
-    IPM_TOL,
+    box_disagreement, CrossCheck, FallbackReason, FilterError, FilterPath, Filtered, QpAnswer,
+    QpStats, SafetyFilter, IPM_TOL,
 };
 pub use nh3d_onboard::{
     clipped, d_star, steepest_vertex, ActiveSet, Bounds, BoundsError, Certificate, HoldAction,

@@ -85,6 +85,18 @@ fn run(target: usize, seed: u64) -> (CrossCheck, Tally) {
             continue;
         };
         let e = fe.filter_nominal(&s, &gains, un).unwrap();
+        if matches!(c.path, FilterPath::Qp(_)) != matches!(e.path, FilterPath::Qp(_)) {
+            let data = fc.qp_data(&s, &gains, un).unwrap();
+            println!(
+                "path mismatch: disagreement {:.3e} of the box; clarabel {:?} {:?} exact {:?} \
+                 {:?} data {data:?}",
+                box_disagreement(&data, c.u, e.u),
+                c.path,
+                c.u,
+                e.path,
+                e.u
+            );
+        }
         if !matches!(c.path, FilterPath::Qp(QpAnswer::Clarabel(_)))
             || e.path != FilterPath::Qp(QpAnswer::Exact)
         {
@@ -113,9 +125,7 @@ fn run(target: usize, seed: u64) -> (CrossCheck, Tally) {
         CrossCheck {
             qps: a.qps + x.qps,
             max_disagreement: a.max_disagreement.max(x.max_disagreement),
-            max_disagreement_polished: a
-                .max_disagreement_polished
-                .max(x.max_disagreement_polished),
+            max_disagreement_polished: a.max_disagreement_polished.max(x.max_disagreement_polished),
             unpolished: a.unpolished + x.unpolished,
             max_disagreement_unpolished: a
                 .max_disagreement_unpolished
