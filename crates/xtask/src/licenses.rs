@@ -152,12 +152,13 @@ pub fn check_metadata(json: &str) -> Result<(usize, Vec<Offender>), Error> {
     Ok((packages.len(), offenders))
 }
 
-/// Runs `cargo metadata --format-version 1 --locked` in `root` and checks
-/// every package of the lock file.
+/// `cargo metadata --format-version 1 --locked` of the workspace at `root`
+/// (offline once the crates are fetched): the document both lock-file checks
+/// read, this one and [`crate::msrv`].
 ///
 /// # Errors
-/// When cargo fails or any package fails the check (listing them all).
-pub fn check(root: &Path) -> Result<(), Error> {
+/// When cargo cannot run or fails.
+pub fn locked_metadata(root: &Path) -> Result<String, Error> {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     eprintln!("$ cargo metadata --format-version 1 --locked");
     let out = Command::new(&cargo)
@@ -172,7 +173,15 @@ pub fn check(root: &Path) -> Result<(), Error> {
             String::from_utf8_lossy(&out.stderr).trim()
         )));
     }
-    let (n, offenders) = check_metadata(&String::from_utf8_lossy(&out.stdout))?;
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// Checks every package of the lock file ([`locked_metadata`]).
+///
+/// # Errors
+/// When cargo fails or any package fails the check (listing them all).
+pub fn check(root: &Path) -> Result<(), Error> {
+    let (n, offenders) = check_metadata(&locked_metadata(root)?)?;
     if offenders.is_empty() {
         eprintln!("licence check: {n} packages, all licences allowed");
         Ok(())

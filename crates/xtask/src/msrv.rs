@@ -12,7 +12,6 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::path::Path;
-use std::process::Command;
 
 use crate::Error;
 
@@ -173,27 +172,13 @@ pub fn check_metadata(json: &str) -> Result<(usize, Vec<Shortfall>), Error> {
     Ok((members.len(), shortfalls))
 }
 
-/// Runs `cargo metadata --format-version 1 --locked` in `root` and checks
-/// every member.
+/// Checks every member against the lock file
+/// ([`crate::licenses::locked_metadata`]).
 ///
 /// # Errors
 /// When cargo fails or any member's `rust-version` is missing or too low.
 pub fn check(root: &Path) -> Result<(), Error> {
-    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-    eprintln!("$ cargo metadata --format-version 1 --locked");
-    let out = Command::new(&cargo)
-        .args(["metadata", "--format-version", "1", "--locked"])
-        .current_dir(root)
-        .output()
-        .map_err(|e| Error::msg(format!("could not run cargo metadata: {e}")))?;
-    if !out.status.success() {
-        return Err(Error::msg(format!(
-            "`cargo metadata --locked` failed ({}): {}",
-            out.status,
-            String::from_utf8_lossy(&out.stderr).trim()
-        )));
-    }
-    let (n, shortfalls) = check_metadata(&String::from_utf8_lossy(&out.stdout))?;
+    let (n, shortfalls) = check_metadata(&crate::licenses::locked_metadata(root)?)?;
     if shortfalls.is_empty() {
         eprintln!(
             "rust-version check: {n} members, each at least what its locked dependencies need"
