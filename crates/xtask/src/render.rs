@@ -25,10 +25,12 @@ pub const IR_PATH: &str = "generated/ir.json";
 /// change the API, bump this.
 pub const GENERATED_VERSION: &str = "0.2.0";
 
-/// The `rust-version` of `nh3d-generated`: the lowest toolchain it needs,
-/// below the workspace's. `core::error::Error` (1.81) is the newest API it
-/// uses; clippy's `incompatible_msrv` lint (on under `-D warnings` in
-/// `cargo xtask test`) fails on anything newer, and `libm` needs 1.63.
+/// The `rust-version` of `nh3d-generated`, below the workspace's:
+/// `core::error::Error` (stable in 1.81) is the newest API it uses, found by
+/// reading the rendered code, and `libm` needs 1.63 (the msrv step checks
+/// that). Not checked by a build on 1.81: this project has one toolchain.
+/// clippy's `incompatible_msrv` lint does not flag that trait impl (declaring
+/// 1.75 passes it), so it is no proof either.
 pub const GENERATED_RUST_VERSION: &str = "1.81";
 
 /// Path of the public-API listing of the generated crate.
