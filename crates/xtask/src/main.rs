@@ -46,6 +46,10 @@ enum Cmd {
         /// Run the remaining steps after a failure.
         #[arg(long)]
         keep_going: bool,
+        /// Run only the steps whose name contains this text (repeatable),
+        /// e.g. `--step clippy --step fmt`.
+        #[arg(long, value_name = "TEXT")]
+        step: Vec<String>,
     },
 }
 
@@ -74,10 +78,12 @@ fn main() -> ExitCode {
         Cmd::Test {
             release,
             keep_going,
-        } => {
+            step,
+        } => (|| {
             let ctx = TestCtx { root, release };
-            test_cmd::run(&ctx, test_cmd::STEPS, keep_going).map(|()| 0)
-        }
+            let steps = test_cmd::select_steps(test_cmd::STEPS, &step)?;
+            test_cmd::run(&ctx, &steps, keep_going).map(|()| 0)
+        })(),
     };
     match result {
         Ok(code) => ExitCode::from(code),

@@ -194,6 +194,215 @@ pub fn check(root: &Path) -> Result<(), Error> {
     }
 }
 
+// ---------------------------------------------------------------------------
+// The generated crate built on the toolchain its `rust-version` names.
+//
+// Comparing `rust-version` fields (above) only shows that no dependency needs
+// more; it cannot show that the crate's own code compiles on the declared
+// release (neither does clippy's `incompatible_msrv`: it misses trait impls).
+// That takes a build with that release. rustup cannot fetch a second
+// toolchain here, but Debian ships one beside the rustup one: `rustc-web` /
+// `cargo-web` (`/usr/bin/rustc`, `/usr/bin/cargo`, Rust 1.85 in bookworm), so
+// the declared version is the one that toolchain can check.
+
+/// Where Debian's second toolchain installs its binaries.
+const DECLARED_TOOLCHAIN_DIR: &str = "/usr/bin";
+
+/// Debian packages that provide [`DECLARED_TOOLCHAIN_DIR`]'s cargo and rustc.
+const DECLARED_TOOLCHAIN_PACKAGES: &[&str] = &["cargo-web", "rustc-web"];
+
+/// A cargo/rustc pair of one release, not the rustup default.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Toolchain {
+    /// The `cargo` binary.
+    pub cargo: std::path::PathBuf,
+    /// The `rustc` binary that cargo is told to use (`RUSTC`).
+    pub rustc: std::path::PathBuf,
+    /// The `rustdoc` of the same release (`RUSTDOC`, for doc tests).
+    pub rustdoc: std::path::PathBuf,
+    /// Its release, from `rustc --version`.
+    pub version: RustVersion,
+}
+
+/// Reads the release out of `rustc --version` output
+/// (`rustc 1.85.0 (4d91de4e4 2025-02-17) (built from a source tarball)`).
+///
+/// # Errors
+/// A message quoting the text when it does not start with `rustc X.Y.Z`.
+pub fn parse_rustc_version(text: &str) -> Result<RustVersion, String> {
+    let mut words = text.split_whitespace();
+    match (words.next(), words.next()) {
+        (Some("rustc"), Some(v)) => {
+            // Pre-release suffixes (`1.86.0-nightly`) are not a release.
+            RustVersion::parse(v).map_err(|e| format!("`rustc --version` said `{text}`: {e}"))
+        }
+        _ => Err(format!(
+            "`rustc --version` said `{}`, not `rustc X.Y.Z ...`",
+            text.trim()
+        )),
+    }
+}
+
+/// The declared `rust-version` can be checked with this toolchain only if
+/// they are the same release (major and minor: patch releases do not change
+/// the language or `std`'s API). A newer toolchain proves nothing about the
+/// declared one; an older one cannot build a crate that asks for more.
+///
+/// # Errors
+/// A message naming both versions.
+pub fn toolchain_matches(declared: RustVersion, toolchain: RustVersion) -> Result<(), String> {
+    if (declared.0, declared.1) == (toolchain.0, toolchain.1) {
+        Ok(())
+    } else {
+        Err(format!(
+            "the generated crate declares rust-version {}.{}, but the toolchain that can check it \
+             is {}.{}: set GENERATED_RUST_VERSION (crates/xtask/src/render.rs) to the release \
+             that is built here, or provide that release (NH3D_DECLARED_TOOLCHAIN=<dir with cargo and rustc>)",
+            declared.0, declared.1, toolchain.0, toolchain.1
+        ))
+    }
+}
+
+fn rustc_version_of(rustc: &Path) -> Result<RustVersion, Error> {
+    let out = std::process::Command::new(rustc)
+        .arg("--version")
+        .output()
+        .map_err(|e| Error::msg(format!("could not run {}: {e}", rustc.display())))?;
+    if !out.status.success() {
+        return Err(Error::msg(format!(
+            "{} --version failed ({})",
+            rustc.display(),
+            out.status
+        )));
+    }
+    parse_rustc_version(&String::from_utf8_lossy(&out.stdout)).map_err(Error::msg)
+}
+
+/// Finds the second toolchain: `NH3D_DECLARED_TOOLCHAIN` (a directory with
+/// `cargo` and `rustc`) or Debian's [`DECLARED_TOOLCHAIN_DIR`]; when neither
+/// has it and apt-get can run as root, installs
+/// [`DECLARED_TOOLCHAIN_PACKAGES`] (README's test command does all set-up).
+///
+/// # Errors
+/// A message saying what is missing and how to provide it.
+pub fn find_declared_toolchain() -> Result<Toolchain, Error> {
+    let dir = std::env::var_os("NH3D_DECLARED_TOOLCHAIN").map_or_else(
+        || Path::new(DECLARED_TOOLCHAIN_DIR).to_path_buf(),
+        Into::into,
+    );
+    let cargo = dir.join("cargo");
+    let rustc = dir.join("rustc");
+    let rustdoc = dir.join("rustdoc");
+    if !(cargo.is_file() && rustc.is_file() && rustdoc.is_file()) {
+        if std::env::var_os("NH3D_DECLARED_TOOLCHAIN").is_some() {
+            return Err(Error::msg(format!(
+                "NH3D_DECLARED_TOOLCHAIN={} has no cargo, rustc and rustdoc",
+                dir.display()
+            )));
+        }
+        install_debian_toolchain()?;
+    }
+    let version = rustc_version_of(&rustc)?;
+    Ok(Toolchain {
+        cargo,
+        rustc,
+        rustdoc,
+        version,
+    })
+}
+
+fn install_debian_toolchain() -> Result<(), Error> {
+    let how = format!(
+        "install Debian's second Rust toolchain with `apt-get install {}` (as root), \
+         or point NH3D_DECLARED_TOOLCHAIN at a directory with the declared release's cargo and rustc",
+        DECLARED_TOOLCHAIN_PACKAGES.join(" ")
+    );
+    let is_root = std::process::Command::new("id")
+        .arg("-u")
+        .output()
+        .is_ok_and(|o| String::from_utf8_lossy(&o.stdout).trim() == "0");
+    if !is_root || !Path::new("/usr/bin/apt-get").is_file() {
+        return Err(Error::msg(format!(
+            "no toolchain for the generated crate's rust-version in {DECLARED_TOOLCHAIN_DIR}: {how}"
+        )));
+    }
+    eprintln!(
+        "installing {} (Debian) for the rust-version build check",
+        DECLARED_TOOLCHAIN_PACKAGES.join(" ")
+    );
+    let apt = |args: &[&str]| -> Result<(), Error> {
+        let status = std::process::Command::new("/usr/bin/apt-get")
+            .args(args)
+            .env("DEBIAN_FRONTEND", "noninteractive")
+            .stdout(std::process::Stdio::null())
+            .status()
+            .map_err(|e| Error::msg(format!("could not run apt-get: {e}")))?;
+        if status.success() {
+            Ok(())
+        } else {
+            Err(Error::msg(format!(
+                "`apt-get {}` failed ({status}): {how}",
+                args.join(" ")
+            )))
+        }
+    };
+    // A fresh machine may have no package lists yet.
+    if apt(&[
+        "install",
+        "-y",
+        "--no-install-recommends",
+        DECLARED_TOOLCHAIN_PACKAGES[0],
+        DECLARED_TOOLCHAIN_PACKAGES[1],
+    ])
+    .is_err()
+    {
+        apt(&["update"])?;
+        apt(&[
+            "install",
+            "-y",
+            "--no-install-recommends",
+            DECLARED_TOOLCHAIN_PACKAGES[0],
+            DECLARED_TOOLCHAIN_PACKAGES[1],
+        ])?;
+    }
+    Ok(())
+}
+
+/// Runs `cargo <args>` of `toolchain` in `dir`, with rustup's variables
+/// cleared so that nothing redirects it to the default toolchain.
+///
+/// # Errors
+/// The command's failure, with its stderr.
+pub fn cargo_on(toolchain: &Toolchain, dir: &Path, args: &[&str]) -> Result<(), Error> {
+    eprintln!(
+        "$ {} {} (rustc {})",
+        toolchain.cargo.display(),
+        args.join(" "),
+        toolchain.version
+    );
+    let out = std::process::Command::new(&toolchain.cargo)
+        .args(args)
+        .current_dir(dir)
+        .env("RUSTC", &toolchain.rustc)
+        .env_remove("RUSTUP_TOOLCHAIN")
+        .env("RUSTDOC", &toolchain.rustdoc)
+        .env_remove("RUSTC_WRAPPER")
+        .env_remove("CARGO")
+        .output()
+        .map_err(|e| Error::msg(format!("could not run {}: {e}", toolchain.cargo.display())))?;
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(Error::msg(format!(
+            "`cargo {}` on rustc {} failed ({}):\n{}",
+            args.join(" "),
+            toolchain.version,
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        )))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -253,5 +462,28 @@ mod tests {
         assert_eq!(short.len(), 1, "{short:?}");
         assert_eq!(short[0].member, "lib 0.1.0");
         assert!(short[0].to_string().contains("declares no rust-version"));
+    }
+
+    #[test]
+    fn rustc_version_text() {
+        assert_eq!(
+            parse_rustc_version(
+                "rustc 1.85.0 (4d91de4e4 2025-02-17) (built from a source tarball)\n"
+            ),
+            Ok(RustVersion(1, 85, 0))
+        );
+        assert!(parse_rustc_version("cargo 1.85.0").is_err());
+        assert!(parse_rustc_version("").is_err());
+    }
+
+    /// The companion of the declared-toolchain build: a toolchain of another
+    /// release (newer proves nothing, older cannot build) is refused.
+    #[test]
+    fn only_the_declared_release_checks_the_declaration() {
+        let declared = RustVersion(1, 85, 0);
+        assert!(toolchain_matches(declared, RustVersion(1, 85, 1)).is_ok());
+        let newer = toolchain_matches(declared, RustVersion(1, 95, 0)).unwrap_err();
+        assert!(newer.contains("1.85") && newer.contains("1.95"), "{newer}");
+        assert!(toolchain_matches(declared, RustVersion(1, 84, 0)).is_err());
     }
 }

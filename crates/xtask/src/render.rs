@@ -25,13 +25,14 @@ pub const IR_PATH: &str = "generated/ir.json";
 /// change the API, bump this.
 pub const GENERATED_VERSION: &str = "0.2.0";
 
-/// The `rust-version` of `nh3d-generated`, below the workspace's:
-/// `core::error::Error` (stable in 1.81) is the newest API it uses, found by
-/// reading the rendered code, and `libm` needs 1.63 (the msrv step checks
-/// that). Not checked by a build on 1.81: this project has one toolchain.
-/// clippy's `incompatible_msrv` lint does not flag that trait impl (declaring
-/// 1.75 passes it), so it is no proof either.
-pub const GENERATED_RUST_VERSION: &str = "1.81";
+/// The `rust-version` of `nh3d-generated`, below the workspace's, and checked
+/// by a build: `cargo xtask test` builds and tests a standalone copy with
+/// this very release (Debian's `cargo-web`/`rustc-web` 1.85, the only second
+/// toolchain this machine can install; step "generated crate on the
+/// toolchain of its declared rust-version"). Reading the code suggests 1.81
+/// would do (`core::error::Error` is the newest API it uses), but no 1.81
+/// toolchain is available to check that, so the promise is the checked one.
+pub const GENERATED_RUST_VERSION: &str = "1.85";
 
 /// Path of the public-API listing of the generated crate.
 pub const API_PATH: &str = "generated/public-api.txt";
@@ -56,6 +57,16 @@ const TEMPLATES: &[(&str, &str)] = &[
 /// The primitives' code, shared with [`crate::primitives`] (compiled into
 /// xtask for the interpreter and the accuracy tests).
 const PRIMITIVES_CORE: &str = include_str!("../templates/primitives_core.rs");
+
+/// The checked API (the crate root of `nh3d-generated`): plain Rust kept in a
+/// real `.rs` file so that rustfmt and editors work on it; `lib.rs.tera` only
+/// puts the provenance banner above it. It contains no formula of the law:
+/// every formula lives in `raw`, printed from the IR.
+const LIB_CORE: &str = include_str!("../templates/lib_core.rs");
+
+/// The plain-Rust files under `crates/xtask/templates/` (checked by the fmt
+/// step of `cargo xtask test`, since no crate root reaches them).
+pub const RUST_TEMPLATE_SOURCES: &[&str] = &["lib_core.rs", "primitives_core.rs"];
 
 /// One rendered file.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -439,6 +450,7 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
     ctx.insert("ir_sha256", &ir_sha);
     ctx.insert("sources_sha256", &ir.sources_sha256);
     ctx.insert("core", PRIMITIVES_CORE);
+    ctx.insert("lib_core", LIB_CORE);
     ctx.insert("crate_version", GENERATED_VERSION);
     ctx.insert("crate_rust_version", GENERATED_RUST_VERSION);
 

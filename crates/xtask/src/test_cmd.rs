@@ -47,6 +47,10 @@ pub const STEPS: &[Step] = &[
         run: step_standalone_generated,
     },
     Step {
+        name: "generated crate on the toolchain of its declared rust-version (Debian's cargo-web)",
+        run: step_generated_on_declared_toolchain,
+    },
+    Step {
         name: "cargo test --workspace",
         run: step_cargo_test,
     },
@@ -147,9 +151,34 @@ pub fn cargo_with_env(root: &Path, args: &[&str], env: &[(&str, &str)]) -> Resul
     }
 }
 
+/// The steps whose name contains one of `filters` (all of them when
+/// `filters` is empty), in table order.
+///
+/// # Errors
+/// A filter that matches no step, with the list of step names.
+pub fn select_steps<'a>(steps: &'a [Step], filters: &[String]) -> Result<Vec<&'a Step>, Error> {
+    if filters.is_empty() {
+        return Ok(steps.iter().collect());
+    }
+    if let Some(f) = filters
+        .iter()
+        .find(|f| !steps.iter().any(|s| s.name.contains(f.as_str())))
+    {
+        let names: Vec<&str> = steps.iter().map(|s| s.name).collect();
+        return Err(Error::msg(format!(
+            "--step `{f}` matches no step; the steps are:\n  {}",
+            names.join("\n  ")
+        )));
+    }
+    Ok(steps
+        .iter()
+        .filter(|s| filters.iter().any(|f| s.name.contains(f.as_str())))
+        .collect())
+}
+
 /// Run the steps; stop at the first failure unless `keep_going`. Prints a
 /// header per step and a final summary line; `Err` if any step failed.
-pub fn run(ctx: &TestCtx, steps: &[Step], keep_going: bool) -> Result<(), Error> {
+pub fn run(ctx: &TestCtx, steps: &[&Step], keep_going: bool) -> Result<(), Error> {
     let total = steps.len();
     let mut passed = Vec::new();
     let mut failed = Vec::new();
@@ -295,7 +324,20 @@ fn step_clippy(ctx: &TestCtx) -> Result<(), Error> {
 }
 
 fn step_fmt(ctx: &TestCtx) -> Result<(), Error> {
-    cargo(&ctx.root, &["fmt", "--all", "--check"])
+    cargo(&ctx.root, &["fmt", "--all", "--check"])?;
+    // The generated crate's hand-written Rust lives in `.rs` files under
+    // templates/ that no crate root reaches, so `cargo fmt` skips them.
+    for file in crate::render::RUST_TEMPLATE_SOURCES {
+        let path = ctx.root.join("crates/xtask/templates").join(file);
+        let text = std::fs::read_to_string(&path)?;
+        if crate::render::rustfmt(&text, &ctx.root, file)? != text {
+            return Err(Error::msg(format!(
+                "{} is not rustfmt-formatted: run `rustfmt --edition 2021 < {0}` and keep its output",
+                path.display()
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The API docs build without a warning (broken intra-doc links, bad code
@@ -342,6 +384,93 @@ fn step_standalone_generated(ctx: &TestCtx) -> Result<(), Error> {
             &target,
         ],
     )
+}
+
+/// An API one release newer than the generated crate's declared
+/// `rust-version` (`f64::next_up`, stable since 1.86): the canary crate that
+/// uses it must fail to build on the declared toolchain, or that toolchain
+/// checks nothing.
+const CANARY_API: (crate::msrv::RustVersion, &str) = (
+    crate::msrv::RustVersion(1, 86, 0),
+    "//! Canary of the rust-version build check.\n\
+     /// Uses an API stabilised after the declared release.\n\
+     pub fn next(x: f64) -> f64 {\n    x.next_up()\n}\n",
+);
+
+/// The generated crate declares `rust-version` =
+/// [`GENERATED_RUST_VERSION`](crate::render::GENERATED_RUST_VERSION); this
+/// builds and tests a standalone copy with exactly that release (Debian's
+/// second toolchain, [`crate::msrv::find_declared_toolchain`]), after a
+/// canary using [`CANARY_API`] has been refused by it.
+fn step_generated_on_declared_toolchain(ctx: &TestCtx) -> Result<(), Error> {
+    use crate::msrv::{self, RustVersion};
+    let declared = RustVersion::parse(crate::render::GENERATED_RUST_VERSION).map_err(Error::msg)?;
+    let toolchain = msrv::find_declared_toolchain()?;
+    msrv::toolchain_matches(declared, toolchain.version).map_err(Error::msg)?;
+    let (canary_since, canary_code) = CANARY_API;
+    if canary_since <= declared {
+        return Err(Error::msg(format!(
+            "the canary API (stable since {canary_since}) is not newer than the declared \
+             rust-version {declared}: pick one from the release after it (CANARY_API in crates/xtask/src/test_cmd.rs)"
+        )));
+    }
+    let tmp = crate::TempDir::new("nh3d-declared-toolchain")?;
+    let target = tmp.path().join("target");
+    let target = target.to_string_lossy().into_owned();
+
+    let canary = tmp.path().join("canary");
+    std::fs::create_dir_all(canary.join("src"))?;
+    std::fs::write(
+        canary.join("Cargo.toml"),
+        format!(
+            "[package]\nname = \"nh3d-rust-version-canary\"\nversion = \"0.0.0\"\n\
+             edition = \"2021\"\nrust-version = \"{}\"\n\n[workspace]\n",
+            crate::render::GENERATED_RUST_VERSION
+        ),
+    )?;
+    std::fs::write(canary.join("src/lib.rs"), canary_code)?;
+    match msrv::cargo_on(
+        &toolchain,
+        &canary,
+        &["build", "--offline", "--target-dir", &target],
+    ) {
+        Ok(()) => {
+            return Err(Error::msg(format!(
+                "the canary crate (an API stable since {canary_since}) built on rustc {}: \
+                 that toolchain does not check rust-version {declared}",
+                toolchain.version
+            )))
+        }
+        // E0658: use of an unstable (not yet stabilised) library feature.
+        Err(e) if e.to_string().contains("E0658") => {}
+        Err(e) => {
+            return Err(Error::msg(format!(
+                "the canary crate failed for another reason than the newer API, so the \
+                 toolchain's verdict on the generated crate would not mean much: {e}"
+            )))
+        }
+    }
+    eprintln!(
+        "canary refused by rustc {} (as it must be)",
+        toolchain.version
+    );
+
+    let dest = tmp.path().join("nh3d-generated");
+    copy_dir(&ctx.root.join("generated"), &dest)?;
+    for args in [
+        &["build", "--offline", "--target-dir", &target][..],
+        &[
+            "build",
+            "--offline",
+            "--no-default-features",
+            "--target-dir",
+            &target,
+        ],
+        &["test", "--offline", "--target-dir", &target],
+    ] {
+        msrv::cargo_on(&toolchain, &dest, args)?;
+    }
+    Ok(())
 }
 
 /// Recursive copy of a directory of plain files.
