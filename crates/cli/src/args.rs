@@ -45,7 +45,7 @@ pub fn parse_gains(text: &str) -> Result<Gains, String> {
             .find(|(_, v)| *v <= 0.0)
             .map(|(n, v)| format!("{n} = {v}"))
             .unwrap_or_default();
-        format!("--gains: every gain must be finite and > 0 ({name}; {e:?})")
+        format!("--gains: every gain must be finite and > 0 ({name}; {e})")
     })
 }
 
@@ -79,6 +79,11 @@ pub fn parse_bounds(text: &str) -> Result<nh3d_saturate::Bounds, String> {
     let d = Bounds::DEFAULT;
     let (mut v_min, mut v_max, mut q, mut r, mut rt) =
         (d.v_min(), d.v_max(), d.q_max(), d.r_max(), None);
+    if text.trim().is_empty() {
+        return Err(
+            "--bounds is empty: give KEY=VALUE pairs (keys v, q, r, rt; e.g. v=0:1,q=1,r=1)".into(),
+        );
+    }
     let mut seen: Vec<&str> = Vec::new();
     let num = |key: &str, s: &str| -> Result<f64, String> {
         let x: f64 = s
@@ -91,7 +96,12 @@ pub fn parse_bounds(text: &str) -> Result<nh3d_saturate::Bounds, String> {
             Err(format!("--bounds: key `{key}`: {x} is not finite"))
         }
     };
-    for item in text.split(',').filter(|s| !s.trim().is_empty()) {
+    for item in text.split(',') {
+        if item.trim().is_empty() {
+            return Err(format!(
+                "--bounds: empty item in {text:?} (two commas, or a trailing comma)"
+            ));
+        }
         let Some((key, val)) = item.split_once('=') else {
             return Err(format!(
                 "--bounds: {item:?} is not KEY=VALUE (keys v, q, r, rt; e.g. v=0:1,q=1,r=1)"
@@ -165,8 +175,18 @@ mod bounds_tests {
         assert!(parse_bounds("r=x").unwrap_err().contains("`r`"));
         assert!(parse_bounds("w=1").unwrap_err().contains("`w`"));
         assert!(parse_bounds("q=1,q=2").unwrap_err().contains("`q`"));
+        // Issue 15 item 9: an empty box text used to mean "the defaults".
+        assert!(parse_bounds("").unwrap_err().contains("empty"));
+        assert!(parse_bounds("  ").unwrap_err().contains("empty"));
+        assert!(parse_bounds("q=1,,r=1").unwrap_err().contains("empty item"));
+        // Tiny and huge values print in exponent form, not as 300 digits.
+        let e = parse_bounds("q=-1e-300").unwrap_err();
+        assert!(e.contains("-1e-300"), "{e}");
     }
 }
+
+/// The input box when `--bounds` is not given.
+pub const DEFAULT_BOUNDS: &str = "v=0:1,q=1,r=1";
 
 /// Controller variant selected on the command line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -187,9 +207,9 @@ pub struct VariantOpts {
     pub variant: VariantArg,
     /// Input box of the saturated and clipped variants:
     /// `v=VMIN:VMAX,q=QMAX,r=RMAX[,rt=RTILDEMAX]` (r is the physical yaw
-    /// rate `|r~ cos theta|`).
-    #[arg(long, default_value = "v=0:1,q=1,r=1", allow_hyphen_values = true)]
-    pub bounds: String,
+    /// rate `|r~ cos theta|`) [default: v=0:1,q=1,r=1].
+    #[arg(long, allow_hyphen_values = true)]
+    pub bounds: Option<String>,
     /// Soft decay rate alpha of the QP (saturated; default 0.1).
     #[arg(long, allow_hyphen_values = true)]
     pub alpha: Option<f64>,
@@ -206,8 +226,9 @@ pub struct VariantOpts {
     /// active-set solver, what the vehicle runs), `clarabel` (interior point
     /// plus polish, the solver of record) or `cross-check` (both on every QP,
     /// Clarabel's answer used, the largest disagreement reported).
-    #[arg(long, default_value = "exact")]
-    pub solver: nh3d_saturate::Solver,
+    /// [default: exact]
+    #[arg(long)]
+    pub solver: Option<nh3d_saturate::Solver>,
 }
 
 impl VariantOpts {
@@ -216,18 +237,59 @@ impl VariantOpts {
     pub fn nominal() -> Self {
         Self {
             variant: VariantArg::Nominal,
-            bounds: "v=0:1,q=1,r=1".to_owned(),
+            bounds: None,
             alpha: None,
             hard_beta: None,
             range_rate: None,
-            solver: nh3d_saturate::Solver::Exact,
+            solver: None,
         }
     }
 
+    /// The options given that `--variant` does not use: the nominal law has
+    /// no input box, and only the saturated variant solves a QP.
+    fn unused_options(&self) -> Vec<&'static str> {
+        let qp_options = [
+            ("--alpha", self.alpha.is_some()),
+            ("--hard-beta", self.hard_beta.is_some()),
+            ("--range-rate", self.range_rate.is_some()),
+            ("--solver", self.solver.is_some()),
+        ];
+        let mut unused = Vec::new();
+        if self.variant == VariantArg::Nominal && self.bounds.is_some() {
+            unused.push("--bounds");
+        }
+        if self.variant != VariantArg::Saturated {
+            unused.extend(
+                qp_options
+                    .iter()
+                    .filter(|(_, given)| *given)
+                    .map(|(f, _)| *f),
+            );
+        }
+        unused
+    }
+
     /// The variant these options select.
+    ///
+    /// # Errors
+    /// A message naming the bad option, or the options given that the
+    /// variant would silently ignore.
     pub fn build(&self) -> Result<nh3d_certify::Variant, String> {
         use nh3d_certify::Variant;
-        let bounds = parse_bounds(&self.bounds)?;
+        let unused = self.unused_options();
+        if !unused.is_empty() {
+            let variant = match self.variant {
+                VariantArg::Nominal => "nominal",
+                VariantArg::Saturated => "saturated",
+                VariantArg::Clipped => "clipped",
+            };
+            return Err(format!(
+                "{} not used by --variant {variant} (--bounds applies to saturated and clipped; \
+                 --alpha, --hard-beta, --range-rate and --solver to saturated)",
+                unused.join(", ")
+            ));
+        }
+        let bounds = parse_bounds(self.bounds.as_deref().unwrap_or(DEFAULT_BOUNDS))?;
         match self.variant {
             VariantArg::Nominal => Ok(Variant::Nominal),
             VariantArg::Clipped => Ok(Variant::Clipped { bounds }),
@@ -247,7 +309,7 @@ impl VariantOpts {
                             .map_err(|_| format!("{flag}: {t:?} is not a number or `none`")),
                     }
                 };
-                let mut config = config.with_solver(self.solver);
+                let mut config = config.with_solver(self.solver.unwrap_or_default());
                 if let Some(beta) = opt("--hard-beta", self.hard_beta.as_deref())? {
                     config = config
                         .with_hard_beta(beta)
@@ -261,5 +323,50 @@ impl VariantOpts {
                 Ok(Variant::Saturated { bounds, config })
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod variant_tests {
+    use super::{VariantArg, VariantOpts};
+
+    fn opts(variant: VariantArg) -> VariantOpts {
+        VariantOpts {
+            variant,
+            ..VariantOpts::nominal()
+        }
+    }
+
+    /// Issue 15 item 9: options the variant does not use were silently
+    /// ignored (`--variant nominal --bounds q=2 --alpha 3` ran the nominal law).
+    #[test]
+    fn options_the_variant_ignores_are_refused() {
+        let mut o = opts(VariantArg::Nominal);
+        o.bounds = Some("q=2".into());
+        o.alpha = Some(3.0);
+        let e = o.build().unwrap_err();
+        assert!(
+            e.contains("--bounds, --alpha not used by --variant nominal"),
+            "{e}"
+        );
+        let mut o = opts(VariantArg::Clipped);
+        o.bounds = Some("q=2".into());
+        assert!(o.build().is_ok(), "clipped uses --bounds");
+        o.solver = Some(nh3d_saturate::Solver::Clarabel);
+        let e = o.build().unwrap_err();
+        assert!(e.contains("--solver not used by --variant clipped"), "{e}");
+        let mut o = opts(VariantArg::Saturated);
+        o.bounds = Some("q=2".into());
+        o.alpha = Some(0.2);
+        o.solver = Some(nh3d_saturate::Solver::Clarabel);
+        assert!(o.build().is_ok());
+        assert!(opts(VariantArg::Nominal).build().is_ok());
+    }
+
+    #[test]
+    fn gain_errors_read_as_prose() {
+        let e = super::parse_gains("0,1,1,1,1").unwrap_err();
+        assert!(e.contains("k1 = 0"), "{e}");
+        assert!(!e.contains("InvalidGain {"), "a Rust debug dump: {e}");
     }
 }

@@ -1,6 +1,8 @@
 //! `nh3d eval`: the law on CSV rows, streamed from stdin to stdout.
 
 use std::io::{self, BufRead, BufWriter, Write};
+use std::os::fd::AsFd;
+use std::path::Path;
 use std::process::ExitCode;
 
 use clap::{Args, ValueEnum};
@@ -146,8 +148,60 @@ fn parse_row(line: &[u8], names: &[&str; 5]) -> Result<[f64; 5], (usize, String)
     Ok(out)
 }
 
+/// Why [`run_rows`] stopped early.
+enum Stop {
+    /// A usage or I/O error, reported as such.
+    Error(CliError),
+    /// The reader of standard output went away (`nh3d eval | head`): not an
+    /// error, the consumer chose to stop.
+    ReaderGone,
+}
+
+impl From<CliError> for Stop {
+    fn from(e: CliError) -> Stop {
+        Stop::Error(e)
+    }
+}
+
+/// A failed write to standard output.
+fn write_err(e: io::Error) -> Stop {
+    if e.kind() == io::ErrorKind::BrokenPipe {
+        Stop::ReaderGone
+    } else {
+        Stop::Error(CliError::Io(format!("writing standard output: {e}")))
+    }
+}
+
+/// A failed read of standard input.
+fn read_err(e: io::Error) -> CliError {
+    CliError::Io(format!("reading standard input: {e}"))
+}
+
+/// Whether descriptor 1 is the /dev/null that Rust's runtime put in place of
+/// a closed standard output: /dev/null opened read-write (Linux's
+/// `/proc/self/fdinfo`; elsewhere this reports `false`).
+fn stdout_was_closed() -> bool {
+    let is_null = std::fs::read_link("/proc/self/fd/1").is_ok_and(|p| p == Path::new("/dev/null"));
+    is_null
+        && std::fs::read_to_string("/proc/self/fdinfo/1").is_ok_and(|info| {
+            info.lines()
+                .find_map(|l| l.strip_prefix("flags:"))
+                .and_then(|f| u32::from_str_radix(f.trim(), 8).ok())
+                // O_ACCMODE = 3, O_RDWR = 2.
+                .is_some_and(|flags| flags & 3 == 2)
+        })
+}
+
 /// Runs `nh3d eval`.
 pub fn run(a: &EvalArgs) -> Result<ExitCode, CliError> {
+    match run_rows(a) {
+        Ok(code) => Ok(code),
+        Err(Stop::ReaderGone) => Ok(ExitCode::SUCCESS),
+        Err(Stop::Error(e)) => Err(e),
+    }
+}
+
+fn run_rows(a: &EvalArgs) -> Result<ExitCode, Stop> {
     let gains = parse_gains(&a.gains).map_err(CliError::Usage)?;
     let gains = [gains.k1, gains.k2, gains.k3, gains.k4, gains.k5];
     let target = match (&a.target, a.frame) {
@@ -158,14 +212,15 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, CliError> {
             // run up front rather than print a `pitched-target` status per row.
             if target[4] != 0.0 {
                 let e = nh3d_generated::LawError::PitchedTarget { theta: target[4] };
-                return Err(CliError::Usage(format!("--target {t}: {e}")));
+                return Err(CliError::Usage(format!("--target {t}: {e}")).into());
             }
             target
         }
         (Some(_), Frame::Spherical) => {
             return Err(CliError::Usage(
                 "--target is only meaningful with --frame cartesian".into(),
-            ))
+            )
+            .into())
         }
     };
     let names = match a.frame {
@@ -174,16 +229,31 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, CliError> {
     };
     let stdin = io::stdin();
     let mut input = stdin.lock();
-    let stdout = io::stdout();
-    let mut out = BufWriter::new(stdout.lock());
-    let io_err = |e: io::Error| CliError::Failure(format!("I/O error: {e}"));
+    // A closed standard output must be an error, not a silent success. Rust's
+    // runtime reopens a closed descriptor 0-2 as /dev/null (read-write) at
+    // start-up, so `nh3d eval >&-` would write every row into /dev/null and
+    // exit 0; a shell's `>/dev/null` opens it write-only, which is left alone.
+    if stdout_was_closed() {
+        return Err(CliError::Io(
+            "standard output is closed: nothing could be written (redirect it to a file or /dev/null)"
+                .into(),
+        )
+        .into());
+    }
+    // Write through a duplicate of descriptor 1, as a `File`, not through
+    // `io::stdout()`, which ignores EBADF.
+    let stdout = io::stdout()
+        .as_fd()
+        .try_clone_to_owned()
+        .map_err(|e| CliError::Io(format!("standard output is not open: {e}")))?;
+    let mut out = BufWriter::new(std::fs::File::from(stdout));
 
     let mut line = Vec::new();
-    if input.read_until(b'\n', &mut line).map_err(io_err)? == 0 {
-        return Err(CliError::Usage(format!(
+    if input.read_until(b'\n', &mut line).map_err(read_err)? == 0 {
+        return Err(Stop::Error(CliError::Usage(format!(
             "empty input: expected the header {}",
             names.join(",")
-        )));
+        ))));
     }
     chomp(&mut line);
     let header_ok = std::str::from_utf8(&line)
@@ -194,43 +264,44 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, CliError> {
         .unwrap_or(false);
     if !header_ok {
         let shown: String = String::from_utf8_lossy(&line).chars().take(80).collect();
-        return Err(CliError::Usage(format!(
+        return Err(Stop::Error(CliError::Usage(format!(
             "bad header {shown:?}: expected {} (for --frame {})",
             names.join(","),
             match a.frame {
                 Frame::Spherical => "spherical",
                 Frame::Cartesian => "cartesian",
             }
-        )));
+        ))));
     }
-    writeln!(out, "{},{OUT_COLUMNS}", names.join(",")).map_err(io_err)?;
+    writeln!(out, "{},{OUT_COLUMNS}", names.join(",")).map_err(write_err)?;
 
     let mut all_ok = true;
+    // Data rows (blank lines skipped) and physical lines (the header is line 1).
     let mut row_no = 0usize;
+    let mut line_no = 1usize;
     loop {
         line.clear();
-        if input.read_until(b'\n', &mut line).map_err(io_err)? == 0 {
+        if input.read_until(b'\n', &mut line).map_err(read_err)? == 0 {
             break;
         }
-        row_no += 1;
+        line_no += 1;
         chomp(&mut line);
         if line.iter().all(u8::is_ascii_whitespace) {
             continue;
         }
+        row_no += 1;
         let text = match parse_row(&line, &names) {
             Err((col, msg)) => {
                 all_ok = false;
                 if col == 0 {
                     let _ = writeln!(
                         io::stderr(),
-                        "nh3d eval: row {row_no} (line {}): parse error: {msg}",
-                        row_no + 1
+                        "nh3d eval: row {row_no} (line {line_no}): parse error: {msg}"
                     );
                 } else {
                     let _ = writeln!(
                         io::stderr(),
-                        "nh3d eval: row {row_no} (line {}), column {col}: parse error: {msg}",
-                        row_no + 1
+                        "nh3d eval: row {row_no} (line {line_no}), column {col}: parse error: {msg}"
                     );
                 }
                 ",,,,,,,,,,,,parse-error".to_string()
@@ -249,9 +320,9 @@ pub fn run(a: &EvalArgs) -> Result<ExitCode, CliError> {
                 }
             }
         };
-        writeln!(out, "{text}").map_err(io_err)?;
+        writeln!(out, "{text}").map_err(write_err)?;
     }
-    out.flush().map_err(io_err)?;
+    out.flush().map_err(write_err)?;
     Ok(if all_ok {
         ExitCode::SUCCESS
     } else {

@@ -13,8 +13,10 @@
 //! * `nh3d select --config FILE.toml` ranks the candidate variants under
 //!   given actuator limits and recommends one.
 //!
-//! Exit codes: 0 success, 1 a row or a trajectory failed (or an I/O error),
-//! 2 a usage error (bad option, bad header).
+//! Exit codes: 0 success, 1 a row or a trajectory failed, 2 a usage error
+//! (bad option, bad header), 3 an I/O error on standard input or output
+//! (`nh3d eval`: closed or failing stdout; a reader that stops early, as
+//! `| head` does, ends the run quietly with 0).
 
 mod args;
 mod bounded;
@@ -32,7 +34,14 @@ use clap::{Parser, Subcommand};
 
 /// Proved feedback law for a 3D nonholonomic vehicle: evaluation and simulation.
 #[derive(Parser, Debug)]
-#[command(name = "nh3d", version, about)]
+#[command(
+    name = "nh3d",
+    version,
+    about,
+    after_help = "Exit codes: 0 success; 1 a row, trajectory or check failed; \
+                  2 usage error (bad option, header or config); \
+                  3 I/O error on standard input or output."
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -67,6 +76,8 @@ pub enum CliError {
     Usage(String),
     /// Something failed while running: exit code 1.
     Failure(String),
+    /// Reading standard input or writing standard output failed: exit code 3.
+    Io(String),
 }
 
 fn main() -> ExitCode {
@@ -88,6 +99,10 @@ fn main() -> ExitCode {
         Err(CliError::Failure(msg)) => {
             let _ = writeln!(std::io::stderr(), "nh3d: error: {msg}");
             ExitCode::from(1)
+        }
+        Err(CliError::Io(msg)) => {
+            let _ = writeln!(std::io::stderr(), "nh3d: error: {msg}");
+            ExitCode::from(3)
         }
     }
 }

@@ -51,14 +51,14 @@ impl fmt::Display for BoundsError {
         match self {
             BoundsError::NonFinite { field } => write!(f, "bound `{field}` is not finite"),
             BoundsError::NonPositive { field, value } => {
-                write!(f, "bound `{field}` = {value} must be > 0")
+                write!(f, "bound `{field}` = {value:?} must be > 0")
             }
             BoundsError::Inverted { v_min, v_max } => {
-                write!(f, "v_min = {v_min} > v_max = {v_max}")
+                write!(f, "v_min = {v_min:?} > v_max = {v_max:?}")
             }
             BoundsError::PositiveMinSpeed { v_min } => write!(
                 f,
-                "v_min = {v_min} > 0: the hard decrease of V is not always feasible (need v_min <= 0)"
+                "v_min = {v_min:?} > 0: the hard decrease of V is not always feasible (need v_min <= 0)"
             ),
         }
     }

@@ -29,17 +29,17 @@ pub enum ConfigError {
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            ConfigError::Alpha(x) => write!(f, "alpha = {x} must be finite and >= 0"),
-            ConfigError::Kappa(x) => write!(f, "kappa = {x} must satisfy 0 < kappa < 1"),
+            ConfigError::Alpha(x) => write!(f, "alpha = {x:?} must be finite and >= 0"),
+            ConfigError::Kappa(x) => write!(f, "kappa = {x:?} must satisfy 0 < kappa < 1"),
             ConfigError::Weight { index, value } => {
-                write!(f, "weight h[{index}] = {value} must be finite and > 0")
+                write!(f, "weight h[{index}] = {value:?} must be finite and > 0")
             }
             ConfigError::SlackPenalty(x) => {
-                write!(f, "slack_penalty = {x} must be finite and > 0")
+                write!(f, "slack_penalty = {x:?} must be finite and > 0")
             }
-            ConfigError::HardBeta(x) => write!(f, "hard_beta = {x} must be finite and > 0"),
-            ConfigError::RangeRate(x) => write!(f, "range_rate = {x} must be finite and > 0"),
-            ConfigError::Hold(x) => write!(f, "hold = {x} s must be finite and > 0"),
+            ConfigError::HardBeta(x) => write!(f, "hard_beta = {x:?} must be finite and > 0"),
+            ConfigError::RangeRate(x) => write!(f, "range_rate = {x:?} must be finite and > 0"),
+            ConfigError::Hold(x) => write!(f, "hold = {x:?} s must be finite and > 0"),
         }
     }
 }
