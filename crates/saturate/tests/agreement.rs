@@ -8,9 +8,9 @@
 mod common;
 
 use common::*;
-use nh3d_generated::{Gains, Spherical};
-use nh3d_saturate::{Bounds, FilterConfig, FilterPath, QpAnswer, QpData, SafetyFilter, Solver};
-use rand::RngExt;
+use nh3d_saturate::{
+    box_disagreement, FilterConfig, FilterPath, QpAnswer, QpData, SafetyFilter, Solver,
+};
 use rayon::prelude::*;
 
 /// Agreement, as a fraction of the box width.
@@ -27,26 +27,9 @@ struct Case {
     tan_zeta: f64,
 }
 
-fn box_err(data: &QpData, u: [f64; 3], v: [f64; 3]) -> f64 {
-    (0..3)
-        .map(|i| (u[i] - v[i]).abs() / (data.hi[i] - data.lo[i]))
-        .fold(0.0, f64::max)
-}
-
 fn cases(target: usize, seed: u64) -> (Vec<Case>, usize) {
     let mut r = rng(seed);
-    let bounds_list = [
-        Bounds::DEFAULT,
-        Bounds::new(-0.5, 2.0, 0.3, 0.7, Some(2.0)).unwrap(),
-    ];
-    let cfgs = [
-        FilterConfig::DEFAULT,
-        FilterConfig::new(1.0, 0.2, [1.0, 4.0, 0.5], 10.0, 50).unwrap(),
-        FilterConfig::DEFAULT
-            .with_hard_beta(Some(0.5))
-            .and_then(|c| c.with_range_rate(Some(10.0)))
-            .unwrap(),
-    ];
+    let (bounds_list, cfgs) = (test_bounds(), test_configs());
     // Pairs of filters on the same problem: exact (warm-started from the
     // previous state's active set, as on board) and Clarabel.
     let mut pairs: Vec<(SafetyFilter, SafetyFilter)> = bounds_list
@@ -66,23 +49,8 @@ fn cases(target: usize, seed: u64) -> (Vec<Case>, usize) {
     while out.len() < target {
         tries += 1;
         assert!(tries < 20 * target, "too few QP-path states");
-        let s: Spherical = random_state(&mut r);
-        let gains = if r.random_range(0..2) == 0 {
-            Gains::PAPER
-        } else {
-            random_gains(&mut r)
-        };
-        let un = if r.random_range(0..2) == 0 {
-            match nh3d_generated::law(&s, &gains) {
-                Ok(n) => [n.v, n.q, n.r_tilde],
-                Err(_) => continue,
-            }
-        } else {
-            [
-                r.random_range(-3.0..=3.0),
-                r.random_range(-3.0..=3.0),
-                r.random_range(-3.0..=3.0),
-            ]
+        let Some((s, gains, un)) = random_filter_input(&mut r) else {
+            continue;
         };
         let (fe, fc) = &mut pairs[tries % n];
         let Ok(e) = fe.filter_nominal(&s, &gains, un) else {
@@ -121,8 +89,8 @@ fn exact_equals_oracle_and_clarabel_on_100k_states() {
         .par_iter()
         .map(|c| {
             let o = oracle_qp(&c.data, &c.cfg);
-            let e = box_err(&c.data, c.exact, [o[0], o[1], o[2]]);
-            (e, c.clarabel.map(|u| box_err(&c.data, c.exact, u)))
+            let e = box_disagreement(&c.data, c.exact, [o[0], o[1], o[2]]);
+            (e, c.clarabel.map(|u| box_disagreement(&c.data, c.exact, u)))
         })
         .collect();
     let worst_oracle = errs.iter().map(|e| e.0).fold(0.0, f64::max);
@@ -203,7 +171,7 @@ fn perturbed_answer_is_rejected() {
                 u[1] + w
             };
             let o = oracle_qp(&c.data, &c.cfg);
-            box_err(&c.data, u, [o[0], o[1], o[2]]) > AGREE_TOL
+            box_disagreement(&c.data, u, [o[0], o[1], o[2]]) > AGREE_TOL
         })
         .count();
     println!(

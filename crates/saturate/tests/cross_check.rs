@@ -8,7 +8,7 @@
 mod common;
 
 use common::*;
-use nh3d_generated::{Gains, Spherical};
+use nh3d_generated::Gains;
 use nh3d_saturate::{
     box_disagreement, Bounds, CrossCheck, FilterConfig, FilterPath, QpAnswer, SafetyFilter, Solver,
 };
@@ -33,18 +33,7 @@ struct Tally {
 /// the independent tally) on random states, as tests/agreement.rs draws them.
 fn run(target: usize, seed: u64) -> (CrossCheck, Tally) {
     let mut r = rng(seed);
-    let bounds_list = [
-        Bounds::DEFAULT,
-        Bounds::new(-0.5, 2.0, 0.3, 0.7, Some(2.0)).unwrap(),
-    ];
-    let cfgs = [
-        FilterConfig::DEFAULT,
-        FilterConfig::new(1.0, 0.2, [1.0, 4.0, 0.5], 10.0, 50).unwrap(),
-        FilterConfig::DEFAULT
-            .with_hard_beta(Some(0.5))
-            .and_then(|c| c.with_range_rate(Some(10.0)))
-            .unwrap(),
-    ];
+    let (bounds_list, cfgs) = (test_bounds(), test_configs());
     let mut filters: Vec<(SafetyFilter, SafetyFilter)> = bounds_list
         .iter()
         .flat_map(|b| {
@@ -62,23 +51,8 @@ fn run(target: usize, seed: u64) -> (CrossCheck, Tally) {
     while t.qp_states < target {
         tries += 1;
         assert!(tries < 20 * target, "too few QP-path states");
-        let s: Spherical = random_state(&mut r);
-        let gains = if r.random_range(0..2) == 0 {
-            Gains::PAPER
-        } else {
-            random_gains(&mut r)
-        };
-        let un = if r.random_range(0..2) == 0 {
-            match nh3d_generated::law(&s, &gains) {
-                Ok(n) => [n.v, n.q, n.r_tilde],
-                Err(_) => continue,
-            }
-        } else {
-            [
-                r.random_range(-3.0..=3.0),
-                r.random_range(-3.0..=3.0),
-                r.random_range(-3.0..=3.0),
-            ]
+        let Some((s, gains, un)) = random_filter_input(&mut r) else {
+            continue;
         };
         let (fc, fe) = &mut filters[tries % n];
         let Ok(c) = fc.filter_nominal(&s, &gains, un) else {

@@ -5,9 +5,7 @@
 mod common;
 
 use common::*;
-use nh3d_generated::{Gains, Spherical};
-use nh3d_saturate::{Bounds, FilterConfig, FilterPath, QpData, SafetyFilter, Solver};
-use rand::RngExt;
+use nh3d_saturate::{FilterConfig, FilterPath, QpData, SafetyFilter, Solver};
 
 /// Agreement with the oracle, as a fraction of the box width.
 const AGREE_TOL: f64 = 1e-8;
@@ -66,21 +64,7 @@ fn compare(data: &QpData, cfg: &FilterConfig, u: [f64; 3]) -> Metrics {
 /// paper-law and random nominal inputs; also returns the fallback count.
 fn qp_cases(target: usize) -> (Vec<Case>, usize, usize) {
     let mut r = rng(20_240_611);
-    let bounds_list = [
-        Bounds::DEFAULT,
-        Bounds::new(-0.5, 2.0, 0.3, 0.7, Some(2.0)).unwrap(),
-    ];
-    // The form, another weighting, and the configuration nh3d-certify
-    // certifies (hard level min(d*, 0.5 V), range-rate cap 10 1/s; its hold
-    // check only scales the answer afterwards and is off here).
-    let cfgs = [
-        FilterConfig::DEFAULT,
-        FilterConfig::new(1.0, 0.2, [1.0, 4.0, 0.5], 10.0, 50).unwrap(),
-        FilterConfig::DEFAULT
-            .with_hard_beta(Some(0.5))
-            .and_then(|c| c.with_range_rate(Some(10.0)))
-            .unwrap(),
-    ];
+    let (bounds_list, cfgs) = (test_bounds(), test_configs());
     let mut filters: Vec<SafetyFilter> = bounds_list
         .iter()
         .flat_map(|b| {
@@ -94,26 +78,10 @@ fn qp_cases(target: usize) -> (Vec<Case>, usize, usize) {
     while cases.len() < target {
         tries += 1;
         assert!(tries < 20 * target, "too few QP-path states");
-        let s: Spherical = random_state(&mut r);
-        let gains = if r.random_range(0..2) == 0 {
-            Gains::PAPER
-        } else {
-            random_gains(&mut r)
+        let Some((s, gains, un)) = random_filter_input(&mut r) else {
+            continue;
         };
         let f = &mut filters[tries % n_filters];
-        // Half the samples filter the paper's law, half a random nominal input.
-        let un = if r.random_range(0..2) == 0 {
-            match nh3d_generated::law(&s, &gains) {
-                Ok(n) => [n.v, n.q, n.r_tilde],
-                Err(_) => continue,
-            }
-        } else {
-            [
-                r.random_range(-3.0..=3.0),
-                r.random_range(-3.0..=3.0),
-                r.random_range(-3.0..=3.0),
-            ]
-        };
         let Ok(out) = f.filter_nominal(&s, &gains, un) else {
             continue;
         };

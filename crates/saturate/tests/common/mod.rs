@@ -4,7 +4,7 @@
 #![allow(dead_code, clippy::needless_range_loop)]
 
 use nh3d_generated::{Gains, Spherical};
-use nh3d_saturate::{FilterConfig, QpData};
+use nh3d_saturate::{Bounds, FilterConfig, QpData};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
@@ -40,6 +40,54 @@ pub fn random_state(r: &mut ChaCha8Rng) -> Spherical {
 pub fn random_gains(r: &mut ChaCha8Rng) -> Gains {
     let mut k = || 10f64.powf(r.random_range(-1.0..=1.0));
     Gains::new(k(), k(), k(), k(), k()).expect("positive gains")
+}
+
+/// The two boxes the QP-state tests draw from: the default and an
+/// asymmetric one with an `r~` limit.
+pub fn test_bounds() -> [Bounds; 2] {
+    [
+        Bounds::DEFAULT,
+        Bounds::new(-0.5, 2.0, 0.3, 0.7, Some(2.0)).unwrap(),
+    ]
+}
+
+/// The three filter configurations the QP-state tests draw from: the issue's
+/// form, another weighting, and the configuration nh3d-certify certifies
+/// (hard level min(d*, 0.5 V), range-rate cap 10 1/s; its hold check only
+/// scales the answer afterwards and is off here).
+pub fn test_configs() -> [FilterConfig; 3] {
+    [
+        FilterConfig::DEFAULT,
+        FilterConfig::new(1.0, 0.2, [1.0, 4.0, 0.5], 10.0, 50).unwrap(),
+        FilterConfig::DEFAULT
+            .with_hard_beta(Some(0.5))
+            .and_then(|c| c.with_range_rate(Some(10.0)))
+            .unwrap(),
+    ]
+}
+
+/// One filter input: a [`random_state`], the paper's or [`random_gains`]
+/// (half each), and a nominal input that is the paper's law (half the
+/// draws) or uniform in [-3, 3]^3. `None` when the law refuses the state
+/// (the caller draws again).
+pub fn random_filter_input(r: &mut ChaCha8Rng) -> Option<(Spherical, Gains, [f64; 3])> {
+    let s = random_state(r);
+    let gains = if r.random_range(0..2) == 0 {
+        Gains::PAPER
+    } else {
+        random_gains(r)
+    };
+    let nominal = if r.random_range(0..2) == 0 {
+        let n = nh3d_generated::law(&s, &gains).ok()?;
+        [n.v, n.q, n.r_tilde]
+    } else {
+        [
+            r.random_range(-3.0..=3.0),
+            r.random_range(-3.0..=3.0),
+            r.random_range(-3.0..=3.0),
+        ]
+    };
+    Some((s, gains, nominal))
 }
 
 /// The QP of the crate docs as dense `min 1/2 x'Px + q'x, G x <= h`,
