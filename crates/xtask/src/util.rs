@@ -1,8 +1,7 @@
-//! Error type and a self-deleting temporary directory (no extra dependencies).
+//! Error type and a self-deleting temporary directory.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 /// An xtask error: a message for the user (with its cause chain folded in).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -42,46 +41,28 @@ impl From<tera::Error> for Error {
     }
 }
 
-/// A fresh directory under the system temp dir, removed on drop unless kept.
+/// A fresh directory under the system temp dir (`tempfile`), removed on drop
+/// unless kept.
 #[derive(Debug)]
-pub struct TempDir {
-    path: PathBuf,
-    keep: bool,
-}
-
-static COUNTER: AtomicU64 = AtomicU64::new(0);
+pub struct TempDir(tempfile::TempDir);
 
 impl TempDir {
-    /// Create `<tmp>/<prefix>-<pid>-<nanos>-<n>`.
+    /// Create `<tmp>/<prefix>-<random>`.
     pub fn new(prefix: &str) -> Result<TempDir, Error> {
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos())
-            .unwrap_or(0);
-        let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let path =
-            std::env::temp_dir().join(format!("{prefix}-{}-{nanos}-{n}", std::process::id()));
-        std::fs::create_dir_all(&path)
-            .map_err(|e| Error::msg(format!("creating temp dir {}: {e}", path.display())))?;
-        Ok(TempDir { path, keep: false })
+        tempfile::Builder::new()
+            .prefix(&format!("{prefix}-"))
+            .tempdir()
+            .map(TempDir)
+            .map_err(|e| Error::msg(format!("creating a temp dir `{prefix}-*`: {e}")))
     }
 
     /// The directory.
     pub fn path(&self) -> &Path {
-        &self.path
+        self.0.path()
     }
 
     /// Do not delete the directory on drop; return its path.
-    pub fn keep(mut self) -> PathBuf {
-        self.keep = true;
-        self.path.clone()
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        if !self.keep {
-            let _ = std::fs::remove_dir_all(&self.path);
-        }
+    pub fn keep(self) -> PathBuf {
+        self.0.keep()
     }
 }
