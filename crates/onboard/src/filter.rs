@@ -36,13 +36,15 @@ pub enum FilterPath {
     Fallback(FallbackReason),
 }
 
-/// Result of one filter step.
+/// Result of one filter step. `P` is the path type: [`FilterPath`] here;
+/// nh3d-saturate, which also answers with Clarabel, uses its own path type
+/// and this same struct.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Filtered {
+pub struct Filtered<P = FilterPath> {
     /// The input `[v, q, r~]`.
     pub u: [f64; 3],
     /// Which path produced it.
-    pub path: FilterPath,
+    pub path: P,
     /// Violation of the soft decay in `dV/dt` units: `max(0, a.u + alpha V)`.
     pub slack: f64,
     /// `d*(Theta)`.
@@ -59,7 +61,7 @@ pub struct Filtered {
     pub hold_scale: f64,
     /// What the hold check did.
     pub hold: HoldAction,
-    /// The QP optimum's certificate (path [`FilterPath::Qp`] only).
+    /// The exact solver's KKT certificate, when it produced the answer.
     pub certificate: Option<Certificate>,
     /// Equality-constrained solves of the exact solver at this step.
     pub kkt_solves: u32,
@@ -233,7 +235,13 @@ impl ExactFilter {
     /// The hold check on a path's answer `out` (identity without a hold
     /// period); used by every solver.
     #[must_use]
-    pub fn held(&self, state: &Spherical, gains: &Gains, data: &QpData, out: Filtered) -> Filtered {
+    pub fn held<P>(
+        &self,
+        state: &Spherical,
+        gains: &Gains,
+        data: &QpData,
+        out: Filtered<P>,
+    ) -> Filtered<P> {
         let Some(h) = self.cfg.hold() else {
             return out;
         };
@@ -289,7 +297,7 @@ impl ExactFilter {
 
     /// The output record of input `u` on `path` (hold not applied).
     #[must_use]
-    pub fn finish(&self, data: &QpData, u: [f64; 3], path: FilterPath) -> Filtered {
+    pub fn finish<P>(&self, data: &QpData, u: [f64; 3], path: P) -> Filtered<P> {
         let au = dot(data.a, u);
         Filtered {
             u,
@@ -307,12 +315,30 @@ impl ExactFilter {
     }
 }
 
-impl Filtered {
-    fn with_qp(self, certificate: Option<Certificate>, kkt_solves: u32) -> Filtered {
+impl<P> Filtered<P> {
+    fn with_qp(self, certificate: Option<Certificate>, kkt_solves: u32) -> Filtered<P> {
         Filtered {
             certificate,
             kkt_solves,
             ..self
+        }
+    }
+
+    /// The same step with its path translated (nh3d-saturate's richer path).
+    #[must_use]
+    pub fn map_path<Q>(self, f: impl FnOnce(P) -> Q) -> Filtered<Q> {
+        Filtered {
+            u: self.u,
+            path: f(self.path),
+            slack: self.slack,
+            d_star: self.d_star,
+            a_dot_u: self.a_dot_u,
+            lyapunov: self.lyapunov,
+            a: self.a,
+            hold_scale: self.hold_scale,
+            hold: self.hold,
+            certificate: self.certificate,
+            kkt_solves: self.kkt_solves,
         }
     }
 }

@@ -8,12 +8,8 @@ use clarabel::solver::{
     SupportedConeT::NonnegativeConeT,
 };
 use nh3d_generated::{Gains, LawError, Spherical};
-use nh3d_onboard::hold::hold_check;
 use nh3d_onboard::qp::N_ROWS;
-use nh3d_onboard::{
-    box_steepest_vertex, clamp_to_box, ActiveSet, Bounds, Certificate, ExactFilter, HoldAction,
-    QpData, QpError,
-};
+use nh3d_onboard::{clamp_to_box, ActiveSet, Bounds, ExactFilter, QpData, QpError};
 
 use crate::config::{FilterConfig, Solver};
 use crate::polish::Polish;
@@ -59,39 +55,10 @@ pub enum FilterPath {
     Fallback(FallbackReason),
 }
 
-/// Result of one filter step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Filtered {
-    /// The input `[v, q, r~]`.
-    pub u: [f64; 3],
-    /// Which path produced it.
-    pub path: FilterPath,
-    /// Violation of the soft decay in `dV/dt` units:
-    /// `max(0, a.u + alpha V)`.
-    pub slack: f64,
-    /// `d*(Theta)`.
-    pub d_star: f64,
-    /// `a(Theta).u = dV/dt` under `u`.
-    pub a_dot_u: f64,
-    /// The barrier CLF value `V(Theta)` (eq. `V_def`).
-    pub lyapunov: f64,
-    /// The input row `a(Theta)`.
-    pub a: [f64; 3],
-    /// Factor the hold check ([`FilterConfig::with_hold`]) applied to the
-    /// path's answer: 1 when it passed as computed or without a hold check,
-    /// `2^-k` after `k` halvings, 0 when the vehicle is held still. Below 1
-    /// the hard row holds only scaled: `a.u <= -hold_scale kappa L` (and
-    /// `a.u = 0` at 0); what the check ensures instead is that `V` does not
-    /// rise over the predicted hold.
-    pub hold_scale: f64,
-    /// What the hold check did ([`HoldAction::Steepest`]: the stall repair).
-    pub hold: HoldAction,
-    /// The exact solver's KKT certificate, when it produced the answer.
-    pub certificate: Option<Certificate>,
-    /// Equality-constrained solves of the exact solver at this step (0 when
-    /// it did not run).
-    pub kkt_solves: u32,
-}
+/// Result of one filter step: nh3d-onboard's record with this crate's
+/// [`FilterPath`] (which also names Clarabel's answers). Its `hold_scale` is
+/// the factor of the hold check ([`FilterConfig::with_hold`]).
+pub type Filtered = nh3d_onboard::Filtered<FilterPath>;
 
 /// Why a filter step failed.
 #[derive(Clone, Debug, PartialEq)]
@@ -449,20 +416,7 @@ impl SafetyFilter {
                 c
             }
         };
-        match self.cfg.hold() {
-            Some(h) => {
-                let w = box_steepest_vertex(data.a, data.lo, data.hi);
-                let held = hold_check(state, gains, out.u, w, h);
-                Filtered {
-                    hold_scale: held.scale,
-                    hold: held.action,
-                    certificate: out.certificate,
-                    kkt_solves: out.kkt_solves,
-                    ..self.finish(data, held.u, out.path)
-                }
-            }
-            None => out,
-        }
+        self.exact.held(state, gains, data, out)
     }
 
     /// Record one cross-checked QP: `c` is Clarabel's answer (its polish
@@ -491,7 +445,7 @@ impl SafetyFilter {
         if o.kkt_solves > 0 {
             self.solves += 1;
         }
-        let path = match o.path {
+        o.map_path(|p| match p {
             nh3d_onboard::FilterPath::Passthrough => FilterPath::Passthrough,
             nh3d_onboard::FilterPath::Qp => FilterPath::Qp(QpAnswer::Exact),
             nh3d_onboard::FilterPath::Fallback(r) => FilterPath::Fallback(match r {
@@ -501,12 +455,7 @@ impl SafetyFilter {
                     FallbackReason::NoDecreaseAvailable
                 }
             }),
-        };
-        Filtered {
-            certificate: o.certificate,
-            kkt_solves: o.kkt_solves,
-            ..self.finish(data, o.u, path)
-        }
+        })
     }
 
     fn instant_clarabel(&mut self, data: &QpData) -> Filtered {
@@ -532,22 +481,7 @@ impl SafetyFilter {
     }
 
     fn finish(&self, data: &QpData, u: [f64; 3], path: FilterPath) -> Filtered {
-        let o = self
-            .exact
-            .finish(data, u, nh3d_onboard::FilterPath::Passthrough);
-        Filtered {
-            u,
-            path,
-            slack: o.slack,
-            d_star: o.d_star,
-            a_dot_u: o.a_dot_u,
-            lyapunov: o.lyapunov,
-            a: o.a,
-            hold_scale: 1.0,
-            hold: HoldAction::Kept,
-            certificate: None,
-            kkt_solves: 0,
-        }
+        self.exact.finish(data, u, path)
     }
 
     fn solve_clarabel(
