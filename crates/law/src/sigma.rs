@@ -94,7 +94,10 @@ mod tests {
         assert_eq!(sinc(f64::MIN_POSITIVE / 4.0), 1.0);
         for &x in &[1e-4_f64, 1.0001e-4, 9.999e-5, 0.5, 3.0, -20.0] {
             let exact = x.sin() / x;
-            assert!((sinc(x) - exact).abs() <= 2.0 * f64::EPSILON, "x = {x}");
+            assert!(
+                approx::abs_diff_eq!(sinc(x), exact, epsilon = 2.0 * f64::EPSILON),
+                "x = {x}"
+            );
         }
         // both branches agree at the switch point
         let x = 1e-4_f64;
@@ -154,7 +157,10 @@ mod tests {
         for &a in &[0.0, 1e-10, 0.7, -2.0] {
             for &b in &BS {
                 let fd = (sigma1(a, b + h) - sigma1(a, b - h)) / (2.0 * h);
-                assert!((fd - sigma2(a, b)).abs() < 1e-9, "a={a} b={b}");
+                assert!(
+                    approx::abs_diff_eq!(fd, sigma2(a, b), epsilon = 1e-9),
+                    "a={a} b={b}"
+                );
             }
         }
     }

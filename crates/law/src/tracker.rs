@@ -133,9 +133,13 @@ mod tests {
     #[test]
     fn wrap_and_unwrap() {
         assert_eq!(wrap(0.5), 0.5);
-        assert!((wrap(3.0 * PI + 0.25) - (-PI + 0.25)).abs() < 1e-12);
+        approx::assert_abs_diff_eq!(wrap(3.0 * PI + 0.25), -PI + 0.25, epsilon = 1e-12);
         assert!(wrap(PI).abs() <= PI);
         assert!((unwrap_near(-PI + 0.1, PI - 0.1) - (PI + 0.1)).abs() < 1e-12);
-        assert!((unwrap_near(0.2, 20.0 * PI) - (20.0 * PI + 0.2)).abs() < 1e-12);
+        approx::assert_abs_diff_eq!(
+            unwrap_near(0.2, 20.0 * PI),
+            20.0 * PI + 0.2,
+            epsilon = 1e-12
+        );
     }
 }

@@ -129,7 +129,10 @@ fn polish_finds_the_optimum_from_any_guess() {
     for guess in [[false; 8], wrong] {
         let x = qp.polish(&guess).expect("polish");
         for i in 0..4 {
-            assert!((x[i] - exact[i]).abs() <= 1e-15, "{x:?}");
+            assert!(
+                approx::abs_diff_eq!(x[i], exact[i], epsilon = 1e-15),
+                "{x:?}"
+            );
         }
     }
 }
@@ -144,7 +147,10 @@ fn polish_cuts_a_degenerate_guess_and_refuses_what_it_cannot_certify() {
         .expect("polish from a degenerate guess");
     let exact = [1.0, 0.0, 0.0, 0.0];
     for i in 0..4 {
-        assert!((x[i] - exact[i]).abs() <= 1e-15, "{x:?}");
+        assert!(
+            approx::abs_diff_eq!(x[i], exact[i], epsilon = 1e-15),
+            "{x:?}"
+        );
     }
     // Infeasible (0 <= -1): no point passes the KKT test, whatever the guess.
     assert_eq!(toy_qp(-1.0).polish(&[false; 8]), None);
@@ -199,7 +205,10 @@ fn polish_leaves_a_degenerate_vertex_instead_of_cycling() {
         let x = qp.polish(&guess).expect("polish at a degenerate vertex");
         let y = qp.polish(&[false; 8]).expect("polish from the empty guess");
         for i in 0..4 {
-            assert!((x[i] - y[i]).abs() <= 1e-12, "{x:?} vs {y:?}");
+            assert!(
+                approx::abs_diff_eq!(x[i], y[i], epsilon = 1e-12),
+                "{x:?} vs {y:?}"
+            );
         }
         for i in 0..8 {
             let r = qp.row(i);

@@ -28,11 +28,14 @@ fn each_face_is_measured() {
     ];
     for (u, theta, want) in cases {
         let e = b.excess(u, theta.cos());
-        assert!((e - want).abs() < 1e-12, "{u:?}: {e} != {want}");
+        assert!(
+            approx::abs_diff_eq!(e, want, epsilon = 1e-12),
+            "{u:?}: {e} != {want}"
+        );
     }
     // Relative: v = 1.25 over v_max by 0.25 of the span 2.
     let r = b.relative_excess([1.25, 0.0, 0.0], 1.0);
-    assert!((r - 0.125).abs() < 1e-12, "{r}");
+    assert!(approx::abs_diff_eq!(r, 0.125, epsilon = 1e-12), "{r}");
 }
 
 #[test]
