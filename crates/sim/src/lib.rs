@@ -12,7 +12,7 @@ mod options;
 mod rodas;
 mod solve;
 mod stats;
-mod tracker;
+mod event_tracker;
 mod zoh;
 
 pub use error::{InvalidInput, SimError};

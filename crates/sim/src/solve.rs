@@ -7,7 +7,7 @@ use crate::grid::Grid;
 use crate::integrator::Integrator;
 use crate::options::Options;
 use crate::stats::Stats;
-use crate::tracker::Tracker;
+use crate::event_tracker::EventTracker;
 
 /// Result of [`solve`].
 #[derive(Debug, Clone, PartialEq)]
@@ -163,7 +163,7 @@ fn run<const N: usize, F: VectorField<N>>(
 ) -> Result<(), SimError<F::Error>> {
     let (t0, t_end) = (grid.t0(), grid.t_end());
     integ.start(field, t_end)?;
-    let mut tracker = Tracker::new(events, t0, &y0, &mut out.stats);
+    let mut tracker = EventTracker::new(events, t0, &y0, &mut out.stats);
     out.samples.reserve(grid.len());
     out.samples.push((t0, y0));
     let mut next = 1usize;

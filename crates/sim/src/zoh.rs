@@ -8,7 +8,7 @@ use crate::integrator::Integrator;
 use crate::options::Options;
 use crate::solve::{with_integrator, Failed, Partial};
 use crate::stats::Stats;
-use crate::tracker::Tracker;
+use crate::event_tracker::EventTracker;
 
 /// One control instant of [`simulate_zoh`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -142,7 +142,7 @@ where
         }
     };
     let mut u = control(t0, &x0, &mut out.stats)?;
-    let mut tracker = Tracker::new(events, t0, &x0, &mut out.stats);
+    let mut tracker = EventTracker::new(events, t0, &x0, &mut out.stats);
     let keep = opts.zoh_keep_every.max(1);
     // Reserve for the kept instants, but not gigabytes up front: a run that a
     // terminal event stops early never needs them.

@@ -6,12 +6,13 @@ use crate::field::VectorField;
 use crate::integrator::Integrator;
 use crate::stats::Stats;
 
-/// Last values of every event function.
-pub(crate) struct Tracker {
+/// Last values of every event function (not `nh3d_law::Tracker`, which
+/// unwraps angles).
+pub(crate) struct EventTracker {
     g_old: Vec<f64>,
 }
 
-impl Tracker {
+impl EventTracker {
     pub(crate) fn new<const N: usize>(
         events: &mut [Event<'_, N>],
         t0: f64,
