@@ -38,7 +38,7 @@ __all__ = [
 ]
 
 
-def model() -> "_model.Printed":
+def model() -> _model.Printed:
     """The paper's definitions and law exactly as printed, symbolic in
     :data:`STATE` and :data:`GAINS`: ``N``, ``eta``, ``B``, ``Cc``, ``e1``, ``e2``,
     ``V`` (eq:V_def), ``W`` (minus the right-hand side of eq:Vdo), and the law
@@ -121,10 +121,8 @@ def casadi_summary() -> dict:
     import numpy as np
     import sympy as sp
 
-    from . import casadi_check
+    from . import casadi_check, fast_forms
     from . import model as m
-
-    from . import fast_forms
 
     # Compare CasADi's law with the form the shipped code evaluates (the printed
     # sigma is 0/0 at e = 0, which the sample includes).

@@ -26,7 +26,7 @@ caller evaluates the difference numerically to find one.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import sympy as sp
 
@@ -93,7 +93,7 @@ def atomize(expr: sp.Expr) -> sp.Expr:
     return _atomize(sp.sympify(expr))
 
 
-@lru_cache(maxsize=None)
+@cache
 def _atomize(e: sp.Expr) -> sp.Expr:
     if e.is_Number:
         return e

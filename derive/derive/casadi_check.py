@@ -87,8 +87,8 @@ transcriptions that keeps dV/dt = -W, which the residual cannot see).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from types import SimpleNamespace
-from typing import Callable, Mapping
 
 import casadi as ca
 import numpy as np

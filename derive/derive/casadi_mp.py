@@ -12,7 +12,7 @@ operation cannot be silently mis-evaluated).
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import casadi as ca
 import mpmath

@@ -59,7 +59,7 @@ def half_angle_blocks(angle, atan_arg, root, e):
 def fast_law(*, sinc_half: bool = True) -> FastLaw:
     """The trig-eliminated, stable law. `sinc_half=False` is a deliberately
     wrong rewrite (sinc(e) instead of sinc(e/2)) for the negative test of P6."""
-    k1, k2, k3 = m.k1, m.k2, m.k3
+    k2, k3 = m.k2, m.k3
     sz, cz = sp.sin(m.zeta), sp.cos(m.zeta)
     tz = sz / cz
     w = k2 * m.delta * cz

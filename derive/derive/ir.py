@@ -12,8 +12,7 @@ from dataclasses import dataclass
 import mpmath
 import sympy as sp
 
-from . import atoms
-from . import fast_forms
+from . import atoms, fast_forms
 from . import model as m
 from .obligations import Result
 
@@ -49,7 +48,7 @@ class FunctionSpec:
 
 
 def _state_inputs():
-    return list(zip(STATE_NAMES, m.STATE)) + list(zip(GAIN_NAMES, m.GAINS))
+    return list(zip(STATE_NAMES, m.STATE, strict=True)) + list(zip(GAIN_NAMES, m.GAINS, strict=True))
 
 
 def function_specs() -> list[FunctionSpec]:
@@ -59,12 +58,13 @@ def function_specs() -> list[FunctionSpec]:
     fld = m.spherical_field_printed()
     grad = [sp.diff(P.V, s) for s in m.STATE]
     # a(Theta): dV/dt = a . (v, q, r~) along eq:spheric_3d_sys (affine in the inputs, no drift).
-    a_v = sp.Add(*[g * f.subs({m.v: 1, m.q: 0, m.r_tilde: 0}) for g, f in zip(grad, fld)])
-    a_q = sp.Add(*[g * f.subs({m.v: 0, m.q: 1, m.r_tilde: 0}) for g, f in zip(grad, fld)])
-    a_r = sp.Add(*[g * f.subs({m.v: 0, m.q: 0, m.r_tilde: 1}) for g, f in zip(grad, fld)])
+    a_v = sp.Add(*[g * f.subs({m.v: 1, m.q: 0, m.r_tilde: 0}) for g, f in zip(grad, fld, strict=True)])
+    a_q = sp.Add(*[g * f.subs({m.v: 0, m.q: 1, m.r_tilde: 0}) for g, f in zip(grad, fld, strict=True)])
+    a_r = sp.Add(*[g * f.subs({m.v: 0, m.q: 0, m.r_tilde: 1}) for g, f in zip(grad, fld, strict=True)])
     closed = [f.subs({m.v: F.v, m.q: F.q, m.r_tilde: F.r_tilde}) for f in fld]
     dot_names = [f"{n}_dot" for n in STATE_NAMES]
-    cart_in = list(zip(["x", "y", "z", "psi", "theta"], m.CART)) + list(zip(TARGET_NAMES, m.TARGET))
+    cart_in = list(zip(["x", "y", "z", "psi", "theta"], m.CART, strict=True))
+    cart_in += list(zip(TARGET_NAMES, m.TARGET, strict=True))
     dx, dy, dz = m.x - m.xs, m.y - m.ys, m.z - m.zs
     h = sp.sqrt(dx**2 + dy**2)
     delta_c = sp.atan2(m.ys - m.y, m.xs - m.x) - m.psis
@@ -114,7 +114,7 @@ def function_specs() -> list[FunctionSpec]:
             [],
             ["eq:V_def"],
             _state_inputs(),
-            [(f"dV_d{n}", g) for n, g in zip(STATE_NAMES, grad)],
+            [(f"dV_d{n}", g) for n, g in zip(STATE_NAMES, grad, strict=True)],
         ),
         FunctionSpec(
             "input_row",
@@ -189,8 +189,8 @@ def function_specs() -> list[FunctionSpec]:
             "Spherical open-loop vector field f(Theta, u).",
             ["Contains 1/rho: defined for rho > 0 only."],
             ["eq:spheric_3d_sys"],
-            list(zip(STATE_NAMES, m.STATE)) + [("v", m.v), ("q", m.q), ("r_tilde", m.r_tilde)],
-            list(zip(dot_names, fld)),
+            list(zip(STATE_NAMES, m.STATE, strict=True)) + [("v", m.v), ("q", m.q), ("r_tilde", m.r_tilde)],
+            list(zip(dot_names, fld, strict=True)),
         ),
         FunctionSpec(
             "closed_loop_field",
@@ -198,7 +198,7 @@ def function_specs() -> list[FunctionSpec]:
             ["Proved free of 1/rho in P7."],
             ["eq:spheric_3d_sys", "eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl"],
             _state_inputs(),
-            list(zip(dot_names, closed)),
+            list(zip(dot_names, closed, strict=True)),
         ),
         FunctionSpec(
             "cartesian_to_spherical",
@@ -223,8 +223,8 @@ def function_specs() -> list[FunctionSpec]:
             "Spherical coordinates relative to a target back to the Cartesian state.",
             [],
             ["tab:spherical_coords"],
-            list(zip(STATE_NAMES, m.STATE)) + list(zip(TARGET_NAMES, m.TARGET)),
-            list(zip(["x", "y", "z", "psi", "theta_abs"], inv)),
+            list(zip(STATE_NAMES, m.STATE, strict=True)) + list(zip(TARGET_NAMES, m.TARGET, strict=True)),
+            list(zip(["x", "y", "z", "psi", "theta_abs"], inv, strict=True)),
         ),
     ]
 
@@ -373,7 +373,7 @@ def build_function(spec: FunctionSpec) -> dict:
     for sym, e in replacements:
         body.append([str(sym), to_ir(e, names)])
         names[sym] = str(sym)
-    results = [[n, to_ir(e, names)] for (n, _), e in zip(spec.outputs, reduced)]
+    results = [[n, to_ir(e, names)] for (n, _), e in zip(spec.outputs, reduced, strict=True)]
     body, results = _reuse_sines(body, results)
     return _meta(spec, body, results)
 
@@ -546,7 +546,7 @@ def fuse_functions(spec: FunctionSpec, parts: list[dict]) -> dict:
     for i in roots + outputs:
         if i in reachable:
             emit(i)
-    results = [[n, expr(o)] for n, o in zip(out_names, outputs)]
+    results = [[n, expr(o)] for n, o in zip(out_names, outputs, strict=True)]
     fn = _meta(spec, body, results)
     if spec.merge:
         # A call merge whose kept call ended up unused (its only uses were

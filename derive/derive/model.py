@@ -266,7 +266,7 @@ def sigma_expansions_printed(P: Printed, sigma1_fn=sigma1, sigma2_fn=sigma2):
     """eq:sin_gamma_exp .. eq:cos_psi_exp as (lhs, rhs) pairs (the sigma
     arguments exist for the negative tests)."""
     sigma1, sigma2 = sigma1_fn, sigma2_fn  # noqa: F811 - shadow on purpose
-    N, B, e1, e2, eta = P.N, P.B, P.e1, P.e2, P.eta
+    e1, e2, eta = P.e1, P.e2, P.eta
     den_n = sp.sqrt(1 + k2**2 * delta**2 * C(zeta) ** 2)
     den_b = sp.sqrt(1 + eta**2)
     return {
@@ -279,4 +279,4 @@ def sigma_expansions_printed(P: Printed, sigma1_fn=sigma1, sigma2_fn=sigma2):
 
 def time_derivative(expr: sp.Expr, field) -> sp.Expr:
     """d/dt expr(Theta) along a spherical vector field (chain rule)."""
-    return sp.Add(*[sp.diff(expr, s) * f for s, f in zip(STATE, field)])
+    return sp.Add(*[sp.diff(expr, s) * f for s, f in zip(STATE, field, strict=True)])

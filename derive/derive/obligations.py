@@ -15,8 +15,7 @@ from dataclasses import dataclass, field
 import mpmath
 import sympy as sp
 
-from . import atoms
-from . import fast_forms
+from . import atoms, fast_forms
 from . import model as m
 
 
@@ -118,7 +117,7 @@ def p1_dynamics(field_fn=m.spherical_field_printed) -> Result:
     cart_field = m.cartesian_field()
     smap = m.spherical_map()
     derived = [
-        sp.Add(*[sp.diff(comp, cv) * fv for cv, fv in zip(m.CART, cart_field)]) for comp in smap
+        sp.Add(*[sp.diff(comp, cv) * fv for cv, fv in zip(m.CART, cart_field, strict=True)]) for comp in smap
     ]
     R2, H2 = dx**2 + dy**2 + dz**2, dx**2 + dy**2
     trig = {
@@ -205,7 +204,7 @@ def p1_dynamics(field_fn=m.spherical_field_printed) -> Result:
     printed_fld = field_fn()
     origin = {m.xs: 0, m.ys: 0, m.zs: 0, m.psis: 0, s_ths: 0, c_ths: 1}
     for label, subs in (("target at the origin", origin), ("general target, theta* = 0", {s_ths: 0, c_ths: 1})):
-        for n, d, p in zip(names, derived_atoms, printed_fld):
+        for n, d, p in zip(names, derived_atoms, printed_fld, strict=True):
             ok = is_zero((d - printed_in_atoms(p, False)).subs(subs))
             res.checks.append({"what": f"{n}' ({label})", "status": "proved" if ok else "failed"})
     # General target with theta* != 0: the caption's theta - theta* does not
@@ -214,10 +213,10 @@ def p1_dynamics(field_fn=m.spherical_field_printed) -> Result:
     # the trigonometric terms) holds.
     printed_fails = []
     corrected_holds = []
-    for n, d, p in zip(names, derived_atoms, printed_fld):
+    for d, p in zip(derived_atoms, printed_fld, strict=True):
         printed_fails.append(not is_zero(d - printed_in_atoms(p, False)))
         corrected_holds.append(is_zero(d - printed_in_atoms(p, True)))
-    fails_at = [n for n, f in zip(names, printed_fails) if f]
+    fails_at = [n for n, f in zip(names, printed_fails, strict=True) if f]
     # Two rows, so that the certificate does not call a refuted statement proved.
     res.checks.append(
         {
@@ -384,7 +383,7 @@ C_CANDIDATES = (m.k1, m.k1 * m.k2, m.k1 * m.k3, m.k4, m.k5)
 def p5_bound(
     W: sp.Expr | None = None,
     V: sp.Expr | None = None,
-    lower: sp.Expr = sp.Integer(1),
+    lower: sp.Expr = sp.S.One,
     c_candidates=C_CANDIDATES,
 ) -> Result:
     """1/cos(zeta) + k3 sin^2(zeta) >= lower on |zeta| < pi/2 (lower = 1 in the
@@ -449,7 +448,7 @@ def p5_bound(
     if w_err or v_err:
         res.checks.append({"what": w_err or v_err, "status": "failed"})
         return _finish(res)
-    for name, wj, vj in zip(names, w_coef, v_coef):
+    for name, wj, vj in zip(names, w_coef, v_coef, strict=True):
         v_cert = nonnegative_certificate(vj) if vj != 0 else None
         cert, via = None, None
         for cand in c_candidates:
@@ -549,7 +548,7 @@ def p7_no_inverse_rho(field_exprs=None) -> Result:
     )
     P = m.printed()
     fld = field_exprs if field_exprs is not None else closed_loop_field(P)
-    for n, fi in zip(["rho", "delta", "gamma", "zeta", "theta"], fld):
+    for n, fi in zip(["rho", "delta", "gamma", "zeta", "theta"], fld, strict=True):
         den = sp.denom(sp.together(fi))
         ok = not den.has(m.rho)
         res.checks.append({"what": f"{n}' denominator free of rho", "status": "proved" if ok else "failed"})
@@ -572,7 +571,7 @@ def _order(x: float) -> float:
 def _fmt_point(point) -> str:
     from .casadi_check import GAIN_NAMES, STATE_NAMES
 
-    return "(" + ", ".join(f"{n}={v!r}" for n, v in zip(STATE_NAMES + GAIN_NAMES, point)) + ")"
+    return "(" + ", ".join(f"{n}={v!r}" for n, v in zip(STATE_NAMES + GAIN_NAMES, point, strict=True)) + ")"
 
 
 def cross_check_results(cas: dict) -> list[Result]:

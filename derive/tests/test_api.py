@@ -27,8 +27,8 @@ def test_law_is_the_printed_law_and_agrees_with_the_shipped_form():
     # At a generic point the printed law equals the trig-eliminated form the
     # generated code evaluates (P6 proves it; this checks the API hands out
     # the same expressions).
-    point = dict(zip(api.STATE, (1.3, 0.4, -0.7, 0.5, 0.2)))
-    point.update(zip(api.GAINS, (0.6, 0.5, 0.25, 1.0, 0.5)))
+    point = dict(zip(api.STATE, (1.3, 0.4, -0.7, 0.5, 0.2), strict=True))
+    point.update(zip(api.GAINS, (0.6, 0.5, 0.25, 1.0, 0.5), strict=True))
     F = fast_forms.fast_law()
 
     def plain(e):  # the fast form's sinc helper as sin(x)/x (x != 0 here)
@@ -43,7 +43,8 @@ def test_law_is_the_printed_law_and_agrees_with_the_shipped_form():
 def test_a_wrong_point_is_not_silently_accepted():
     # The companion: the comparison above distinguishes different inputs.
     v, _, _ = api.law()
-    p1 = dict(zip(api.STATE, (1.3, 0.4, -0.7, 0.5, 0.2))) | dict(zip(api.GAINS, (0.6, 0.5, 0.25, 1.0, 0.5)))
+    p1 = dict(zip(api.STATE, (1.3, 0.4, -0.7, 0.5, 0.2), strict=True))
+    p1 |= dict(zip(api.GAINS, (0.6, 0.5, 0.25, 1.0, 0.5), strict=True))
     p2 = dict(p1) | {api.STATE[0]: 1.4}
     assert not math.isclose(float(v.subs(p1)), float(v.subs(p2)), rel_tol=1e-12)
 

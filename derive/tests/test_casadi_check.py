@@ -194,7 +194,7 @@ def test_sinc_is_finite_and_accurate_across_the_branch_switch():
     import mpmath
 
     mpmath.mp.dps = 40
-    for xi, gi in zip(xs, got):
+    for xi, gi in zip(xs, got, strict=True):
         ref = float(mpmath.sinc(mpmath.mpf(xi)))
         assert abs(gi - ref) <= 2e-16 * abs(ref), (xi, gi, ref)
 
@@ -388,7 +388,7 @@ def test_mp_evaluation_reproduces_casadi_in_float64_precision():
     f = compile_mp(fns.decay_parts)
     states, gains, kind = sample_points(100)
     generic = kind == 0  # where float64 resolves dV/dt (not near the barrier)
-    for s, g in zip(states[generic], gains[generic]):
+    for s, g in zip(states[generic], gains[generic], strict=True):
         want = [float(o) for o in fns.decay_parts(s, g)]
         with mpmath.workdps(40):
             got = [float(o[0]) for o in f([mpmath.mpf(float(t)) for t in s],

@@ -86,7 +86,7 @@ def tree_signatures(fn: dict) -> list[str]:
 
 def eval_ir(fn: dict, args: list[float]) -> list[float]:
     """Python float evaluation with the Rust printer's order (left folds)."""
-    env = dict(zip(fn["inputs"], args))
+    env = dict(zip(fn["inputs"], args, strict=True))
 
     def ev(e):
         if isinstance(e, str):
@@ -187,7 +187,7 @@ def test_fused_outputs_are_the_parts_operation_trees(by_name, unmerged, name):
     # library call no merge touches (shared with input_row's).
     got = tree_signatures(by_name[name])
     assert got[:first] == want[:first]
-    assert all(g != w for g, w in zip(got[first:-1], want[first:-1]))
+    assert all(g != w for g, w in zip(got[first:-1], want[first:-1], strict=True))
     assert parts[-1] == "pitch_cosine" and got[-1] == want[-1]
 
 
@@ -200,7 +200,7 @@ def test_fused_outputs_evaluate_bit_identically_or_within_rounding(by_name, unme
         assert [x.hex() for x in eval_ir(unmerged[name], args)] == [x.hex() for x in want]
         got = eval_ir(by_name[name], args)
         assert [x.hex() for x in got[:first]] == [x.hex() for x in want[:first]]
-        for g, w in zip(got[first:], want[first:]):
+        for g, w in zip(got[first:], want[first:], strict=True):
             assert abs(g - w) <= 1e-13 * max(1.0, abs(w)), (name, state, g, w)
 
 

@@ -8,8 +8,9 @@ import json
 import pytest
 import sympy as sp
 
-from derive import atoms, fast_forms, ir, obligations as o
+from derive import atoms, fast_forms, ir
 from derive import model as m
+from derive import obligations as o
 
 
 def failed_checks(res):

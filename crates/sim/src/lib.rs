@@ -4,6 +4,7 @@ mod auto;
 mod dop853;
 mod dopri5;
 mod error;
+mod event_tracker;
 mod events;
 mod field;
 mod grid;
@@ -12,7 +13,6 @@ mod options;
 mod rodas;
 mod solve;
 mod stats;
-mod event_tracker;
 mod zoh;
 
 pub use error::{InvalidInput, SimError};

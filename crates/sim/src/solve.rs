@@ -1,13 +1,13 @@
 //! Continuous-time driver: adaptive integration sampled on a fixed grid.
 
 use crate::error::SimError;
+use crate::event_tracker::EventTracker;
 use crate::events::{Event, EventHit};
 use crate::field::VectorField;
 use crate::grid::Grid;
 use crate::integrator::Integrator;
 use crate::options::Options;
 use crate::stats::Stats;
-use crate::event_tracker::EventTracker;
 
 /// Result of [`solve`].
 #[derive(Debug, Clone, PartialEq)]

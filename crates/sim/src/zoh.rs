@@ -1,6 +1,7 @@
 //! Sampled-data (zero-order-hold) driver.
 
 use crate::error::SimError;
+use crate::event_tracker::EventTracker;
 use crate::events::{Event, EventHit};
 use crate::field::infallible;
 use crate::grid::Grid;
@@ -8,7 +9,6 @@ use crate::integrator::Integrator;
 use crate::options::Options;
 use crate::solve::{with_integrator, Failed, Partial};
 use crate::stats::Stats;
-use crate::event_tracker::EventTracker;
 
 /// One control instant of [`simulate_zoh`].
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -389,6 +389,50 @@ pub fn pytest(root: &Path) -> Result<(), Error> {
     }
 }
 
+/// `ruff check` of the Python code (derive/, with the rules of
+/// `[tool.ruff]` in derive/pyproject.toml), after a canary: a file with an
+/// unused import and a `zip` without `strict=` must be refused by the same
+/// ruff and rules, or the step checks nothing.
+///
+/// # Errors
+/// A finding, or a canary that passed.
+pub fn ruff(root: &Path) -> Result<(), Error> {
+    let ruff = root.join(VENV).join("bin").join("ruff");
+    let canary_dir = crate::TempDir::new("nh3d-ruff-canary")?;
+    let canary = canary_dir.path().join("canary.py");
+    std::fs::write(
+        &canary,
+        "import os\n\n\ndef pairs(a, b):\n    return list(zip(a, b))\n",
+    )?;
+    let config = root.join(PYPROJECT);
+    let status = run(
+        Command::new(&ruff)
+            .arg("check")
+            .arg("--config")
+            .arg(&config)
+            .arg("--quiet")
+            .arg(&canary),
+        "ruff (canary)",
+    )?;
+    match status.code() {
+        // 1: findings reported, as they must be.
+        Some(1) => {}
+        Some(0) => {
+            return Err(Error::msg(
+                "ruff passed a canary with an unused import and zip() without strict=: \
+                 the lint step would check nothing (see [tool.ruff] in derive/pyproject.toml)",
+            ))
+        }
+        _ => return Err(Error::msg(format!("ruff failed on its canary ({status})"))),
+    }
+    run_ok(
+        Command::new(&ruff)
+            .args(["check", "derive"])
+            .current_dir(root),
+        "ruff check derive",
+    )
+}
+
 /// `name==version` pins of a requirements file or of the hashed lock (names
 /// lower-cased; environment markers after `;`, line continuations and
 /// `--hash` lines ignored).

@@ -38,6 +38,10 @@ pub const STEPS: &[Step] = &[
         run: step_pytest,
     },
     Step {
+        name: "ruff check derive (lint rules in derive/pyproject.toml, with a canary)",
+        run: step_ruff,
+    },
+    Step {
         name: "cargo xtask codegen --check",
         run: step_codegen_check,
     },
@@ -91,6 +95,10 @@ fn step_setup(ctx: &TestCtx) -> Result<(), Error> {
 
 fn step_pytest(ctx: &TestCtx) -> Result<(), Error> {
     python::pytest(&ctx.root)
+}
+
+fn step_ruff(ctx: &TestCtx) -> Result<(), Error> {
+    python::ruff(&ctx.root)
 }
 
 fn step_codegen_check(ctx: &TestCtx) -> Result<(), Error> {
