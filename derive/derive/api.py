@@ -65,11 +65,11 @@ def prove(verbose: bool = False) -> list:
     """Discharge P1..P8 exactly (for symbolic positive gains) and return their
     results (``obligations.Result``: ``id``, ``ok``, ``status``, ``checks``,
     ``findings``). Prints the table when ``verbose``."""
-    from . import certificate, ir
+    from . import certificate, ir, ir_specs, obligations
 
     results = run_obligations(verbose)
-    specs = ir.function_specs()
-    p8 = ir.p8_ir_matches(
+    specs = ir_specs.function_specs()
+    p8 = obligations.p8_ir_matches(
         ir.dumps(ir.build_ir(certificate.sources_sha256(), specs, certificate.toolchain())), specs
     )
     results.append(p8)
@@ -151,16 +151,16 @@ def emit(out_dir: Path) -> int:
     ``certificate.md``, ``certificate.json`` and ``casadi/`` (the CasADi C of the
     benchmarks). Returns 0 if every obligation holds, else 1 (files are still
     written, for inspection)."""
-    from . import casadi_c, certificate, ir, obligations
+    from . import casadi_c, certificate, ir, ir_specs, obligations
 
     t_start = time.perf_counter()
     print("proof obligations:", flush=True)
     results = run_obligations()
     src = certificate.sources_sha256()
     tools = certificate.toolchain()
-    specs = ir.function_specs()
+    specs = ir_specs.function_specs()
     ir_text = ir.dumps(ir.build_ir(src, specs, tools))
-    p8 = ir.p8_ir_matches(ir_text, specs)
+    p8 = obligations.p8_ir_matches(ir_text, specs)
     results.append(p8)
     _print_result(p8, None)
     t0 = time.perf_counter()

@@ -1,4 +1,4 @@
-"""Proof obligations P1..P7 (P8 lives in `ir.py`, next to the IR it checks).
+"""Proof obligations P1..P8 (P8, at the end: the IR equals the expressions it was made from).
 
 Each obligation is discharged exactly, for symbolic positive gains: an
 identity is proved by `atoms.identity` (zero polynomial after reduction), an
@@ -9,6 +9,7 @@ for the report.
 
 from __future__ import annotations
 
+import json
 import random
 from dataclasses import dataclass, field
 
@@ -17,6 +18,9 @@ import sympy as sp
 
 from . import atoms, fast_forms
 from . import model as m
+from .ir_fuse import MERGE_CALLS, prove_merge
+from .ir_lower import IrError, from_ir
+from .ir_specs import FunctionSpec, function_specs
 
 
 @dataclass
@@ -681,3 +685,118 @@ def cross_check_results(cas: dict) -> list[Result]:
         )
     out.append(_finish(c3))
     return out
+
+
+# --- P8: the IR equals the expressions it was made from ----------------------
+
+
+def rebuild_env(fn: dict, inputs: dict) -> dict:
+    """Evaluate an IR function's bindings symbolically: name -> sympy expression."""
+    env = dict(inputs)
+    for name, e in fn["body"]:
+        if name in env:
+            raise IrError(f"{fn['name']}: name {name} bound twice")
+        env[name] = from_ir(e, env)
+    return env
+
+
+def rebuild(fn: dict, inputs: dict) -> dict:
+    """Evaluate an IR function symbolically: output name -> sympy expression."""
+    env = rebuild_env(fn, inputs)
+    return {name: from_ir(e, env) for name, e in fn["results"]}
+
+
+def infix(e) -> str:
+    """An IR expression as a one-line formula (for the certificate)."""
+    if isinstance(e, str):
+        return e
+    op, *a = e
+    if op == "num":
+        return a[0] if "/" not in a[0] and not a[0].startswith("-") else f"({a[0]})"
+    if op == "powi":
+        return f"{infix(a[0])}^{a[1]}"
+    if op in ("add", "mul"):
+        return "(" + (" + " if op == "add" else "*").join(infix(x) for x in a) + ")"
+    if op == "neg":
+        return f"-{infix(a[0])}"
+    if op == "div":
+        return f"({infix(a[0])}/{infix(a[1])})"
+    return f"{op}({', '.join(infix(x) for x in a)})"
+
+
+def check_merges(fn: dict, by_name: dict, inputs: dict) -> list[dict]:
+    """P8 detail of a fused function: re-prove each recorded merge from the IR
+    text (the replaced subexpression rebuilt in its part, the binding that
+    replaces it rebuilt in the fused function)."""
+    checks = []
+    try:
+        fused_env = rebuild_env(fn, inputs)
+    except (IrError, KeyError, TypeError, ValueError) as err:
+        return [{"what": f"{fn['name']}: merges: {err}", "status": "failed"}]
+    fused_body = dict(fn["body"])
+    for mg in fn.get("merges", []):
+        what = (
+            f"{fn['name']}: {mg['part']}'s {infix(mg['replaced'])}"
+            + (f" ({mg['binding']})" if mg.get("binding") else "")
+            + f" computed as {mg['by']} = {infix(fused_body.get(mg['by'], '?'))}"
+        )
+        try:
+            part_env = rebuild_env(by_name[mg["part"]], inputs)
+            kept_ir, replaced_ir = fused_body[mg["by"]], mg["replaced"]
+            if kept_ir[0] in MERGE_CALLS and replaced_ir[0] in MERGE_CALLS:
+                kept, replaced = from_ir(kept_ir[1], fused_env), from_ir(replaced_ir[1], part_env)
+            else:
+                kept, replaced = fused_env[mg["by"]], from_ir(replaced_ir, part_env)
+            ok, how = prove_merge(kept_ir[0], kept, replaced_ir[0], replaced)
+            ok = ok and how == mg["proof"]
+        except (IrError, KeyError, TypeError, ValueError) as err:
+            ok, how = False, str(err)
+        checks.append({"what": f"{what} ({how})", "status": "proved" if ok else "failed"})
+    return checks
+
+
+def p8_ir_matches(ir_text: str, specs: list[FunctionSpec] | None = None) -> Result:
+    specs = specs if specs is not None else function_specs()
+    res = Result(
+        "P8",
+        "The IR, parsed back from its JSON text, equals the proved expressions",
+        ["(all of the above)"],
+        "each IR function is parsed from the emitted JSON text and rebuilt by substituting its "
+        "bindings; the rebuilt outputs must equal the source expressions exactly (sympy structural "
+        "equality after canonicalisation, else the exact atom reduction); any difference fails. "
+        "In a fused function every recorded merge (a subexpression of a later part, rebuilt in "
+        "that part, computed instead by a binding of the fused function) is re-proved first: a "
+        "library call must be the same call of an argument proved equal, an algebraic "
+        "subexpression must have a value proved equal",
+        "failed",
+    )
+    ir = json.loads(ir_text)
+    by_name = {f["name"]: f for f in ir["functions"]}
+    for spec in specs:
+        fn = by_name.get(spec.name)
+        if fn is None:
+            res.checks.append({"what": f"{spec.name}: missing from the IR", "status": "failed"})
+            continue
+        inputs = {n: s for n, s in spec.inputs}
+        if spec.fuse:
+            res.checks += check_merges(fn, by_name, inputs)
+        try:
+            rebuilt = rebuild(fn, inputs)
+        except (IrError, KeyError, TypeError, ValueError) as err:
+            res.checks.append({"what": f"{spec.name}: {err}", "status": "failed"})
+            continue
+        for out_name, src in spec.outputs:
+            got = rebuilt.get(out_name)
+            ok = got is not None and (got == src or sp.expand(got - src) == 0)
+            how = "structural"
+            if not ok and got is not None:
+                try:
+                    ok = atoms.identity(got, src)[0]
+                    how = "atom reduction"
+                except atoms.AtomizeError:
+                    ok = False
+            res.checks.append(
+                {"what": f"{spec.name}.{out_name} ({how})", "status": "proved" if ok else "failed"}
+            )
+    res.status = "proved" if res.checks and all(c["status"] == "proved" for c in res.checks) else "failed"
+    return res

@@ -12,11 +12,12 @@ import dataclasses
 import hashlib
 import json
 import math
+from collections import Counter
 
 import pytest
 import sympy as sp
 
-from derive import ir
+from derive import ir, ir_fuse, ir_lower, ir_specs, obligations
 from derive import model as m
 
 # name -> (parts, outputs, number of outputs of the first part, which stay bit-identical)
@@ -56,7 +57,7 @@ def by_name(ir_text):
 @pytest.fixture(scope="module")
 def unmerged():
     """The fused functions with structural sharing only (no merges)."""
-    specs = [dataclasses.replace(s, merge=False) for s in ir.function_specs()]
+    specs = [dataclasses.replace(s, merge=False) for s in ir_specs.function_specs()]
     return {f["name"]: f for f in ir.build_ir("test", specs)["functions"]}
 
 
@@ -130,11 +131,11 @@ def eval_ir(fn: dict, args: list[float]) -> list[float]:
 
 
 def calls(fn: dict) -> dict:
-    return {op: n for op, n in fn["op_counts"].items() if op in ir.MERGE_CALLS}
+    return {op: n for op, n in fn["op_counts"].items() if op in ir_fuse.MERGE_CALLS}
 
 
 def test_the_fused_functions_are_in_the_ir_and_proved(ir_text, by_name):
-    res = ir.p8_ir_matches(ir_text)
+    res = obligations.p8_ir_matches(ir_text)
     assert res.ok
     for name, (_, outputs, _) in FUSED.items():
         assert by_name[name]["outputs"] == outputs
@@ -156,9 +157,9 @@ def test_the_op_counts_of_the_fused_functions(by_name, unmerged, name):
     total = lambda f: sum(f["op_counts"].values())  # noqa: E731
     assert (total(unmerged[name]), total(by_name[name])) == TOTALS[name]
     # The counts are the ones of the emitted body (count_ops).
-    counts = ir.Counter()
+    counts = Counter()
     for _, e in by_name[name]["body"] + by_name[name]["results"]:
-        ir.count_ops(e, counts)
+        ir_lower.count_ops(e, counts)
     assert dict(sorted(counts.items())) == by_name[name]["op_counts"]
 
 
@@ -224,7 +225,7 @@ def test_a_regrouped_fused_output_is_caught_by_the_tree_check_not_by_p8(ir_text)
     op, a, b, *rest = f["results"][i][1]
     assert op == "add" and rest
     f["results"][i][1] = ["add", ["add", a, b], *rest]
-    assert ir.p8_ir_matches(json.dumps(doc)).ok
+    assert obligations.p8_ir_matches(json.dumps(doc)).ok
     by = {g["name"]: g for g in doc["functions"]}
     got = tree_signatures(f)
     assert got[0] != tree_signatures(by["lyapunov"])[0] and got[1:] == before[1:]
@@ -235,7 +236,7 @@ def test_p8_fails_on_a_wrong_fused_output(ir_text):
     f = next(f for f in doc["functions"] if f["name"] == "law_and_filter_terms")
     i = f["outputs"].index("a_q")
     f["results"][i][1] = ["add", f["results"][i][1], ["num", "1/1000000"]]
-    res = ir.p8_ir_matches(json.dumps(doc))
+    res = obligations.p8_ir_matches(json.dumps(doc))
     assert not res.ok
     assert [c["what"] for c in res.checks if c["status"] != "proved"] == ["law_and_filter_terms.a_q (atom reduction)"]
 
@@ -247,8 +248,8 @@ def test_the_merge_check_refuses_unequal_arguments():
     N = sp.sqrt(1 + m.k2**2 * m.delta**2 * cz**2)
     eta = (m.k3 * sz + sz / cz) / N
     eta_row = (sp.tan(m.zeta) + m.k3 * sz) / N
-    assert ir.prove_merge("atan", eta, "atan", eta_row) == (True, "equal arguments")
-    assert ir.prove_merge("sqrt", 1 + m.k2**2 * m.delta**2 * cz**2, "sqrt", N**2) == (True, "equal arguments")
+    assert ir_fuse.prove_merge("atan", eta, "atan", eta_row) == (True, "equal arguments")
+    assert ir_fuse.prove_merge("sqrt", 1 + m.k2**2 * m.delta**2 * cz**2, "sqrt", N**2) == (True, "equal arguments")
     wrong = [
         ("atan", eta, "atan", (sp.tan(m.zeta) + m.k3 * cz) / N),  # cos for sin
         ("atan", eta, "atan", (sp.tan(m.zeta) - m.k3 * sz) / N),  # a sign
@@ -259,15 +260,15 @@ def test_the_merge_check_refuses_unequal_arguments():
         ("tan", m.zeta, "tan", m.zeta + sp.pi),  # equal values, but not an argument the checker knows
     ]
     for op_a, a, op_b, b in wrong:
-        ok, how = ir.prove_merge(op_a, a, op_b, b)
+        ok, how = ir_fuse.prove_merge(op_a, a, op_b, b)
         assert not ok and how == "equal arguments", (a, b)
     # Different calls are refused even with the same argument and value: sin(zeta) is
     # never replaced by the algebraic value of something else, nor cos by sin.
-    assert ir.prove_merge("sin", m.zeta, "cos", m.zeta)[0] is False
-    assert ir.prove_merge("mul", sp.tan(m.zeta), "tan", m.zeta)[0] is False
+    assert ir_fuse.prove_merge("sin", m.zeta, "cos", m.zeta)[0] is False
+    assert ir_fuse.prove_merge("mul", sp.tan(m.zeta), "tan", m.zeta)[0] is False
     # Algebraic values: proved or refused the same way.
-    assert ir.prove_merge("div", 1 / N**2, "div", 1 / (1 + m.k2**2 * m.delta**2 * cz**2)) == (True, "equal values")
-    assert ir.prove_merge("div", 1 / N**2, "div", 1 / (1 + m.k2**2 * m.delta * cz**2))[0] is False
+    assert ir_fuse.prove_merge("div", 1 / N**2, "div", 1 / (1 + m.k2**2 * m.delta**2 * cz**2)) == (True, "equal values")
+    assert ir_fuse.prove_merge("div", 1 / N**2, "div", 1 / (1 + m.k2**2 * m.delta * cz**2))[0] is False
 
 
 def test_the_proof_not_the_numeric_screen_decides_a_merge():
@@ -275,19 +276,21 @@ def test_the_proof_not_the_numeric_screen_decides_a_merge():
     # numeric screen (they differ by a polynomial in rho vanishing there) are
     # candidates, and the exact check must refuse them; the same arctangent in
     # another form is merged.
-    rhos = [sp.Rational(float(p["rho"])) for p in ir._fingerprint_points(dict(ir._state_inputs()))]
+    rhos = [sp.Rational(float(p["rho"])) for p in ir_fuse._fingerprint_points(dict(ir_specs._state_inputs()))]
     bump = sp.Mul(*[m.rho - r for r in rhos])
     w = m.k2 * m.delta * sp.cos(m.zeta)
 
     def fused(other):
         specs = [
-            ir.FunctionSpec("a", "", [], [], ir._state_inputs(), [("x", sp.atan(w))]),
-            ir.FunctionSpec("b", "", [], [], ir._state_inputs(), [("y", sp.atan(other))]),
+            ir_specs.FunctionSpec("a", "", [], [], ir_specs._state_inputs(), [("x", sp.atan(w))]),
+            ir_specs.FunctionSpec("b", "", [], [], ir_specs._state_inputs(), [("y", sp.atan(other))]),
         ]
-        fuse = ir.FunctionSpec("ab", "", [], [], ir._state_inputs(), [("x", sp.atan(w)), ("y", sp.atan(other))],
-                               fuse=("a", "b"), merge=True)
-        parts = [ir.build_function(s) for s in specs]
-        return ir.fuse_functions(fuse, parts)
+        fuse = ir_specs.FunctionSpec(
+            "ab", "", [], [], ir_specs._state_inputs(), [("x", sp.atan(w)), ("y", sp.atan(other))],
+            fuse=("a", "b"), merge=True,
+        )
+        parts = [ir_lower.build_function(s) for s in specs]
+        return ir_fuse.fuse_functions(fuse, parts)
 
     same = fused(w * (sp.sin(m.zeta) ** 2 + sp.cos(m.zeta) ** 2))
     assert same["op_counts"]["atan"] == 1 and [mg["proof"] for mg in same["merges"]] == ["equal arguments"]
@@ -307,22 +310,22 @@ def test_p8_fails_on_a_tampered_merge(ir_text):
     k = next(i for i, mg in enumerate(f["merges"]) if mg["replaced"][0] == "atan" and mg["by"] == atans[1])
     f["merges"][k]["by"] = atans[0]
     assert body[atans[0]][0] == "atan"
-    res = ir.p8_ir_matches(json.dumps(doc))
+    res = obligations.p8_ir_matches(json.dumps(doc))
     failed = [c["what"] for c in res.checks if c["status"] != "proved"]
     assert not res.ok and len(failed) == 1 and failed[0].startswith("law_and_filter_terms: ")
     doc = json.loads(ir_text)
     f = next(f for f in doc["functions"] if f["name"] == "filter_terms")
     k = next(i for i, mg in enumerate(f["merges"]) if mg["replaced"][0] == "sqrt")
     f["merges"][k]["replaced"] = ["sqrt", ["add", f["merges"][k]["replaced"][1], ["num", "1"]]]
-    res = ir.p8_ir_matches(json.dumps(doc))
+    res = obligations.p8_ir_matches(json.dumps(doc))
     assert not res.ok and len([c for c in res.checks if c["status"] != "proved"]) == 1
 
 
 def test_fusion_rejects_parts_with_other_inputs():
-    specs = {s.name: s for s in ir.function_specs()}
-    parts = [ir.build_function(specs["lyapunov"]), ir.build_function(specs["open_loop_field"])]
-    with pytest.raises(ir.IrError):
-        ir.fuse_functions(specs["filter_terms"], parts)
+    specs = {s.name: s for s in ir_specs.function_specs()}
+    parts = [ir_lower.build_function(specs["lyapunov"]), ir_lower.build_function(specs["open_loop_field"])]
+    with pytest.raises(ir_lower.IrError):
+        ir_fuse.fuse_functions(specs["filter_terms"], parts)
 
 
 def test_a_constant_residual_is_a_failed_identity_not_a_crash():

@@ -8,7 +8,7 @@ import json
 import pytest
 import sympy as sp
 
-from derive import atoms, fast_forms, ir
+from derive import atoms, fast_forms, ir, ir_lower
 from derive import model as m
 from derive import obligations as o
 
@@ -102,7 +102,7 @@ def ir_text():
 
 
 def test_p8_passes_on_the_emitted_ir(ir_text):
-    assert ir.p8_ir_matches(ir_text).ok
+    assert o.p8_ir_matches(ir_text).ok
 
 
 def test_p8_fails_when_a_constant_in_the_ir_is_changed(ir_text):
@@ -113,7 +113,7 @@ def test_p8_fails_when_a_constant_in_the_ir_is_changed(ir_text):
     name, expr = law["body"][0]
     law["body"][0] = [name, ["add", expr, ["num", "1/1000000"]]]
     assert json.dumps(law["results"]) == text
-    res = ir.p8_ir_matches(json.dumps(doc))
+    res = o.p8_ir_matches(json.dumps(doc))
     assert not res.ok
     assert any(w.startswith("law.") for w in failed_checks(res))
 
@@ -121,7 +121,7 @@ def test_p8_fails_when_a_constant_in_the_ir_is_changed(ir_text):
 def test_p8_fails_when_a_function_is_missing(ir_text):
     doc = json.loads(ir_text)
     doc["functions"] = [f for f in doc["functions"] if f["name"] != "decay"]
-    res = ir.p8_ir_matches(json.dumps(doc))
+    res = o.p8_ir_matches(json.dumps(doc))
     assert "decay: missing from the IR" in failed_checks(res)
 
 
@@ -144,8 +144,8 @@ def test_ir_is_deterministic_and_uses_only_primitive_ops(ir_text):
 
 
 def test_ir_rejects_an_operation_outside_the_primitive_set():
-    with pytest.raises(ir.IrError):
-        ir.to_ir(sp.asin(m.zeta), {m.zeta: "zeta"})
+    with pytest.raises(ir_lower.IrError):
+        ir_lower.to_ir(sp.asin(m.zeta), {m.zeta: "zeta"})
 
 
 def test_p8_fails_when_sinc_of_is_given_the_wrong_sine(ir_text):
@@ -165,7 +165,7 @@ def test_p8_fails_when_sinc_of_is_given_the_wrong_sine(ir_text):
 
     law["body"] = [[n, swap(e)] for n, e in law["body"]]
     law["results"] = [[n, swap(e)] for n, e in law["results"]]
-    res = ir.p8_ir_matches(json.dumps(doc))
+    res = o.p8_ir_matches(json.dumps(doc))
     assert not res.ok
 
 

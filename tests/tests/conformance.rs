@@ -288,7 +288,7 @@ fn error_kinds_suite<I: LawImpl>() {
     );
     assert_eq!(
         I::law([1e200, 1e200, 0.2, 0.3, 0.1], g).unwrap_err(),
-        "non-finite-output"
+        "out-of-range"
     );
     // At the target the law is continuous: zero surge, finite q and r~.
     let u = I::law([0.0, 0.5, 0.2, 0.3, 0.1], g).unwrap();

@@ -35,6 +35,10 @@ pub const NH3D_NULL_POINTER: Nh3dStatus = 7;
 /// the spherical dynamics (finding F1 of docs/certificate.md), so the
 /// coordinate maps refuse it.
 pub const NH3D_PITCHED_TARGET: Nh3dStatus = 8;
+/// `|rho|`, `|delta|`, `|gamma|` or `|theta|` exceeds `STATE_MAX` (1e50),
+/// beyond which outputs could overflow (gains outside [1e-50, 1e50] are
+/// `NH3D_INVALID_GAIN`).
+pub const NH3D_OUT_OF_RANGE: Nh3dStatus = 10;
 
 /// The five gains `k1 .. k5` of Theorem 1; each must be finite and `> 0`.
 #[repr(C)]
@@ -248,6 +252,7 @@ pub fn status_of(e: &LawError) -> Nh3dStatus {
         LawError::OutsideDomain { .. } => NH3D_OUTSIDE_DOMAIN,
         LawError::OnSingularAxis { .. } => NH3D_SINGULAR_AXIS,
         LawError::PitchedTarget { .. } => NH3D_PITCHED_TARGET,
+        LawError::OutOfRange { .. } => NH3D_OUT_OF_RANGE,
         LawError::NonFiniteOutput { .. } => NH3D_NON_FINITE_OUTPUT,
     }
 }
@@ -539,6 +544,7 @@ pub extern "C" fn nh3d_status_name(status: Nh3dStatus) -> *const c_char {
         NH3D_NON_FINITE_OUTPUT => c"non-finite-output",
         NH3D_NULL_POINTER => c"null-pointer",
         NH3D_PITCHED_TARGET => c"pitched-target",
+        NH3D_OUT_OF_RANGE => c"out-of-range",
         other => bounded_status_name(other).unwrap_or(c"unknown"),
     };
     name.as_ptr()

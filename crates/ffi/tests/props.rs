@@ -97,7 +97,10 @@ fn check<const N: usize>(
     out: [f64; N],
     want: Result<[f64; N], law::LawError>,
 ) -> Result<(), TestCaseError> {
-    prop_assert!((0..=8).contains(&status), "{what}: status {status}");
+    prop_assert!(
+        (0..=8).contains(&status) || status == NH3D_OUT_OF_RANGE,
+        "{what}: status {status}"
+    );
     if nulls.iter().any(|&n| n) {
         prop_assert_eq!(status, NH3D_NULL_POINTER, "{}", what);
         prop_assert_eq!(bits(out), [SENTINEL; N], "{}: written with NULL", what);

@@ -10,6 +10,19 @@ use core::fmt;
 /// any state with `cos(zeta) <= COS_ZETA_MIN`.
 pub const COS_ZETA_MIN: f64 = 1e-12;
 
+/// Largest admissible `|rho|`, `|delta|`, `|gamma|`, `|theta|`: with gains in
+/// `[GAIN_MIN, GAIN_MAX]`, every output is finite inside this range, so a
+/// state beyond it is refused with [`LawError::OutOfRange`] up front. The same
+/// range as the generated crate's (one definition of where the law may
+/// overflow, checked by the conformance suite on both implementations).
+pub const STATE_MAX: f64 = 1e50;
+
+/// Smallest admissible gain (see [`STATE_MAX`]).
+pub const GAIN_MIN: f64 = 1e-50;
+
+/// Largest admissible gain (see [`STATE_MAX`]).
+pub const GAIN_MAX: f64 = 1e50;
+
 /// Relative tolerance for the singular axis (the vertical through the target).
 ///
 /// A Cartesian position whose horizontal range to the target is
@@ -31,11 +44,18 @@ pub enum LawError {
         /// Name of the offending input.
         field: &'static str,
     },
-    /// A gain is not finite or not strictly positive (Theorem 1 requires
-    /// `k1, ..., k5 > 0`).
+    /// A gain is not finite or not in `[GAIN_MIN, GAIN_MAX]` (Theorem 1
+    /// requires `k1, ..., k5 > 0`; the bounds keep every output finite).
     InvalidGain {
         /// `"k1"`, ..., `"k5"`.
         name: &'static str,
+        /// The rejected value.
+        value: f64,
+    },
+    /// `|rho|`, `|delta|`, `|gamma|` or `|theta|` exceeds [`STATE_MAX`].
+    OutOfRange {
+        /// The state field.
+        field: &'static str,
         /// The rejected value.
         value: f64,
     },
@@ -80,11 +100,12 @@ impl LawError {
     /// A short stable name of the variant, for logs and for comparing two
     /// implementations: `"non-finite"`, `"invalid-gain"`, `"negative-range"`,
     /// `"outside-domain"`, `"singular-axis"`, `"pitched-target"`,
-    /// `"non-finite-output"`.
+    /// `"out-of-range"`, `"non-finite-output"`.
     pub fn kind(&self) -> &'static str {
         match self {
             LawError::NonFinite { .. } => "non-finite",
             LawError::InvalidGain { .. } => "invalid-gain",
+            LawError::OutOfRange { .. } => "out-of-range",
             LawError::NegativeRange { .. } => "negative-range",
             LawError::OutsideDomain { .. } => "outside-domain",
             LawError::OnSingularAxis { .. } => "singular-axis",
@@ -99,8 +120,15 @@ impl fmt::Display for LawError {
         match self {
             LawError::NonFinite { field } => write!(f, "input `{field}` is not finite"),
             LawError::InvalidGain { name, value } => {
-                write!(f, "gain `{name}` = {value} must be finite and > 0")
+                write!(
+                    f,
+                    "gain `{name}` = {value:?} must be finite and in [{GAIN_MIN:e}, {GAIN_MAX:e}]"
+                )
             }
+            LawError::OutOfRange { field, value } => write!(
+                f,
+                "`{field}` = {value:?} exceeds {STATE_MAX:e} in magnitude (outputs could overflow)"
+            ),
             LawError::NegativeRange { rho } => write!(f, "range rho = {rho} is negative"),
             LawError::OutsideDomain { zeta } => write!(
                 f,

@@ -9,7 +9,7 @@
 //!   `x.hypot(1.0)`, which cannot overflow in `x^2`.
 
 use crate::sigma::{sigma1, sigma2};
-use crate::{Errors, Gains, Inputs, LawError, Spherical, COS_ZETA_MIN};
+use crate::{Errors, Gains, Inputs, LawError, Spherical, COS_ZETA_MIN, STATE_MAX};
 
 /// `Err(NonFinite)` naming the first non-finite value.
 pub(crate) fn check_finite(values: &[(&'static str, f64)]) -> Result<(), LawError> {
@@ -43,6 +43,16 @@ pub(crate) fn check_state(s: &Spherical) -> Result<(), LawError> {
     ])?;
     if s.rho < 0.0 {
         return Err(LawError::NegativeRange { rho: s.rho });
+    }
+    for (field, value) in [
+        ("rho", s.rho),
+        ("delta", s.delta),
+        ("gamma", s.gamma),
+        ("theta", s.theta),
+    ] {
+        if value.abs() > STATE_MAX {
+            return Err(LawError::OutOfRange { field, value });
+        }
     }
     // eq:domainD: |zeta| < pi/2, with a floating-point margin on cos(zeta)
     if s.zeta.abs() >= core::f64::consts::FRAC_PI_2 || s.zeta.cos() <= COS_ZETA_MIN {

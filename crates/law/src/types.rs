@@ -42,7 +42,8 @@ impl Gains {
         Ok(g)
     }
 
-    /// Check that every gain is finite and `> 0` (in the order `k1..k5`).
+    /// Check that every gain is finite and in `[GAIN_MIN, GAIN_MAX]` (in the
+    /// order `k1..k5`).
     pub fn validate(&self) -> Result<(), LawError> {
         for (name, value) in [
             ("k1", self.k1),
@@ -51,8 +52,8 @@ impl Gains {
             ("k4", self.k4),
             ("k5", self.k5),
         ] {
-            // `!(value > 0.0)` also rejects NaN
-            if !value.is_finite() || value <= 0.0 {
+            // A NaN is in no range.
+            if !(crate::error::GAIN_MIN..=crate::error::GAIN_MAX).contains(&value) {
                 return Err(LawError::InvalidGain { name, value });
             }
         }

@@ -270,17 +270,29 @@ fn every_error_kind() {
     };
     assert!(cartesian_to_spherical(&off, &t).is_ok());
 
-    // non-finite output (overflow), named
+    // beyond STATE_MAX, where outputs could overflow: refused up front, named
     let huge = st(1.0, 1e160, 0.0, 0.3, 0.0);
     let e = push(law(&huge, &G).unwrap_err());
-    assert_eq!(e, LawError::NonFiniteOutput { output: "q" });
+    assert_eq!(
+        e,
+        LawError::OutOfRange {
+            field: "delta",
+            value: 1e160
+        }
+    );
     assert_eq!(
         lyapunov(&st(1e200, 0.0, 0.0, 0.0, 0.0), &G),
-        Err(LawError::NonFiniteOutput { output: "V" })
+        Err(LawError::OutOfRange {
+            field: "rho",
+            value: 1e200
+        })
     );
     assert_eq!(
         decay(&st(1.0, 1e200, 0.0, 0.0, 0.0), &G),
-        Err(LawError::NonFiniteOutput { output: "W" })
+        Err(LawError::OutOfRange {
+            field: "delta",
+            value: 1e200
+        })
     );
     let far = Cartesian {
         x: 1.5e308,
@@ -293,9 +305,10 @@ fn every_error_kind() {
         x: -1.5e308,
         ..Target::ORIGIN
     };
+    // non-finite output (overflow of the range itself), named
     assert_eq!(
-        cartesian_to_spherical(&far, &t),
-        Err(LawError::NonFiniteOutput { output: "rho" })
+        push(cartesian_to_spherical(&far, &t).unwrap_err()),
+        LawError::NonFiniteOutput { output: "rho" }
     );
 
     kinds.sort();
@@ -307,6 +320,7 @@ fn every_error_kind() {
             "negative-range",
             "non-finite",
             "non-finite-output",
+            "out-of-range",
             "outside-domain",
             "singular-axis"
         ]

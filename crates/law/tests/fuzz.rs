@@ -56,13 +56,14 @@ fn any_pose() -> impl Strategy<Value = [f64; 5]> {
     proptest::array::uniform5(any_f64())
 }
 
-const KINDS: [&str; 7] = [
+const KINDS: [&str; 8] = [
     "non-finite",
     "invalid-gain",
     "negative-range",
     "outside-domain",
     "singular-axis",
     "pitched-target",
+    "out-of-range",
     "non-finite-output",
 ];
 

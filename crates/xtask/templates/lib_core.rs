@@ -24,6 +24,25 @@ use core::fmt;
 /// and rejected with [`LawError::OutsideDomain`].
 pub const COS_ZETA_MIN: f64 = 1e-12;
 
+/// Largest admissible magnitude of `rho`, `delta`, `gamma` and `theta`.
+/// Together with gains in `[GAIN_MIN, GAIN_MAX]` this is the range in which
+/// every output of the checked functions is finite (the squares and products
+/// in V and the law stay below f64's overflow): outside it a state is refused
+/// with [`LawError::OutOfRange`] before any arithmetic, by this crate and the
+/// reference law alike, so the two never disagree on overflow. The first
+/// overflow found by sampling lies beyond 1e60 (conformance test
+/// `range_limits_keep_every_output_finite`); the limit leaves ten orders of
+/// margin and is far beyond any vehicle (metres, radians).
+pub const STATE_MAX: f64 = 1e50;
+
+/// Smallest admissible gain (see [`STATE_MAX`]); smaller gains are refused
+/// with [`LawError::InvalidGain`].
+pub const GAIN_MIN: f64 = 1e-50;
+
+/// Largest admissible gain (see [`STATE_MAX`]); larger gains are refused
+/// with [`LawError::InvalidGain`].
+pub const GAIN_MAX: f64 = 1e50;
+
 /// Relative tolerance of the singular axis: a Cartesian state whose
 /// horizontal distance to the target is `<= AXIS_TOL * rho` (with `rho > 0`)
 /// is on the vertical line through the target, where the spherical
@@ -41,10 +60,19 @@ pub enum LawError {
         /// Name of the offending field (`"rho"`, `"target.x"`, `"v"`, ...).
         field: &'static str,
     },
-    /// A gain is not finite and strictly positive.
+    /// A gain is not finite or not in `[GAIN_MIN, GAIN_MAX]` (in particular
+    /// not strictly positive).
     InvalidGain {
         /// `"k1"` ... `"k5"`.
         name: &'static str,
+        /// The rejected value.
+        value: f64,
+    },
+    /// A state field's magnitude exceeds [`STATE_MAX`], where outputs could
+    /// overflow.
+    OutOfRange {
+        /// `"rho"`, `"delta"`, `"gamma"` or `"theta"`.
+        field: &'static str,
         /// The rejected value.
         value: f64,
     },
@@ -87,12 +115,13 @@ impl LawError {
     /// A stable kebab-case name of the variant, for logs and tests:
     /// `"non-finite"`, `"invalid-gain"`, `"negative-range"`,
     /// `"outside-domain"`, `"singular-axis"`, `"pitched-target"`,
-    /// `"non-finite-output"`.
+    /// `"out-of-range"`, `"non-finite-output"`.
     #[must_use]
     pub fn kind(&self) -> &'static str {
         match self {
             LawError::NonFinite { .. } => "non-finite",
             LawError::InvalidGain { .. } => "invalid-gain",
+            LawError::OutOfRange { .. } => "out-of-range",
             LawError::NegativeRange { .. } => "negative-range",
             LawError::OutsideDomain { .. } => "outside-domain",
             LawError::OnSingularAxis { .. } => "singular-axis",
@@ -107,8 +136,15 @@ impl fmt::Display for LawError {
         match self {
             LawError::NonFinite { field } => write!(f, "input `{field}` is not finite"),
             LawError::InvalidGain { name, value } => {
-                write!(f, "gain `{name}` = {value} is not finite and positive")
+                write!(
+                    f,
+                    "gain `{name}` = {value:?} is not finite and in [{GAIN_MIN:e}, {GAIN_MAX:e}]"
+                )
             }
+            LawError::OutOfRange { field, value } => write!(
+                f,
+                "`{field}` = {value:?} exceeds {STATE_MAX:e} in magnitude, where outputs could overflow"
+            ),
             LawError::NegativeRange { rho } => write!(f, "range rho = {rho} is negative"),
             LawError::OutsideDomain { zeta } => write!(
                 f,
@@ -161,7 +197,8 @@ impl Gains {
         k5: 0.5,
     };
 
-    /// Gains from five values, each of which must be finite and `> 0`.
+    /// Gains from five values, each of which must be finite and in
+    /// `[GAIN_MIN, GAIN_MAX]` (so `> 0`).
     ///
     /// # Errors
     ///
@@ -180,7 +217,7 @@ impl Gains {
             ("k4", self.k4),
             ("k5", self.k5),
         ] {
-            if !(value.is_finite() && value > 0.0) {
+            if !(GAIN_MIN..=GAIN_MAX).contains(&value) {
                 return Err(LawError::InvalidGain { name, value });
             }
         }
@@ -328,6 +365,16 @@ fn check_state(s: &Spherical) -> Result<(), LawError> {
     finite("theta", s.theta)?;
     if s.rho < 0.0 {
         return Err(LawError::NegativeRange { rho: s.rho });
+    }
+    for (field, value) in [
+        ("rho", s.rho),
+        ("delta", s.delta),
+        ("gamma", s.gamma),
+        ("theta", s.theta),
+    ] {
+        if libm::fabs(value) > STATE_MAX {
+            return Err(LawError::OutOfRange { field, value });
+        }
     }
     check_zeta(s.zeta)
 }
