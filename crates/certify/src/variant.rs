@@ -444,3 +444,32 @@ impl Controller {
         Ok(open_loop_field(state, u)?)
     }
 }
+
+/// The runner closes the loop with a [`Controller`]: smooth (hence
+/// `Method::Auto` in continuous time) for the nominal law only; a trial stage
+/// outside D (`|zeta| >= pi/2`, `rho < 0`, and `rho <= 0` where the bounded
+/// variants' open-loop field has `v / rho`) is an overshoot of the trial step,
+/// rejected rather than stopped on.
+impl nh3d_loop::Control for Controller {
+    type Error = ControlError;
+
+    fn input(&mut self, state: &Spherical, g: &Gains) -> Result<[f64; 3], ControlError> {
+        Controller::input(self, state, g)
+    }
+
+    fn field(&mut self, state: &Spherical, g: &Gains) -> Result<[f64; 5], ControlError> {
+        Controller::field(self, state, g)
+    }
+
+    fn is_smooth(&self) -> bool {
+        matches!(self.variant, Variant::Nominal)
+    }
+
+    fn rejects_stage(error: &ControlError) -> bool {
+        matches!(
+            error,
+            ControlError::Law(LawError::OutsideDomain { .. } | LawError::NegativeRange { .. })
+                | ControlError::RhoNotPositive { .. }
+        )
+    }
+}

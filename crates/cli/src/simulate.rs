@@ -6,11 +6,13 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
 use nh3d_generated as law;
 use nh3d_generated::{Cartesian, Gains, LawError, Spherical, Target};
-// The angle helpers of nh3d_law::Tracker (one copy).
-use nh3d_law::{unwrap_near, wrap};
-use nh3d_sim::{simulate_zoh, solve, Event, Grid, Options, SimError};
+// The angle helper of nh3d_law::Tracker (one copy).
+use nh3d_law::wrap;
+use nh3d_loop::{DecayRate, End, Level, Policy, Spec, Timing, Watch};
+use nh3d_sim::{Grid, SimError};
 
 use nh3d_certify::{ControlError, Controller, PathCounts, Variant};
 use nh3d_report::OutputSet;
@@ -55,6 +57,10 @@ pub struct SimulateArgs {
     /// its output held (zero-order hold).
     #[arg(long)]
     rate: Option<f64>,
+    /// Field-evaluation budget per trajectory: a run that needs more stops
+    /// with FAILED and the reason (the rows computed so far are written).
+    #[arg(long, default_value_t = DEFAULT_MAX_EVALS)]
+    max_evals: u64,
     /// Output directory.
     #[arg(long, default_value = "out/simulate")]
     out: PathBuf,
@@ -73,6 +79,7 @@ impl SimulateArgs {
             variant: VariantOpts::nominal(),
             plant: Plant::Spherical,
             rate: None,
+            max_evals: DEFAULT_MAX_EVALS,
             out,
         }
     }
@@ -84,18 +91,13 @@ pub const V_STOP: f64 = 1e-12;
 pub const COS_ZETA_STOP: f64 = 1e-9;
 /// Relative tolerance of the adaptive integrator.
 pub const RTOL: f64 = 1e-9;
+/// Resolution of the progress bar (steps over `[0, t_end]`).
+const PROGRESS_STEPS: u64 = 1000;
 
 pub use crate::traj::{Ic, Outcome, Row, Trajectory};
 
 fn law_msg(e: &LawError) -> String {
     format!("{} ({e:?})", e.kind())
-}
-
-fn sim_msg(e: &SimError<LawError>) -> String {
-    match e {
-        SimError::Field { t, source } => format!("law failed at t = {t:e}: {}", law_msg(source)),
-        other => other.to_string(),
-    }
 }
 
 /// Parses one `--ic`.
@@ -174,86 +176,22 @@ pub fn paper_ics() -> Vec<Ic> {
     ]
 }
 
-/// `c = min{k1, k1 k2, k1 k3, k4, k5}` of eq. Vdot_bound
-/// (`nh3d_certify::rate_c`, the one copy): V(t) <= V(0) exp(-2 c t).
-pub fn decay_rate(g: &Gains) -> f64 {
-    nh3d_certify::rate_c(&[g.k1, g.k2, g.k3, g.k4, g.k5])
-}
-
-/// Keeps `delta` continuous along a stream of Cartesian states (target at
-/// the origin); `gamma = delta - psi` and `theta` come from the continuous
-/// Cartesian states.
-#[derive(Clone, Copy, Debug)]
-struct Unwrapper {
-    delta: f64,
-    zeta: f64,
-}
-
-impl Unwrapper {
-    fn new(s: &Spherical) -> Self {
-        Unwrapper {
-            delta: s.delta,
-            zeta: s.zeta,
-        }
-    }
-
-    fn sph(&mut self, y: &[f64; 5]) -> Result<Spherical, LawError> {
-        let c = Cartesian {
-            x: y[0],
-            y: y[1],
-            z: y[2],
-            psi: y[3],
-            theta: y[4],
-        };
-        let raw = law::cartesian_to_spherical(&c, &Target::ORIGIN)?;
-        let (delta, zeta) = if raw.rho == 0.0 {
-            (self.delta, self.zeta)
-        } else {
-            (unwrap_near(raw.delta, self.delta), raw.zeta)
-        };
-        self.delta = delta;
-        self.zeta = zeta;
-        Ok(Spherical {
-            rho: raw.rho,
-            delta,
-            gamma: delta - y[3],
-            zeta,
-            theta: y[4],
-        })
-    }
-}
-
-fn row_from(t: f64, s: &Spherical, u: Option<[f64; 3]>, g: &Gains) -> Result<Row, String> {
-    let c = law::spherical_to_cartesian(s, &Target::ORIGIN).map_err(|e| law_msg(&e))?;
-    row_with_cart(t, s, [c.x, c.y, c.z, c.psi, c.theta], u, g)
-}
-
 fn row_with_cart(
     t: f64,
     s: &Spherical,
     cart: [f64; 5],
-    u: Option<[f64; 3]>,
+    u: [f64; 3],
     g: &Gains,
 ) -> Result<Row, String> {
-    let u = match u {
-        Some([v, q, r_tilde]) => [v, q, r_tilde * s.theta.cos()],
-        None => {
-            let i = law::law(s, g).map_err(|e| law_msg(&e))?;
-            [i.v, i.q, i.r]
-        }
-    };
     let v = law::lyapunov(s, g).map_err(|e| law_msg(&e))?;
     Ok(Row {
         t,
         cart,
         sph: s.to_array(),
-        u,
+        // The physical yaw rate r = r~ cos theta (eq:omega_actual).
+        u: [u[0], u[1], u[2] * s.theta.cos()],
         v,
     })
-}
-
-fn v_or_nan(s: &Spherical, g: &Gains) -> f64 {
-    law::lyapunov(s, g).unwrap_or(f64::NAN)
 }
 
 /// Integration setup shared by the runs.
@@ -273,45 +211,21 @@ pub struct Setup {
     pub variant: Variant,
 }
 
-fn outcome_of<const N: usize>(terminal: Option<&nh3d_sim::EventHit<N>>, v_event: usize) -> Outcome {
-    match terminal {
-        None => Outcome::End,
-        Some(h) if h.index == v_event => Outcome::Converged(h.t),
-        Some(h) => Outcome::Failed(format!(
-            "cos(zeta) fell below {COS_ZETA_STOP:e} at t = {:.6} (barrier reached)",
-            h.t
-        )),
-    }
-}
+/// Field-evaluation budget of one `nh3d simulate` trajectory (`--max-evals`):
+/// a bounded variant in continuous time solves a QP at every evaluation and
+/// can creep on a thin boundary layer for minutes; the run stops with a
+/// clear error instead.
+pub const DEFAULT_MAX_EVALS: u64 = 2_000_000;
 
-/// Simulates one initial condition.
-pub fn simulate_one(ic: &Ic, st: &Setup) -> Trajectory {
-    let mut rows = Vec::new();
-    let mut paths = PathCounts::default();
-    let res = if matches!(st.variant, Variant::Nominal) {
-        run_one(ic, st, &mut rows)
-    } else {
-        run_variant_one(ic, st, &mut rows, &mut paths)
-    };
-    let outcome = match res {
-        Ok(o) => o,
-        Err(msg) => Outcome::Failed(msg),
-    };
-    Trajectory {
-        ic: ic.clone(),
-        rows,
-        outcome,
-        paths,
-    }
-}
-
-/// The integrator takes at least one step per control period: a sampled run
-/// gets its budget on top of two per period (as in nh3d-certify).
-fn zoh_options(opts: &Options, t_end: f64, rate: f64) -> Options {
-    let periods = (t_end * rate).ceil().max(0.0) as u64;
-    Options {
-        max_steps: opts.max_steps.saturating_add(periods.saturating_mul(2)),
-        ..*opts
+/// The runner's policy for `nh3d simulate`: the defaults of nh3d-loop (the
+/// method choice and tolerance rule certify uses) at [`RTOL`], with the
+/// evaluation budget.
+#[must_use]
+pub fn policy(max_evals: u64) -> Policy {
+    Policy {
+        rtol: RTOL,
+        max_field_evals: Some(max_evals),
+        ..Policy::default()
     }
 }
 
@@ -322,219 +236,123 @@ fn ctl_msg(e: &SimError<ControlError>) -> String {
     }
 }
 
-/// A saturated or clipped variant on the spherical plant: the open-loop
-/// field with the variant's input, recomputed at every field evaluation
-/// (continuous time), or held at `--rate` (ZOH). Rows record the applied input.
-fn run_variant_one(
+/// Simulates one initial condition with the default policy (no progress bar).
+pub fn simulate_one(ic: &Ic, st: &Setup) -> Trajectory {
+    simulate_one_with(ic, st, &policy(DEFAULT_MAX_EVALS), None)
+}
+
+/// Simulates one initial condition through the one runner
+/// ([`nh3d_loop::run`]): the variant's controller (a sampled-data run holds
+/// r~ and checks the hold: `Variant::for_sampled_data`) on the chosen plant,
+/// stopped at `V < V_STOP` or at the barrier `cos zeta < COS_ZETA_STOP`.
+/// Rows record the applied input; on a failure the rows computed up to it
+/// are kept and the outcome says why.
+pub fn simulate_one_with(
     ic: &Ic,
     st: &Setup,
+    policy: &Policy,
+    progress: Option<&dyn Fn(f64)>,
+) -> Trajectory {
+    let mut rows = Vec::new();
+    let mut paths = PathCounts::default();
+    let outcome = run_loop(ic, st, policy, progress, &mut rows, &mut paths)
+        .unwrap_or_else(Outcome::Failed);
+    Trajectory {
+        ic: ic.clone(),
+        rows,
+        outcome,
+        paths,
+    }
+}
+
+fn run_loop(
+    ic: &Ic,
+    st: &Setup,
+    policy: &Policy,
+    progress: Option<&dyn Fn(f64)>,
     rows: &mut Vec<Row>,
     paths: &mut PathCounts,
 ) -> Result<Outcome, String> {
     let g = st.gains;
-    let opts = Options {
-        rtol: RTOL,
-        ..Options::default()
+    let (variant, timing) = match st.rate {
+        Some(rate) => (st.variant.for_sampled_data(rate), Timing::Sampled { rate }),
+        None => (st.variant, Timing::Continuous),
     };
-    // A sampled-data run holds r~ and checks the hold: `Variant::for_sampled_data`.
-    let variant = match st.rate {
-        Some(rate) => st.variant.for_sampled_data(rate),
-        None => st.variant,
+    let mut ctl = Controller::new(&variant).map_err(|e| e.to_string())?;
+    let spec = Spec {
+        plant: match st.plant {
+            Plant::Spherical => nh3d_loop::Plant::Spherical,
+            Plant::Cartesian => nh3d_loop::Plant::Cartesian,
+        },
+        timing,
+        gains: g,
+        start: ic.sph,
+        t_end: st.t_end,
+        dt_out: st.dt_out,
+        policy: *policy,
     };
-    let ctl = core::cell::RefCell::new(Controller::new(&variant).map_err(|e| e.to_string())?);
-    let s0 = ic.sph;
-    let mut events = [
-        Event::terminal(|_t, y: &[f64; 5]| v_or_nan(&Spherical::from_array(*y), &g) - V_STOP),
-        Event::terminal(|_t, y: &[f64; 5]| y[3].cos() - COS_ZETA_STOP),
-    ];
-    let outcome = match st.rate {
-        None => {
-            let grid = Grid::new(0.0, st.t_end, st.dt_out).map_err(|e| e.to_string())?;
-            let field =
-                |_t: f64, y: &[f64; 5]| ctl.borrow_mut().field(&Spherical::from_array(*y), &g);
-            let res = solve(field, s0.to_array(), grid, &opts, &mut events);
-            let sol = res.as_ref().map_err(|e| {
-                let hint = if matches!(e, SimError::TooManySteps { .. }) {
-                    " (the filtered loop inherits the nominal law's gains near the singular \
-                     set and slides on a thin boundary layer in continuous time; run it as \
-                     flown, sampled: --rate 1000)"
-                } else {
-                    ""
-                };
-                format!("{}{hint}", ctl_msg(e))
-            })?;
-            for (t, y) in &sol.samples {
-                let s = Spherical::from_array(*y);
-                let u = ctl.borrow_mut().input(&s, &g).map_err(|e| e.to_string())?;
-                rows.push(row_from(*t, &s, Some(u), &g)?);
+    let watch = Watch {
+        stop: Some(Level::Absolute(V_STOP)),
+        barrier_cos: Some(COS_ZETA_STOP),
+        progress,
+        ..Watch::default()
+    };
+    let run = nh3d_loop::run(&spec, &mut ctl, watch).map_err(|e| e.to_string())?;
+    // The output rows: the spherical state of every sample (Cartesian
+    // samples unwrapped along the trajectory), the input applied there.
+    let mut tracker = nh3d_loop::tracker_from(&ic.sph);
+    for smp in &run.samples {
+        let (s, cart) = match st.plant {
+            Plant::Spherical => {
+                let s = Spherical::from_array(smp.x);
+                let c = law::spherical_to_cartesian(&s, &Target::ORIGIN)
+                    .map_err(|e| law_msg(&e))?;
+                (s, [c.x, c.y, c.z, c.psi, c.theta])
             }
-            outcome_of(sol.terminal.as_ref(), 0)
-        }
-        Some(rate) => {
-            let period = 1.0 / rate;
-            let grid = Grid::new(0.0, st.t_end, period).map_err(|e| e.to_string())?;
-            let every = ((st.dt_out / period).round() as usize).max(1);
-            let opts = zoh_options(&opts, st.t_end, rate);
-            let plant_fn = |_t: f64, y: &[f64; 5], u: &[f64; 3]| {
-                law::open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([f64::NAN; 5])
+            Plant::Cartesian => (
+                nh3d_loop::track(&mut tracker, &smp.x).map_err(|e| law_msg(&e))?,
+                smp.x,
+            ),
+        };
+        let u = match smp.u {
+            Some(u) => u,
+            None => ctl.input(&s, &g).map_err(|e| e.to_string())?,
+        };
+        rows.push(row_with_cart(smp.t, &s, cart, u, &g)?);
+    }
+    *paths = ctl.counts;
+    Ok(match run.outcome {
+        Ok(End::Horizon) => Outcome::End,
+        Ok(End::Stopped { t }) => Outcome::Converged(t),
+        Ok(End::Barrier { t }) => Outcome::Failed(format!(
+            "cos(zeta) fell below {COS_ZETA_STOP:e} at t = {t:.6} (barrier reached)"
+        )),
+        Ok(End::Budget { t, field_evals }) => Outcome::Failed(format!(
+            "stopped at t = {t:e}: the budget of {} field evaluations is exhausted \
+             ({field_evals} made); raise --max-evals{}",
+            policy.max_field_evals.unwrap_or(0),
+            continuous_hint(&variant, timing)
+        )),
+        Ok(End::Aborted { t }) => Outcome::Failed(format!("stopped at t = {t:e}")),
+        Err(e) => {
+            let hint = if matches!(e, SimError::TooManySteps { .. }) {
+                continuous_hint(&variant, timing)
+            } else {
+                ""
             };
-            let controller =
-                |_t: f64, y: &[f64; 5]| ctl.borrow_mut().input(&Spherical::from_array(*y), &g);
-            let res = simulate_zoh(
-                plant_fn,
-                controller,
-                s0.to_array(),
-                grid,
-                &opts,
-                &mut events,
-            );
-            let sol = res.as_ref().map_err(ctl_msg)?;
-            let n = sol.samples.len();
-            for (k, smp) in sol.samples.iter().enumerate() {
-                if k % every != 0 && k + 1 != n {
-                    continue;
-                }
-                rows.push(row_from(
-                    smp.t,
-                    &Spherical::from_array(smp.x),
-                    Some(smp.u),
-                    &g,
-                )?);
-            }
-            outcome_of(sol.terminal.as_ref(), 0)
+            Outcome::Failed(format!("{}{hint}", ctl_msg(&e)))
         }
-    };
-    *paths = ctl.borrow().counts;
-    Ok(outcome)
+    })
 }
 
-fn run_one(ic: &Ic, st: &Setup, rows: &mut Vec<Row>) -> Result<Outcome, String> {
-    let g = st.gains;
-    let opts = Options {
-        rtol: RTOL,
-        ..Options::default()
-    };
-    let s0 = ic.sph;
-    let c0 = law::spherical_to_cartesian(&s0, &Target::ORIGIN).map_err(|e| law_msg(&e))?;
-    let c0 = [c0.x, c0.y, c0.z, c0.psi, c0.theta];
-    match (st.plant, st.rate) {
-        (Plant::Spherical, None) => {
-            let grid = Grid::new(0.0, st.t_end, st.dt_out).map_err(|e| e.to_string())?;
-            let field =
-                |_t: f64, y: &[f64; 5]| law::closed_loop_field(&Spherical::from_array(*y), &g);
-            let mut events = [
-                Event::terminal(|_t, y: &[f64; 5]| {
-                    v_or_nan(&Spherical::from_array(*y), &g) - V_STOP
-                }),
-                Event::terminal(|_t, y: &[f64; 5]| y[3].cos() - COS_ZETA_STOP),
-            ];
-            let res = solve(field, s0.to_array(), grid, &opts, &mut events);
-            let sol = res.as_ref().map_err(sim_msg)?;
-            for (t, y) in &sol.samples {
-                rows.push(row_from(*t, &Spherical::from_array(*y), None, &g)?);
-            }
-            Ok(outcome_of(sol.terminal.as_ref(), 0))
-        }
-        (Plant::Cartesian, None) => {
-            let grid = Grid::new(0.0, st.t_end, st.dt_out).map_err(|e| e.to_string())?;
-            let mut unwrap_field = Unwrapper::new(&s0);
-            let field = |_t: f64, y: &[f64; 5]| -> Result<[f64; 5], LawError> {
-                let s = unwrap_field.sph(y)?;
-                let u = law::law(&s, &g)?;
-                Ok(nh3d_law::cartesian_field(y, &[u.v, u.q, u.r_tilde]))
-            };
-            let mut unwrap_event = Unwrapper::new(&s0);
-            let mut events = [
-                Event::terminal(move |_t, y: &[f64; 5]| match unwrap_event.sph(y) {
-                    Ok(s) => v_or_nan(&s, &g) - V_STOP,
-                    Err(_) => f64::NAN,
-                }),
-                Event::terminal(|_t, y: &[f64; 5]| {
-                    let rho = (y[0] * y[0] + y[1] * y[1] + y[2] * y[2]).sqrt();
-                    if rho == 0.0 {
-                        1.0
-                    } else {
-                        y[0].hypot(y[1]) / rho - COS_ZETA_STOP
-                    }
-                }),
-            ];
-            let res = solve(field, c0, grid, &opts, &mut events);
-            let sol = res.as_ref().map_err(sim_msg)?;
-            let mut unwrap_out = Unwrapper::new(&s0);
-            for (t, y) in &sol.samples {
-                let s = unwrap_out.sph(y).map_err(|e| law_msg(&e))?;
-                rows.push(row_with_cart(*t, &s, *y, None, &g)?);
-            }
-            Ok(outcome_of(sol.terminal.as_ref(), 0))
-        }
-        (plant, Some(rate)) => {
-            let period = 1.0 / rate;
-            let grid = Grid::new(0.0, st.t_end, period).map_err(|e| e.to_string())?;
-            let every = ((st.dt_out / period).round() as usize).max(1);
-            let opts = zoh_options(&opts, st.t_end, rate);
-            let mut unwrap_ctl = Unwrapper::new(&s0);
-            let mut unwrap_event = Unwrapper::new(&s0);
-            let mut events = [
-                Event::terminal(move |_t, y: &[f64; 5]| {
-                    let s = match plant {
-                        Plant::Spherical => Ok(Spherical::from_array(*y)),
-                        Plant::Cartesian => unwrap_event.sph(y),
-                    };
-                    s.map_or(f64::NAN, |s| v_or_nan(&s, &g) - V_STOP)
-                }),
-                Event::terminal(move |_t, y: &[f64; 5]| match plant {
-                    Plant::Spherical => y[3].cos() - COS_ZETA_STOP,
-                    Plant::Cartesian => {
-                        let rho = (y[0] * y[0] + y[1] * y[1] + y[2] * y[2]).sqrt();
-                        if rho == 0.0 {
-                            1.0
-                        } else {
-                            y[0].hypot(y[1]) / rho - COS_ZETA_STOP
-                        }
-                    }
-                }),
-            ];
-            let plant_fn = move |_t: f64, y: &[f64; 5], u: &[f64; 3]| match plant {
-                Plant::Spherical => {
-                    law::open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([f64::NAN; 5])
-                }
-                Plant::Cartesian => nh3d_law::cartesian_field(y, u),
-            };
-            let controller = |_t: f64, y: &[f64; 5]| -> Result<[f64; 3], LawError> {
-                let s = match plant {
-                    Plant::Spherical => Spherical::from_array(*y),
-                    Plant::Cartesian => unwrap_ctl.sph(y)?,
-                };
-                let u = law::law(&s, &g)?;
-                Ok([u.v, u.q, u.r_tilde])
-            };
-            let x0 = match plant {
-                Plant::Spherical => s0.to_array(),
-                Plant::Cartesian => c0,
-            };
-            let res = simulate_zoh(plant_fn, controller, x0, grid, &opts, &mut events);
-            let sol = res.as_ref().map_err(sim_msg)?;
-            let mut unwrap_out = Unwrapper::new(&s0);
-            let n = sol.samples.len();
-            for (k, smp) in sol.samples.iter().enumerate() {
-                let (s, cart) = match plant {
-                    Plant::Spherical => (Spherical::from_array(smp.x), None),
-                    Plant::Cartesian => (
-                        unwrap_out.sph(&smp.x).map_err(|e| law_msg(&e))?,
-                        Some(smp.x),
-                    ),
-                };
-                if k % every != 0 && k + 1 != n {
-                    continue;
-                }
-                let row = match cart {
-                    None => row_from(smp.t, &s, Some(smp.u), &g)?,
-                    Some(c) => row_with_cart(smp.t, &s, c, Some(smp.u), &g)?,
-                };
-                rows.push(row);
-            }
-            Ok(outcome_of(sol.terminal.as_ref(), 0))
-        }
+/// Why a bounded variant in continuous time runs long, and what to do.
+fn continuous_hint(variant: &Variant, timing: Timing) -> &'static str {
+    if matches!(variant, Variant::Nominal) || timing != Timing::Continuous {
+        ""
+    } else {
+        " (the filtered loop inherits the nominal law's gains near the singular \
+         set and slides on a thin boundary layer in continuous time; run it as \
+         flown, sampled: --rate 1000)"
     }
 }
 
@@ -634,6 +452,15 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
         }
     }
     Grid::new(0.0, a.t_end, a.dt_out).map_err(|e| usage(format!("--t-end/--dt-out: {e}")))?;
+    if a.max_evals == 0 {
+        return Err(usage("--max-evals must be at least 1".to_owned()));
+    }
+    let policy = policy(a.max_evals);
+    // The output grid is checked against the row budget before any work
+    // (nh3d_loop::MAX_OUTPUT_ROWS), not allocated and aborted on.
+    policy
+        .output_rows(a.t_end, a.dt_out)
+        .map_err(|e| usage(format!("--t-end {} / --dt-out {}: {e}", a.t_end, a.dt_out)))?;
     let ics = if a.ics.is_empty() {
         paper_ics()
     } else {
@@ -661,8 +488,31 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
         rate: a.rate,
         variant,
     };
-    let trajs: Vec<Trajectory> = ics.iter().map(|ic| simulate_one(ic, &setup)).collect();
-    let c = decay_rate(&gains);
+    let trajs: Vec<Trajectory> = ics
+        .iter()
+        .enumerate()
+        .map(|(i, ic)| {
+            // Progress in simulated time, drawn only when stderr is a
+            // terminal (indicatif's default target).
+            let bar = ProgressBar::new(PROGRESS_STEPS);
+            if let Ok(style) = ProgressStyle::with_template(&format!(
+                "simulate IC {}/{} {{bar:40}} {{msg}}  {{elapsed_precise}}",
+                i + 1,
+                ics.len()
+            )) {
+                bar.set_style(style);
+            }
+            let t_end = a.t_end;
+            let show = |t: f64| {
+                bar.set_position((t / t_end * PROGRESS_STEPS as f64) as u64);
+                bar.set_message(format!("t = {t:.4} / {t_end}"));
+            };
+            let tr = simulate_one_with(ic, &setup, &policy, Some(&show));
+            bar.finish_and_clear();
+            tr
+        })
+        .collect();
+    let c = gains.decay_rate();
 
     let failure = |e: nh3d_report::OutputError| CliError::Failure(e.to_string());
     for (i, tr) in trajs.iter().enumerate() {
@@ -692,13 +542,25 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
     );
     for (i, tr) in trajs.iter().enumerate() {
         let s = summarize(tr, c);
+        if let Outcome::Failed(m) = &tr.outcome {
+            // A failed run: the reason and where it stopped; no bound verdict
+            // and no summary of a trajectory that does not exist.
+            failed = true;
+            let kept = match (tr.rows.first(), tr.rows.last()) {
+                (Some(_), Some(last)) => format!(
+                    "{} rows kept up to t = {:.6} (V there {:.3e})",
+                    tr.rows.len(),
+                    last.t,
+                    last.v
+                ),
+                _ => "no rows computed".to_owned(),
+            };
+            let _ = writeln!(report, "IC {} [{}]: FAILED: {m}; {kept}", i + 1, tr.ic.label);
+            continue;
+        }
         let end = match &tr.outcome {
-            Outcome::End => format!("reached t = {}", a.t_end),
             Outcome::Converged(t) => format!("V < {V_STOP:e} at t = {t:.4}"),
-            Outcome::Failed(m) => {
-                failed = true;
-                format!("FAILED: {m}")
-            }
+            _ => format!("reached t = {}", a.t_end),
         };
         let _ = writeln!(
             report,

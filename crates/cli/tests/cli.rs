@@ -904,3 +904,125 @@ fn eval_on_arbitrary_stdin_bytes_never_crashes() {
         )
         .unwrap();
 }
+
+/// The last V of a trajectory file.
+fn final_v(path: &Path) -> f64 {
+    let tr = read_traj(path);
+    *tr.cols.last().unwrap().last().unwrap()
+}
+
+/// Issue 13 item 3: a near-singular start (tan zeta0 ~ 900) that certify
+/// converges from; simulate integrated it with plain DOPRI5 and stopped with
+/// "too many steps" at t = 1.7e-5. With the one integration policy
+/// (Method::Auto) it reaches V <= 1e-6 (at t = 20.71; t_end 25).
+#[test]
+fn simulate_draws_the_near_singular_start_that_certify_passes() {
+    let dir = tmp("sim-near-singular");
+    let o = run(
+        &[
+            "simulate",
+            "--ic",
+            "sph:0.10170815275717701,-0.9794894540134695,2.723180380148138,-1.5697963271282298,2.220457243570726",
+            "--t-end",
+            "25",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    let so = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{so}{}", text(&o.stderr));
+    assert!(!so.contains("FAILED"), "{so}");
+    let v = final_v(&dir.join("traj_1.csv"));
+    assert!(v <= 1e-6, "final V = {v}");
+}
+
+/// Issue 13 item 3: a start at rho = 1e4 (DOPRI5 ran out of steps at
+/// t = 0.117); it converges to the stop level V < 1e-12 at t = 39.8.
+#[test]
+fn simulate_draws_the_far_start() {
+    let dir = tmp("sim-far");
+    let o = run(
+        &[
+            "simulate",
+            "--ic",
+            "sph:1e4,0.3,0.2,0.1,0.1",
+            "--t-end",
+            "100",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    let so = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{so}{}", text(&o.stderr));
+    assert!(so.contains("V < 1e-12 at t = "), "{so}");
+    assert!(final_v(&dir.join("traj_1.csv")) <= 1e-6);
+}
+
+/// A failed run keeps the rows it computed, says FAILED with the reason and
+/// exits 1: no NaN summary and no "yes" verdict. (Issue 15 item 2's
+/// reproducer with a small evaluation budget: the saturated filter in
+/// continuous time solves a QP at every stage and creeps.)
+#[test]
+fn simulate_failure_keeps_its_rows_and_says_failed() {
+    let dir = tmp("sim-budget");
+    let o = run(
+        &[
+            "simulate",
+            "--variant",
+            "saturated",
+            "--ic",
+            "sph:1,0.3,0.2,0.1,0.1",
+            "--t-end",
+            "2",
+            "--bounds",
+            "v=0:1,q=0.01,r=1",
+            "--max-evals",
+            "20000",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    let so = text(&o.stdout);
+    assert_eq!(o.status.code(), Some(1), "{so}{}", text(&o.stderr));
+    assert!(so.contains("FAILED"), "{so}");
+    assert!(
+        so.contains("the budget of 20000 field evaluations is exhausted"),
+        "{so}"
+    );
+    assert!(!so.contains("NaN") && !so.contains(": yes"), "{so}");
+    let tr = read_traj(&dir.join("traj_1.csv"));
+    assert!(tr.t.len() > 1, "rows kept up to the failure");
+    let t_last = *tr.t.last().unwrap();
+    assert!(t_last > 0.0 && t_last < 2.0, "{t_last}");
+    assert!(so.contains(&format!("{} rows kept up to t = ", tr.t.len())), "{so}");
+    // The budget is stated in --help.
+    let help = text(&run(&["simulate", "--help"], b"").stdout);
+    assert!(help.contains("--max-evals") && help.contains("2000000"), "{help}");
+}
+
+/// Issue 15 item 1: a 1e7-row output grid is refused before any work with
+/// a usage error naming the budget (it was allocated up front: 3.2 GB,
+/// abort).
+#[test]
+fn simulate_refuses_an_output_grid_over_the_row_budget() {
+    let dir = tmp("sim-rows");
+    let o = run(
+        &[
+            "simulate",
+            "--t-end",
+            "1",
+            "--dt-out",
+            "1e-7",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    let se = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{se}");
+    assert!(se.contains("--dt-out") && se.contains("budget of 1000000"), "{se}");
+    assert!(!dir.exists(), "nothing written");
+}

@@ -69,6 +69,16 @@ impl Tracker {
         Tracker { target, last: None }
     }
 
+    /// A tracker for `target` that continues from `state` as its previous
+    /// sample (no wrapping of the first update): a closed loop started at
+    /// an unwound spherical state (`|delta| > pi`) keeps its angles.
+    pub fn continuing_from(target: Target, state: Spherical) -> Self {
+        Tracker {
+            target,
+            last: Some(state),
+        }
+    }
+
     /// The target the samples are converted relative to.
     pub fn target(&self) -> &Target {
         &self.target

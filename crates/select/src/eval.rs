@@ -1,11 +1,11 @@
 //! One candidate on one start: integration and the measured quantities.
 
-use core::cell::RefCell;
 use core::f64::consts::FRAC_PI_2;
 
 use nh3d_certify::{Bounds, ControlError, Controller};
-use nh3d_generated::{lyapunov, open_loop_field, Gains, LawError, Spherical};
-use nh3d_sim::{simulate_zoh, Direction, Event, Grid, Integrator, Method, Options, SimError};
+use nh3d_generated::{lyapunov, Gains, Spherical};
+use nh3d_loop::{End, Flow, Level, Plant, Policy, Spec, StepEnd, Timing, Watch};
+use nh3d_sim::SimError;
 use serde::{Deserialize, Serialize};
 
 use crate::config::{Candidate, Limits, SelectConfig};
@@ -129,12 +129,6 @@ pub struct EvalSettings {
     pub min_margin: Option<f64>,
     /// Stop at the first input-limit violation (gain search).
     pub stop_on_violation: bool,
-    /// Method of the nominal law (default `Method::Auto`).
-    pub method_nominal: Method,
-    /// Method of the bounded candidates in continuous time (default
-    /// `Method::Dopri5`; the sampled-data loop always integrates its periods
-    /// with DOPRI5, as nh3d-certify does).
-    pub method_bounded: Method,
     /// Control rate (Hz) of the bounded candidates' sampled-data loop;
     /// `None`: continuous time (`[sim] control_rate = "continuous"`).
     pub control_rate: Option<f64>,
@@ -153,8 +147,6 @@ impl EvalSettings {
             input_tol: cfg.requirements.input_tol,
             min_margin: cfg.requirements.min_singular_margin,
             stop_on_violation: false,
-            method_nominal: Method::Auto,
-            method_bounded: Method::Dopri5,
             control_rate: cfg.sim.control_rate.hz(),
         }
     }
@@ -189,24 +181,23 @@ impl Monitor {
 
 /// Integrates `cand` from `start` and measures everything.
 ///
-/// The nominal law runs in continuous time on `closed_loop_field` with
-/// `s.method_nominal` (`Method::Auto`: DOP853, switching to RODAS when
+/// The loop is built by the one runner (`nh3d_loop::run`), with the
+/// integration policy of nh3d-certify: the nominal law in continuous time on
+/// `closed_loop_field` with `Method::Auto` (DOP853, switching to Rodas4 when
 /// stiff). The bounded candidates (saturated, clipped) run as flown when
 /// `s.control_rate` is set: a sampled-data loop in which the input of
-/// `variant.for_sampled_data(rate)` (held `|r~| <= r_max`, hold check) is computed from the
-/// sampled state every `1 / rate` s and held while `open_loop_field` is
-/// integrated by DOPRI5 (`nh3d_sim::simulate_zoh`); the input checked at a
-/// step end is the one actually held over that step. With
-/// `s.control_rate = None` they run in continuous time on `open_loop_field`
-/// with the input recomputed at every field evaluation, with
-/// `s.method_bounded`. A trial stage outside D (`|zeta| >= pi/2`, or
-/// `rho <= 0` for the open-loop field) is rejected (non-finite derivative)
+/// `variant.for_sampled_data(rate)` (held `|r~| <= r_max`, hold check) is
+/// computed from the sampled state every `1 / rate` s and held while
+/// `open_loop_field` is integrated by DOPRI5; the input checked at a step
+/// end is the one actually held over that step. With
+/// `s.control_rate = None` they run in continuous time (DOPRI5) with the
+/// input recomputed at every field evaluation. A trial stage outside D
+/// (`|zeta| >= pi/2`, or `rho <= 0` for the open-loop field) is rejected
 /// so that the step is shrunk; a trajectory that really reaches the
 /// boundary ends in a typed integrator error. Inputs, `V` and `zeta` are
 /// checked at every accepted step end (and at `t = 0`); the run stops at
-/// the first `V <= eps` (located on the dense output of the step: by
-/// bisection in continuous time, as a terminal event in the sampled loop)
-/// or at `t_end`.
+/// the first `V <= eps` (a terminal event located on the dense output) or
+/// at `t_end`.
 #[must_use]
 pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettings) -> Trajectory {
     let g: Gains = cand.gains;
@@ -256,10 +247,7 @@ pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettin
     let sampled = s
         .control_rate
         .filter(|_| !matches!(cand.variant, nh3d_certify::Variant::Nominal));
-    let result = match sampled {
-        Some(rate) => integrate_sampled(cand, &g, start, s, rate, &mut mon, &mut tr),
-        None => integrate(cand, &g, start, s, &mut mon, &mut tr),
-    };
+    let result = integrate(cand, &g, start, s, sampled, &mut mon, &mut tr);
     if let Err((reason, message)) = result {
         tr.failure = Some((reason, message));
     }
@@ -287,120 +275,121 @@ pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettin
     tr
 }
 
+/// Integrates `cand` from `start` through the one runner
+/// ([`nh3d_loop::run`], the method choice, tolerances and stage rejection
+/// that nh3d-certify uses): continuous time, or the sampled-data loop at
+/// `rate` Hz with `variant.for_sampled_data(rate)`. Every accepted step end
+/// (and `t = 0`) is checked with the input applied there (held over the step
+/// in the sampled loop); the settle crossing `V = eps` is a terminal event
+/// located on the dense output.
 fn integrate(
     cand: &Candidate,
     g: &Gains,
     start: &Start,
     s: &EvalSettings,
+    rate: Option<f64>,
     mon: &mut Monitor,
     tr: &mut Trajectory,
 ) -> Result<(), (String, String)> {
-    let ctl = RefCell::new(Controller::new(&cand.variant).map_err(|e| (e.kind(), e.to_string()))?);
+    let (variant, timing) = match rate {
+        Some(rate) => (cand.variant.for_sampled_data(rate), Timing::Sampled { rate }),
+        None => (cand.variant, Timing::Continuous),
+    };
+    let mut ctl = Controller::new(&variant).map_err(|e| (e.kind(), e.to_string()))?;
     let s0 = Spherical::from_array(start.ic);
     let v0 = lyapunov(&s0, g).map_err(|e| (format!("law:{}", e.kind()), e.to_string()))?;
     tr.v0 = v0;
-    let u0 = ctl
-        .borrow_mut()
-        .input(&s0, g)
-        .map_err(|e| (e.kind(), e.to_string()))?;
-    mon.input(u0, s0.theta);
     if v0 <= s.eps {
+        let u0 = ctl.input(&s0, g).map_err(|e| (e.kind(), e.to_string()))?;
+        mon.input(u0, s0.theta);
         tr.settle = Some(0.0);
         return Ok(());
     }
-    if s.stop_on_violation && mon.violations > 0 {
-        return Err((
-            "input-limits".into(),
-            "input outside the limits at t = 0".into(),
-        ));
-    }
-    let opts = Options {
-        rtol: s.rtol,
-        atol: s.rtol * 1e-3,
-        max_steps: s.max_steps,
-        method: if matches!(cand.variant, nh3d_certify::Variant::Nominal) {
-            s.method_nominal
-        } else {
-            s.method_bounded
+    let spec = Spec {
+        plant: Plant::Spherical,
+        timing,
+        gains: *g,
+        start: s0,
+        t_end: s.t_end,
+        // Only the end is kept: the checks run at the step ends.
+        dt_out: s.t_end,
+        policy: Policy {
+            rtol: s.rtol,
+            max_steps: s.max_steps,
+            ..Policy::default()
         },
-        ..Options::default()
     };
-    let mut field = |_t: f64, y: &[f64; 5]| -> Result<[f64; 5], ControlError> {
-        match ctl.borrow_mut().field(&Spherical::from_array(*y), g) {
-            Ok(f) => Ok(f),
-            // A trial stage outside D: force a rejection (non-finite).
-            Err(
-                ControlError::Law(
-                    LawError::OutsideDomain { .. }
-                    | LawError::NonFinite { .. }
-                    | LawError::NegativeRange { .. }
-                    | LawError::NonFiniteOutput { .. },
-                )
-                | ControlError::RhoNotPositive { .. },
-            ) => Ok([f64::NAN; 5]),
-            Err(e) => Err(e),
-        }
+    let mut ends = StepEnds {
+        mon,
+        v_prev: f64::NAN,
+        max_v_increase: f64::NEG_INFINITY,
+        t_last: 0.0,
+        abort: None,
     };
-    let fail = |e: SimError<ControlError>| (sim_reason(&e).to_owned(), e.to_string());
-    let mut integ = Integrator::new(0.0, start.ic, &opts).map_err(fail)?;
-    integ.start(&mut field, s.t_end).map_err(fail)?;
-    let mut v_prev = v0;
-    let res = loop {
-        if integ.t() >= s.t_end {
-            break Ok(());
+    let stop_on_violation = s.stop_on_violation;
+    let mut check = |e: StepEnd<'_, ControlError>| {
+        let t = e.t;
+        ends.t_last = t;
+        ends.mon.max_abs_zeta = ends.mon.max_abs_zeta.max(e.x[3].abs());
+        match e.u {
+            Ok(u) => ends.mon.input(*u, e.x[4]),
+            Err(err) => {
+                ends.abort = Some((err.kind(), format!("{err} at t = {t:e}")));
+                return Flow::Stop;
+            }
         }
-        if let Err(e) = integ.step(&mut field, s.t_end) {
-            break Err(fail(e));
-        }
-        let (t, y) = (integ.t(), *integ.y());
-        tr.t_final = t;
-        let st = Spherical::from_array(y);
-        mon.max_abs_zeta = mon.max_abs_zeta.max(y[3].abs());
-        match ctl.borrow_mut().input(&st, g) {
-            Ok(u) => mon.input(u, st.theta),
-            Err(e) => break Err((e.kind(), format!("{e} at t = {t:e}"))),
-        }
-        if s.stop_on_violation && mon.violations > 0 {
-            break Err((
+        if stop_on_violation && ends.mon.violations > 0 {
+            ends.abort = Some((
                 "input-limits".into(),
                 format!("input outside the limits at t = {t:e}"),
             ));
+            return Flow::Stop;
         }
-        let v = match lyapunov(&st, g) {
-            Ok(v) => v,
-            Err(e) => break Err((format!("law:{}", e.kind()), format!("{e} at t = {t:e}"))),
-        };
-        if v_prev > 0.0 {
-            tr.max_v_increase = tr.max_v_increase.max((v - v_prev) / v_prev);
-        }
-        if v <= s.eps {
-            // Locate the crossing on the dense output.
-            if let Err(e) = integ.prepare_dense(&mut field) {
-                break Err(fail(e));
-            }
-            let (mut a, mut b) = (integ.t_prev(), t);
-            for _ in 0..60 {
-                let m = 0.5 * (a + b);
-                let vm = lyapunov(&Spherical::from_array(integ.dense(m)), g).unwrap_or(f64::NAN);
-                if vm <= s.eps {
-                    b = m;
-                } else {
-                    a = m;
+        match lyapunov(&Spherical::from_array(*e.x), g) {
+            Ok(v) => {
+                if ends.v_prev > 0.0 {
+                    ends.max_v_increase = ends.max_v_increase.max((v - ends.v_prev) / ends.v_prev);
                 }
-                if b - a <= 1e-12 * b.max(1.0) {
-                    break;
-                }
+                ends.v_prev = v;
+                Flow::Continue
             }
-            tr.settle = Some(b);
-            break Ok(());
+            Err(err) => {
+                ends.abort = Some((format!("law:{}", err.kind()), format!("{err} at t = {t:e}")));
+                Flow::Stop
+            }
         }
-        v_prev = v;
     };
-    tr.field_evals = integ.stats().field_evals;
-    res
+    let watch = Watch {
+        step_end: Some(&mut check),
+        stop: Some(Level::Absolute(s.eps)),
+        ..Watch::default()
+    };
+    let run = nh3d_loop::run(&spec, &mut ctl, watch)
+        .map_err(|e| ("invalid".to_owned(), e.to_string()))?;
+    tr.field_evals = run.stats.field_evals;
+    tr.max_v_increase = ends.max_v_increase;
+    tr.t_final = run.last().map_or(ends.t_last, |smp| smp.t.max(ends.t_last));
+    match run.outcome {
+        Ok(End::Stopped { t }) => {
+            tr.settle = Some(t);
+            tr.t_final = t;
+            Ok(())
+        }
+        Ok(End::Horizon) => Ok(()),
+        Ok(_) => Err(ends.abort.unwrap_or_else(|| {
+            (
+                "aborted".to_owned(),
+                "stopped by the step-end check".to_owned(),
+            )
+        })),
+        Err(SimError::Field { t, source }) => {
+            Err((source.kind(), format!("{source} at t = {t:e}")))
+        }
+        Err(e) => Err((sim_reason(&e).to_owned(), e.to_string())),
+    }
 }
 
-/// What the step-end check of the sampled loop keeps between events.
+/// What the step-end check keeps between step ends.
 struct StepEnds<'m> {
     mon: &'m mut Monitor,
     /// `V` at the previous step end (NaN before the first).
@@ -409,152 +398,8 @@ struct StepEnds<'m> {
     /// Last step end checked.
     t_last: f64,
     /// Why the run must stop (a `V` evaluation failed, or the first input
-    /// violation with `stop_on_violation`); read by the abort event.
+    /// violation with `stop_on_violation`).
     abort: Option<(String, String)>,
-}
-
-/// A bounded candidate as flown: the sampled-data loop at `rate` Hz (see
-/// [`evaluate`]). Mirrors `run_zoh` of nh3d-certify: the step budget is
-/// `max_steps` on top of two steps per control period; every accepted step
-/// end (and `t = 0`) is checked with the input held over it; the settle
-/// crossing `V = eps` is a terminal event located on the dense output.
-fn integrate_sampled(
-    cand: &Candidate,
-    g: &Gains,
-    start: &Start,
-    s: &EvalSettings,
-    rate: f64,
-    mon: &mut Monitor,
-    tr: &mut Trajectory,
-) -> Result<(), (String, String)> {
-    let variant = cand.variant.for_sampled_data(rate);
-    let ctl = RefCell::new(Controller::new(&variant).map_err(|e| (e.kind(), e.to_string()))?);
-    let s0 = Spherical::from_array(start.ic);
-    let v0 = lyapunov(&s0, g).map_err(|e| (format!("law:{}", e.kind()), e.to_string()))?;
-    tr.v0 = v0;
-    if v0 <= s.eps {
-        let u0 = ctl
-            .borrow_mut()
-            .input(&s0, g)
-            .map_err(|e| (e.kind(), e.to_string()))?;
-        mon.input(u0, s0.theta);
-        tr.settle = Some(0.0);
-        return Ok(());
-    }
-    let period = 1.0 / rate;
-    let grid =
-        Grid::new(0.0, s.t_end, period).map_err(|e| ("invalid".to_owned(), e.to_string()))?;
-    // At least one step per period (the integrator restarts at every
-    // sample): the budget comes on top of that floor, as in nh3d-certify.
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let periods = (s.t_end * rate).ceil() as u64;
-    let opts = Options {
-        rtol: s.rtol,
-        atol: s.rtol * 1e-3,
-        max_steps: s.max_steps.saturating_add(2 * periods),
-        method: Method::Dopri5,
-        ..Options::default()
-    };
-    let held = core::cell::Cell::new([0.0f64; 3]);
-    let mut plant_evals = 0u64;
-    let plant = |_t: f64, y: &[f64; 5], u: &[f64; 3]| {
-        plant_evals += 1;
-        // A trial stage outside D (or at rho <= 0, where the field has
-        // v / rho): a non-finite derivative, so the step is rejected.
-        open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([f64::NAN; 5])
-    };
-    let controller = |_t: f64, y: &[f64; 5]| -> Result<[f64; 3], ControlError> {
-        let u = ctl.borrow_mut().input(&Spherical::from_array(*y), g)?;
-        held.set(u);
-        Ok(u)
-    };
-    let eps = s.eps;
-    let v_of = move |y: &[f64; 5]| lyapunov(&Spherical::from_array(*y), g).unwrap_or(f64::NAN);
-    let ends = RefCell::new(StepEnds {
-        mon,
-        v_prev: f64::NAN,
-        max_v_increase: f64::NEG_INFINITY,
-        t_last: 0.0,
-        abort: None,
-    });
-    let stop_on_violation = s.stop_on_violation;
-    let result = {
-        let mut events = [
-            // Every accepted step end, and t = 0 (the event's first value):
-            // the input actually held over the step, V, zeta. Constant, so
-            // never located (no evaluations on the dense output).
-            Event::recorded(|t, y: &[f64; 5]| {
-                let mut e = ends.borrow_mut();
-                e.t_last = t;
-                e.mon.max_abs_zeta = e.mon.max_abs_zeta.max(y[3].abs());
-                e.mon.input(held.get(), y[4]);
-                if stop_on_violation && e.mon.violations > 0 && e.abort.is_none() {
-                    e.abort = Some((
-                        "input-limits".into(),
-                        format!("input outside the limits at t = {t:e}"),
-                    ));
-                }
-                match lyapunov(&Spherical::from_array(*y), g) {
-                    Ok(v) => {
-                        if e.v_prev > 0.0 {
-                            e.max_v_increase = e.max_v_increase.max((v - e.v_prev) / e.v_prev);
-                        }
-                        e.v_prev = v;
-                    }
-                    Err(err) => {
-                        if e.abort.is_none() {
-                            e.abort = Some((
-                                format!("law:{}", err.kind()),
-                                format!("{err} at t = {t:e}"),
-                            ));
-                        }
-                    }
-                }
-                1.0
-            }),
-            // Settled: V falls through eps (terminal, on the dense output).
-            Event::terminal(move |_t, y: &[f64; 5]| v_of(y) - eps)
-                .with_direction(Direction::Falling),
-            // Abort requested by the step-end check.
-            Event::terminal(|_t, _y: &[f64; 5]| {
-                if ends.borrow().abort.is_some() {
-                    -1.0
-                } else {
-                    1.0
-                }
-            })
-            .with_direction(Direction::Falling),
-        ];
-        simulate_zoh(plant, controller, start.ic, grid, &opts, &mut events)
-    };
-    tr.field_evals = plant_evals;
-    let ends = ends.into_inner();
-    tr.max_v_increase = ends.max_v_increase;
-    tr.t_final = ends.t_last;
-    match result {
-        Ok(sol) => {
-            if let Some(last) = sol.samples.last() {
-                tr.t_final = last.t;
-            }
-            match sol.terminal {
-                Some(hit) if hit.index == 1 => {
-                    tr.settle = Some(hit.t);
-                    Ok(())
-                }
-                Some(_) => Err(ends.abort.unwrap_or_else(|| {
-                    (
-                        "aborted".to_owned(),
-                        "stopped by the step-end check".to_owned(),
-                    )
-                })),
-                None => Ok(()),
-            }
-        }
-        Err(SimError::Field { t, source }) => {
-            Err((source.kind(), format!("{source} at t = {t:e}")))
-        }
-        Err(e) => Err((sim_reason(&e).to_owned(), e.to_string())),
-    }
 }
 
 /// `Bounds` of the limits (for the replay command).

@@ -4,11 +4,11 @@
 //! (eq:omega_actual), so `psi' = r_tilde`. The controller is the generated
 //! law (`nh3d_generated::law`) fed through [`nh3d_law::Tracker`] from
 //! *measured* Cartesian samples, run as a sampled-data loop
-//! ([`nh3d_sim::simulate_zoh`]): at every control instant the state is
+//! (through the one runner, [`nh3d_loop::run_sampled_with`]): at every control instant the state is
 //! measured (optionally with Gaussian noise), converted and unwrapped, the law
 //! is evaluated, and the input is applied (optionally `d` periods later) and
 //! held. The continuous-time reference is the spherical closed loop
-//! (`nh3d_generated::closed_loop_field`) integrated with [`nh3d_sim::solve`].
+//! (`nh3d_generated::closed_loop_field`) run by [`nh3d_loop::run`].
 //!
 //! The study reports findings (how convergence degrades), not pass/fail.
 //!
@@ -18,7 +18,8 @@ use std::collections::VecDeque;
 
 use nh3d_generated as gen;
 use nh3d_law::Tracker;
-use nh3d_sim::{simulate_zoh, solve, Event, Grid, Options, SimError};
+use nh3d_loop::{cartesian_plant, NominalLaw, Plant, Policy, Spec, Timing, Watch};
+use nh3d_sim::SimError;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -303,13 +304,10 @@ fn decimate(rows: &[Row]) -> Vec<(f64, f64, f64)> {
     out
 }
 
-/// Integrator options of the study (Dormand–Prince 5(4), rtol 1e-9).
-pub fn options() -> Options {
-    Options {
-        rtol: 1e-9,
-        atol: 1e-12,
-        ..Options::default()
-    }
+/// The integration policy of the study: nh3d-loop's (rtol 1e-9, atol
+/// 1e-3 rtol, the method choice of every command).
+pub fn policy() -> Policy {
+    Policy::default()
 }
 
 /// Runs one spec.
@@ -333,8 +331,17 @@ pub fn run(spec: &RunSpec) -> RunResult {
 }
 
 fn run_continuous(spec: &RunSpec, s0: &gen::Spherical, g: &gen::Gains) -> RunResult {
-    let grid = match Grid::new(0.0, spec.t_end, TRACE_DT / 2.0) {
-        Ok(grid) => grid,
+    let loop_spec = Spec {
+        plant: Plant::Spherical,
+        timing: Timing::Continuous,
+        gains: *g,
+        start: *s0,
+        t_end: spec.t_end,
+        dt_out: TRACE_DT / 2.0,
+        policy: policy(),
+    };
+    let run = match nh3d_loop::run(&loop_spec, &mut NominalLaw, Watch::default()) {
+        Ok(run) => run,
         Err(e) => {
             return RunResult {
                 spec: *spec,
@@ -344,20 +351,19 @@ fn run_continuous(spec: &RunSpec, s0: &gen::Spherical, g: &gen::Gains) -> RunRes
             }
         }
     };
-    let field = |_t: f64, y: &[f64; 5]| gen::closed_loop_field(&gen::Spherical::from_array(*y), g);
-    let mut events: [Event<'_, 5>; 0] = [];
-    let res = solve(field, s0.to_array(), grid, &options(), &mut events);
-    let mut rows = Vec::new();
-    let outcome = match res {
-        Ok(sol) => {
-            for (t, y) in &sol.samples {
-                let s = gen::Spherical::from_array(*y);
-                let v = gen::lyapunov(&s, g).unwrap_or(f64::NAN);
-                let u = gen::law(&s, g).map_or([f64::NAN; 3], |u| [u.v, u.q, u.r_tilde]);
-                rows.push((*t, s.rho, v, u, s.theta));
-            }
-            Outcome::Completed
-        }
+    // The rows up to a failure are kept (and measured) too.
+    let rows: Vec<Row> = run
+        .samples
+        .iter()
+        .map(|smp| {
+            let s = gen::Spherical::from_array(smp.x);
+            let v = gen::lyapunov(&s, g).unwrap_or(f64::NAN);
+            let u = gen::law(&s, g).map_or([f64::NAN; 3], |u| [u.v, u.q, u.r_tilde]);
+            (smp.t, s.rho, v, u, s.theta)
+        })
+        .collect();
+    let outcome = match run.outcome {
+        Ok(_) => Outcome::Completed,
         Err(e) => Outcome::SimFailed {
             msg: format!("{e:?}"),
         },
@@ -381,9 +387,8 @@ fn run_sampled(spec: &RunSpec, rate: f64, g: &gen::Gains) -> RunResult {
         Ok(x) => x,
         Err(e) => return fail(e.to_string()),
     };
-    let grid = match Grid::new(0.0, spec.t_end, 1.0 / rate) {
-        Ok(grid) => grid,
-        Err(e) => return fail(e.to_string()),
+    let Ok(instants) = usize::try_from((spec.t_end * rate).ceil() as u64 + 1) else {
+        return fail("too many control instants".into());
     };
     let noisy = spec.sigma_pos > 0.0 || spec.sigma_ang > 0.0;
     let (np, na) = match (
@@ -399,7 +404,7 @@ fn run_sampled(spec: &RunSpec, rate: f64, g: &gen::Gains) -> RunResult {
     // Commands in flight: before the first delayed command arrives the
     // actuators hold zero (the vehicle is at rest).
     let mut pipeline: VecDeque<[f64; 3]> = std::iter::repeat_n([0.0; 3], spec.delay).collect();
-    let mut log: Vec<LogRow> = Vec::with_capacity(grid.len());
+    let mut log: Vec<LogRow> = Vec::with_capacity(instants.min(1 << 20));
     let controller = |t: f64, x: &[f64; 5]| -> Result<[f64; 3], CtlError> {
         let mut m = *x;
         if noisy {
@@ -423,18 +428,22 @@ fn run_sampled(spec: &RunSpec, rate: f64, g: &gen::Gains) -> RunResult {
         log.push((t, *x, applied, v_true));
         Ok(applied)
     };
-    let mut events: [Event<'_, 5>; 0] = [];
-    let res = simulate_zoh(
-        |_t, y: &[f64; 5], u: &[f64; 3]| nh3d_law::cartesian_field(y, u),
+    // Only the study's own log is used: the runner keeps the end of the run.
+    let res = nh3d_loop::run_sampled_with(
+        |_t: f64, y: &[f64; 5], u: &[f64; 3]| cartesian_plant(y, u),
         controller,
         x0,
-        grid,
-        &options(),
-        &mut events,
+        spec.t_end,
+        rate,
+        spec.t_end,
+        &policy(),
     );
     let outcome = match &res {
-        Ok(_) => Outcome::Completed,
-        Err(e) => outcome_of(e),
+        Ok(run) => match &run.outcome {
+            Ok(_) => Outcome::Completed,
+            Err(e) => outcome_of(e),
+        },
+        Err(e) => return fail(e.to_string()),
     };
     let rows: Vec<_> = log
         .iter()

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use nh3d_generated::{lyapunov, Gains, Spherical};
-use nh3d_sim::Method;
+use nh3d_loop::DecayRate;
 use rayon::prelude::*;
 
 use crate::config::{CertifyError, Config};
@@ -20,7 +20,7 @@ use crate::variant::{ControlError, Controller, Variant};
 
 use monitor::Monitor;
 pub use summary::{StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind};
-use trajectory::{integrate_continuous, integrate_sampled, Integrated, Loop};
+use trajectory::{integrate, Integrated, Loop};
 pub use trajectory::{Envelope, Failure, FailureReason, SampleRecord};
 
 /// Convergence level of the bounded variants: a trajectory of `saturated`
@@ -45,11 +45,11 @@ const ENVELOPES_PER_STRATUM: usize = 2;
 /// Envelope points are every this many output samples.
 const ENVELOPE_DECIMATION: usize = 10;
 
-/// The rate `c = min{k1, k1 k2, k1 k3, k4, k5}` of eq. Vdot_bound.
+/// The rate `c = min{k1, k1 k2, k1 k3, k4, k5}` of eq. Vdot_bound of gains
+/// given as an array ([`nh3d_loop::DecayRate`], the one formula).
 #[must_use]
 pub fn rate_c(g: &[f64; 5]) -> f64 {
-    let [k1, k2, k3, k4, k5] = *g;
-    k1.min(k1 * k2).min(k1 * k3).min(k4).min(k5)
+    gains_of(g).decay_rate()
 }
 
 /// The metric `|Theta|_D = rho + |delta| + |gamma| + |tan zeta| + |theta|` (eq. metricD).
@@ -118,8 +118,8 @@ pub fn run_sample_variant(
         Some(rate) => variant.for_sampled_data(rate),
         None => *variant,
     };
-    let ctl = match Controller::new(&variant) {
-        Ok(c) => RefCell::new(c),
+    let mut ctl = match Controller::new(&variant) {
+        Ok(c) => c,
         Err(e) => {
             rec.failure = Some(Failure {
                 t: 0.0,
@@ -170,7 +170,7 @@ pub fn run_sample_variant(
     ));
     let lp = Loop {
         cfg,
-        ctl: &ctl,
+        ctl: &mut ctl,
         mon: &mon,
         g: &g,
         x0: sample.ic,
@@ -178,23 +178,18 @@ pub fn run_sample_variant(
         v0,
         settle,
         stop,
-        // The nominal closed loop is smooth but stiff from near-singular
-        // starts (Jacobian entries up to ~1e14 at tan zeta0 = 1000): DOP853,
-        // switching to the L-stable Rodas4 when stiffness is detected
-        // (crates/bench/examples/near_singular.rs: 19 ms instead of an
-        // exhausted step budget). The bounded variants' inputs are only
-        // piecewise smooth (QP active-set changes), where the low-order
-        // DOPRI5 is the better fit.
-        method: if nominal {
-            Method::Auto
-        } else {
-            Method::Dopri5
-        },
     };
-    let result = match zoh_rate {
-        Some(rate) => integrate_sampled(&lp, rate),
-        None => integrate_continuous(&lp),
-    };
+    // The method is the runner's one choice (nh3d_loop::Policy::method):
+    // the nominal closed loop is smooth but stiff from near-singular starts
+    // (Jacobian entries up to ~1e14 at tan zeta0 = 1000): Method::Auto,
+    // DOP853 switching to the L-stable Rodas4 when stiffness is detected
+    // (crates/bench/examples/near_singular.rs: 19 ms instead of an exhausted
+    // step budget). The bounded variants' inputs are only piecewise smooth
+    // (QP active-set changes), where the low-order DOPRI5 is the better fit.
+    let timing = zoh_rate.map_or(nh3d_loop::Timing::Continuous, |rate| {
+        nh3d_loop::Timing::Sampled { rate }
+    });
+    let result = integrate(lp, timing);
     let mut env_points: Vec<(f64, f64)> = Vec::new();
     let vratio =
         |y: &[f64; 5]| lyapunov(&Spherical::from_array(*y), &g).map_or(f64::NAN, |v| v / v0);
@@ -222,20 +217,14 @@ pub fn run_sample_variant(
             m.rec.rejected_steps = stats.rejected_steps;
             (t, (t, x))
         }
-        Err(f) => {
+        Err((f, stats)) => {
             if f.reason == FailureReason::OutsideDomain {
                 m.barrier_at(f.t);
             }
-            if zoh_rate.is_some() {
-                m.rec.accepted_steps = m.step_ends;
-            } else {
-                // solve() returns no counters with an error: 6 evaluations
-                // per accepted step plus 2 at the start is a lower bound
-                // (rejections uncounted). The first step end checked is t = 0.
-                let steps = m.step_ends.saturating_sub(1);
-                m.rec.accepted_steps = steps;
-                m.rec.field_evals = 6 * steps + 2;
-            }
+            // The runner keeps the counters of a failed run.
+            m.rec.field_evals = stats.field_evals;
+            m.rec.accepted_steps = stats.accepted_steps;
+            m.rec.rejected_steps = stats.rejected_steps;
             m.rec.failure = Some(f);
             (m.t_last, (0.0, sample.ic))
         }
@@ -258,7 +247,7 @@ pub fn run_sample_variant(
             points: env_points,
         }
     });
-    rec.paths = ctl.into_inner().counts;
+    rec.paths = ctl.counts;
     let decay_at_end = (-2.0 * c * cfg.t_end).exp() * (1.0 + cfg.bound_tol);
     rec.converged = rec.failure.is_none()
         && (rec.t_stop.is_some() || (nominal && rec.final_ratio <= decay_at_end.max(cfg.v_stop)));

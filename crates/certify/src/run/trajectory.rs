@@ -1,12 +1,13 @@
-//! One trajectory: its record, and the two closed loops that integrate it
-//! (continuous time for the nominal law, a sampled-data loop for the
-//! bounded variants as flown).
+//! One trajectory: its record, and the closed loop that integrates it
+//! through the one runner, nh3d-loop (continuous time for the nominal law,
+//! a sampled-data loop for the bounded variants as flown).
 
-use core::cell::{Cell, RefCell};
+use core::cell::RefCell;
 use core::fmt;
 
-use nh3d_generated::{lyapunov, open_loop_field, Gains, LawError, Spherical};
-use nh3d_sim::{simulate_zoh, solve, Direction, Event, Grid, Method, Options, SimError, Stats};
+use nh3d_generated::{Gains, LawError, Spherical};
+use nh3d_loop::{End, Flow, Level, Plant, Policy, Spec, StepEnd, Timing, Watch};
+use nh3d_sim::{SimError, Stats, MAX_GRID_POINTS};
 use serde::{Deserialize, Serialize};
 
 use super::metric_d;
@@ -14,10 +15,6 @@ use super::monitor::Monitor;
 use crate::config::Config;
 use crate::sampling::{Sample, Stratum};
 use crate::variant::{ControlError, Controller, PathCounts};
-
-/// Derivative returned for a trial stage outside D (forces the step to be
-/// rejected and shrunk).
-const STAGE_REJECT: f64 = 1e30;
 
 /// Outcome of one sampled trajectory and every quantity the checks measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -77,8 +74,8 @@ pub struct SampleRecord {
     pub peak_r: f64,
     /// Number of states checked (step ends plus output samples).
     pub checks: u64,
-    /// Field evaluations of the integrator (for a failed run, which returns
-    /// no counters, the lower bound `6 * accepted + 2`).
+    /// Field evaluations of the integrator (plant evaluations in a sampled
+    /// loop); for a failed run the count up to the failure.
     pub field_evals: u64,
     /// Accepted steps.
     pub accepted_steps: u64,
@@ -289,7 +286,7 @@ pub(super) fn failure_of(e: &SimError<ControlError>) -> Failure {
 /// What both closed loops need.
 pub(super) struct Loop<'a> {
     pub cfg: &'a Config,
-    pub ctl: &'a RefCell<Controller>,
+    pub ctl: &'a mut Controller,
     pub mon: &'a RefCell<Monitor>,
     pub g: &'a Gains,
     pub x0: [f64; 5],
@@ -299,8 +296,6 @@ pub(super) struct Loop<'a> {
     /// Settle and stop levels relative to `V(0)`.
     pub settle: f64,
     pub stop: f64,
-    /// Integrator of the continuous loop.
-    pub method: Method,
 }
 
 /// What an integration hands back.
@@ -315,164 +310,94 @@ pub(super) struct Integrated {
     pub x: [f64; 5],
 }
 
-/// The closed loop in continuous time (the input recomputed at every field
-/// evaluation), checked at every accepted step end (a recorded event that
-/// never fires) and every output sample (spacing `cfg.dt_out`). Settle and
-/// stop are events located on the dense output.
-pub(super) fn integrate_continuous(r: &Loop<'_>) -> Result<Integrated, Failure> {
-    let grid = Grid::new(0.0, r.t_end, r.cfg.dt_out).map_err(|e| Failure {
-        t: 0.0,
-        reason: FailureReason::Invalid,
-        message: e.to_string(),
-    })?;
-    let opts = Options {
-        rtol: r.cfg.rtol,
-        atol: r.cfg.rtol * 1e-3,
-        max_steps: r.cfg.max_steps,
-        method: r.method,
-        ..Options::default()
+/// The closed loop through the one runner ([`nh3d_loop::run`]): in
+/// continuous time (the input recomputed at every field evaluation; the
+/// method of [`nh3d_loop::Policy::method`]: `Method::Auto` for the nominal
+/// law, DOPRI5 for the bounded variants) or as a sampled-data loop at
+/// `rate` Hz (the input computed from the sampled state and held; the plant,
+/// the open-loop field, smooth for a held input, integrated by DOPRI5 between
+/// samples). Checked at every accepted step end (a recorded event that never
+/// fires; in a sampled loop with the input actually held over the step) and
+/// every output sample (spacing `cfg.dt_out`). Settle and stop are events
+/// located on the dense output (relative to `V(0)` in continuous time,
+/// absolute levels in the sampled loop, as each loop has always located
+/// them). A trial stage outside D is rejected ([`nh3d_loop::STAGE_REJECT`]).
+///
+/// On failure the counters of the run up to the failure are returned beside it.
+pub(super) fn integrate(r: Loop<'_>, timing: Timing) -> Result<Integrated, (Failure, Stats)> {
+    let spec = Spec {
+        plant: Plant::Spherical,
+        timing,
+        gains: *r.g,
+        start: Spherical::from_array(r.x0),
+        t_end: r.t_end,
+        dt_out: r.cfg.dt_out,
+        policy: Policy {
+            rtol: r.cfg.rtol,
+            max_steps: r.cfg.max_steps,
+            max_field_evals: None,
+            // Config::validate bounds the output grid (1e7 points).
+            max_rows: MAX_GRID_POINTS,
+        },
     };
-    let (g, v0, settle, stop) = (*r.g, r.v0, r.settle, r.stop);
-    let vratio =
-        move |y: &[f64; 5]| lyapunov(&Spherical::from_array(*y), &g).map_or(f64::NAN, |v| v / v0);
-    // Events hold non-Send boxed closures: they are built here, inside the worker.
-    let mut events = [
-        Event::recorded(|_t, y: &[f64; 5]| {
-            let u = r.ctl.borrow_mut().input(&Spherical::from_array(*y), &g);
-            let mut m = r.mon.borrow_mut();
-            m.step_ends += 1;
-            m.check(_t, y, &g, Some(u));
-            1.0
-        }),
-        Event::recorded(move |_t, y: &[f64; 5]| vratio(y) - settle)
-            .with_direction(Direction::Falling),
-        Event::terminal(move |_t, y: &[f64; 5]| vratio(y) - stop)
-            .with_direction(Direction::Falling),
-    ];
-    let field = |_t: f64, y: &[f64; 5]| {
-        match r.ctl.borrow_mut().field(&Spherical::from_array(*y), &g) {
-            Ok(f) => Ok(f),
-            // A trial stage outside D (|zeta| >= pi/2; rho < 0, which the
-            // exact nominal flow never reaches since rho' is a multiple of
-            // rho; rho <= 0 where the bounded variants' open-loop field has
-            // v / rho) is an overshoot of the trial step: it is turned into a
-            // step rejection by a large finite derivative. A trajectory that
-            // really reaches the boundary then ends in step-underflow (typed).
-            Err(
-                ControlError::Law(LawError::OutsideDomain { .. } | LawError::NegativeRange { .. })
-                | ControlError::RhoNotPositive { .. },
-            ) => Ok([STAGE_REJECT; 5]),
-            Err(e) => Err(e),
-        }
+    let (settle, stop) = match timing {
+        Timing::Continuous => (
+            Level::Relative {
+                v0: r.v0,
+                ratio: r.settle,
+            },
+            Level::Relative {
+                v0: r.v0,
+                ratio: r.stop,
+            },
+        ),
+        Timing::Sampled { .. } => (
+            Level::Absolute(r.settle * r.v0),
+            Level::Absolute(r.stop * r.v0),
+        ),
     };
-    let sol = solve(field, r.x0, grid, &opts, &mut events).map_err(|e| {
-        let mut f = failure_of(&e);
-        // The record keeps the time of the last accepted step.
-        f.t = r.mon.borrow().t_last;
-        f
-    })?;
-    let mut m = r.mon.borrow_mut();
-    for &(t, y) in &sol.samples {
-        m.check(t, &y, &g, None);
-    }
-    let mut out = Integrated {
-        samples: sol.samples.clone(),
-        t_settle: None,
-        t_stop: None,
-        stats: sol.stats,
-        t: 0.0,
-        x: r.x0,
-    };
-    for hit in &sol.events {
-        match hit.index {
-            1 if out.t_settle.is_none() => out.t_settle = Some(hit.t),
-            2 => out.t_stop = Some(hit.t),
-            _ => {}
-        }
-    }
-    (out.t, out.x) = sol.last();
-    Ok(out)
-}
-
-/// A bounded variant as a sampled-data loop: the input is computed from the
-/// sampled state at `rate` Hz and held; the plant (the open-loop field, smooth
-/// for a held input) is integrated between samples by DOPRI5. Every accepted
-/// step end is checked with the input actually applied over that step.
-pub(super) fn integrate_sampled(r: &Loop<'_>, rate: f64) -> Result<Integrated, Failure> {
-    let period = 1.0 / rate;
-    let grid = Grid::new(0.0, r.t_end, period).map_err(|e| Failure {
-        t: 0.0,
-        reason: FailureReason::Invalid,
-        message: e.to_string(),
-    })?;
-    // The integrator takes at least one step per period: the budget is
-    // `max_steps` on top of that floor.
-    let periods = (r.t_end * rate).ceil() as u64;
-    // Every step end is checked by the recorded event below; the solution
-    // keeps only the instants of the output grid (dt_out), not one per period
-    // (a 9,000 s horizon at 1 kHz would be 650 MB of samples).
-    let every = ((r.cfg.dt_out * rate).round() as usize).max(1);
-    let opts = Options {
-        rtol: r.cfg.rtol,
-        atol: r.cfg.rtol * 1e-3,
-        max_steps: r.cfg.max_steps.saturating_add(2 * periods),
-        method: Method::Dopri5,
-        zoh_keep_every: every,
-        ..Options::default()
-    };
-    let held = Cell::new([0.0f64; 3]);
     let g = *r.g;
-    let v_of = move |y: &[f64; 5]| lyapunov(&Spherical::from_array(*y), &g).unwrap_or(f64::NAN);
-    let plant = |_t: f64, y: &[f64; 5], u: &[f64; 3]| {
-        // A trial stage outside D or at rho <= 0 (the field has v / rho) is an
-        // overshoot of the trial step, rejected through a large finite
-        // derivative, as in continuous time.
-        open_loop_field(&Spherical::from_array(*y), *u).unwrap_or([STAGE_REJECT; 5])
+    let mon = r.mon;
+    let mut check = |e: StepEnd<'_, ControlError>| {
+        let mut m = mon.borrow_mut();
+        m.step_ends += 1;
+        m.check(e.t, e.x, &g, Some(e.u.clone()));
+        Flow::Continue
     };
-    let controller = |_t: f64, y: &[f64; 5]| -> Result<[f64; 3], ControlError> {
-        let u = r.ctl.borrow_mut().input(&Spherical::from_array(*y), &g)?;
-        held.set(u);
-        Ok(u)
+    let watch = Watch {
+        step_end: Some(&mut check),
+        settle: Some(settle),
+        stop: Some(stop),
+        ..Watch::default()
     };
-    // Absolute V levels, as the sampled loop has always located them.
-    let (settle, stop) = (r.settle * r.v0, r.stop * r.v0);
-    let mut events = [
-        Event::recorded(|t, y: &[f64; 5]| {
-            let mut m = r.mon.borrow_mut();
-            m.step_ends += 1;
-            m.check(t, y, &g, Some(Ok(held.get())));
-            1.0
-        }),
-        Event::recorded(move |_t, y: &[f64; 5]| v_of(y) - settle)
-            .with_direction(Direction::Falling),
-        Event::terminal(move |_t, y: &[f64; 5]| v_of(y) - stop).with_direction(Direction::Falling),
-    ];
-    let sol = simulate_zoh(plant, controller, r.x0, grid, &opts, &mut events).map_err(|e| {
-        let mut f = failure_of(&e);
-        f.t = r.mon.borrow().t_last;
-        f
+    let run = nh3d_loop::run(&spec, r.ctl, watch).map_err(|e| {
+        let f = Failure {
+            t: 0.0,
+            reason: FailureReason::Invalid,
+            message: e.to_string(),
+        };
+        (f, Stats::default())
     })?;
-    let mut checked = Vec::with_capacity(sol.samples.len());
-    let mut m = r.mon.borrow_mut();
-    for smp in &sol.samples {
+    if let Err(e) = &run.outcome {
+        let mut f = failure_of(e);
+        // The record keeps the time of the last accepted step.
+        f.t = mon.borrow().t_last;
+        return Err((f, run.stats));
+    }
+    let mut m = mon.borrow_mut();
+    for smp in &run.samples {
         m.check(smp.t, &smp.x, &g, None);
-        checked.push((smp.t, smp.x));
     }
-    let mut t_settle = None;
-    let mut t_stop = None;
-    for hit in &sol.events {
-        match hit.index {
-            1 if t_settle.is_none() => t_settle = Some(hit.t),
-            2 => t_stop = Some(hit.t),
-            _ => {}
-        }
-    }
-    let last = sol.samples.last().map_or((0.0, r.x0), |s| (s.t, s.x));
+    let t_stop = match run.outcome {
+        Ok(End::Stopped { t }) => Some(t),
+        _ => None,
+    };
+    let last = run.last().map_or((0.0, r.x0), |s| (s.t, s.x));
     Ok(Integrated {
-        samples: checked,
-        t_settle,
+        samples: run.samples.iter().map(|s| (s.t, s.x)).collect(),
+        t_settle: run.settle,
         t_stop,
-        stats: sol.stats,
+        stats: run.stats,
         t: last.0,
         x: last.1,
     })
