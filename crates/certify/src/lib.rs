@@ -16,8 +16,8 @@ pub use report::{
 };
 pub use run::{
     bounded_horizon, metric_d, rate_c, run, run_sample, run_sample_variant, run_variant, Envelope,
-    Failure, FailureReason, SampleRecord, StratumStats, Summary, Timing, ToleranceStudy, Violation,
-    ViolationKind, HORIZON_PER_RANGE, V_CONVERGED, V_MONO_TOL,
+    Failure, FailureReason, IntegrationCost, SampleRecord, StratumStats, Summary, Timing,
+    ToleranceStudy, Violation, ViolationKind, HORIZON_PER_RANGE, V_CONVERGED, V_MONO_TOL,
 };
 pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,

@@ -426,6 +426,18 @@ fn html(
             st.median_final_ratio, st.peak_v, st.peak_q, st.peak_r, st.median_field_evals, st.max_field_evals
         );
     }
+    // Integration counters per stratum (issue 13 item 2): where the field
+    // evaluations, Jacobians and LU factorisations go.
+    h.push_str("</table>\n<h3>Integration cost per stratum</h3>\n<table><tr><th>stratum</th><th>n</th><th>field evals (incl. Jacobians)</th><th>Jacobians</th><th>LU factorisations</th><th>accepted steps</th><th>rejected steps</th></tr>\n");
+    for st in &s.strata {
+        let c = &st.cost;
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            st.stratum.name(), st.count, c.field_evals, c.jacobian_evals, c.lu_decompositions,
+            c.accepted_steps, c.rejected_steps
+        );
+    }
     h.push_str("</table>\n<p>Peak inputs are the nominal law's |v|, |q|, |r| at the initial state and every accepted step end. Near-singular starts (large |tan zeta0|) demand pitch and yaw rates growing roughly like tan<sup>4</sup>(zeta0): this is what the bounded redesign is for. A failure <code>too-many-steps</code> means the trajectory exhausted the integration budget (max_steps) while resolving that fast motion; it is counted, not certified, and never silently dropped.</p>\n");
     h.push_str("<h2>Violations</h2>\n");
     if s.violations.is_empty() {

@@ -254,3 +254,81 @@ fn bounded_horizon_grows_with_range_and_sampled_data_caps_r_tilde() {
     assert_eq!(clipped.bounds().unwrap().r_tilde_max(), Some(1.5));
     assert_eq!(Variant::Nominal.for_sampled_data(1000.0), Variant::Nominal);
 }
+
+/// Issue 13 item 2: the integration counters per stratum are the sums of the
+/// trajectories' counters (nh3d_sim::Stats kept by the runner, failed runs
+/// included), go into summary.json, and show where the cost is: Rodas4
+/// (Jacobians, LU factorisations) only where the stiffness switch fired.
+#[test]
+fn integration_counters_per_stratum() {
+    let s = run(&small(140), &|_| {}).unwrap();
+    let mut total = 0;
+    for st in &s.strata {
+        let rs: Vec<_> = s
+            .records
+            .iter()
+            .filter(|r| r.stratum == st.stratum)
+            .collect();
+        assert_eq!(
+            st.cost.field_evals,
+            rs.iter().map(|r| r.field_evals).sum::<u64>()
+        );
+        assert_eq!(
+            st.cost.jacobian_evals,
+            rs.iter().map(|r| r.jacobian_evals).sum::<u64>()
+        );
+        assert_eq!(
+            st.cost.lu_decompositions,
+            rs.iter().map(|r| r.lu_decompositions).sum::<u64>()
+        );
+        assert_eq!(
+            st.cost.accepted_steps,
+            rs.iter().map(|r| r.accepted_steps).sum::<u64>()
+        );
+        assert_eq!(
+            st.cost.rejected_steps,
+            rs.iter().map(|r| r.rejected_steps).sum::<u64>()
+        );
+        total += st.cost.field_evals;
+        // Every Rodas4 step factorises at least once; one Jacobian per accepted step.
+        assert!(
+            st.cost.lu_decompositions >= st.cost.jacobian_evals,
+            "{:?}",
+            st.cost
+        );
+    }
+    assert_eq!(total, s.total_field_evals);
+    let shell = s
+        .strata
+        .iter()
+        .find(|st| st.stratum == Stratum::Shell1000)
+        .unwrap();
+    assert!(shell.cost.jacobian_evals > 0, "{:?}", shell.cost);
+    // A failed trajectory reports its real counters, not a lower bound.
+    for r in s.records.iter().filter(|r| r.failure.is_some()) {
+        assert!(
+            r.accepted_steps + r.rejected_steps > 0 && r.field_evals > 0,
+            "{r:#?}"
+        );
+    }
+    let json = serde_json::to_value(&s).unwrap();
+    let cost = &json["strata"][0]["cost"];
+    for key in [
+        "field_evals",
+        "jacobian_evals",
+        "lu_decompositions",
+        "accepted_steps",
+        "rejected_steps",
+    ] {
+        assert!(cost[key].is_u64(), "{key}: {cost}");
+    }
+    let lines = s.cost_lines();
+    assert_eq!(lines.lines().count(), 1 + s.strata.len(), "{lines}");
+    assert!(
+        lines.contains(&format!(
+            "shell-tan-1000   n {:>5}: {} / {}",
+            shell.count, shell.cost.field_evals, shell.cost.jacobian_evals
+        )),
+        "{lines}"
+    );
+}

@@ -256,6 +256,7 @@ fn certify_into(
         summary.k_estimate,
         summary.max_bound_ratio
     );
+    print!("{}", summary.cost_lines());
     println!("report: {}", out.join("report.html").display());
     // Bound or barrier violations are a failed certification (exit 1);
     // integration failures are listed in the report but do not change the

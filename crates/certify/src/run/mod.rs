@@ -19,7 +19,9 @@ use crate::sampling::{draw_sample, stratum_counts, Sample, STRATA};
 use crate::variant::{ControlError, Controller, Variant};
 
 use monitor::Monitor;
-pub use summary::{StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind};
+pub use summary::{
+    IntegrationCost, StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind,
+};
 use trajectory::{integrate, Integrated, Loop};
 pub use trajectory::{Envelope, Failure, FailureReason, SampleRecord};
 
@@ -212,9 +214,7 @@ pub fn run_sample_variant(
             }
             m.rec.t_settle = t_settle;
             m.rec.t_stop = t_stop;
-            m.rec.field_evals = stats.field_evals;
-            m.rec.accepted_steps = stats.accepted_steps;
-            m.rec.rejected_steps = stats.rejected_steps;
+            m.rec.set_counters(&stats);
             (t, (t, x))
         }
         Err((f, stats)) => {
@@ -222,9 +222,7 @@ pub fn run_sample_variant(
                 m.barrier_at(f.t);
             }
             // The runner keeps the counters of a failed run.
-            m.rec.field_evals = stats.field_evals;
-            m.rec.accepted_steps = stats.accepted_steps;
-            m.rec.rejected_steps = stats.rejected_steps;
+            m.rec.set_counters(&stats);
             m.rec.failure = Some(f);
             (m.t_last, (0.0, sample.ic))
         }

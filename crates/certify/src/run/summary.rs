@@ -97,6 +97,70 @@ pub struct StratumStats {
     /// Controller paths summed over the stratum.
     #[serde(default)]
     pub paths: PathCounts,
+    /// Integration counters summed over the stratum (issue 13 item 2: where
+    /// the evaluations go).
+    #[serde(default)]
+    pub cost: IntegrationCost,
+}
+
+/// Integration counters summed over a set of trajectories
+/// (`nh3d_sim::Stats`, per trajectory in [`SampleRecord`]). Counts only: no
+/// timing, so the same seed gives the same numbers.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct IntegrationCost {
+    /// Field (plant) evaluations, the Jacobians' included.
+    pub field_evals: u64,
+    /// Finite-difference Jacobians (Rodas4).
+    pub jacobian_evals: u64,
+    /// LU factorisations of the Rosenbrock iteration matrix.
+    pub lu_decompositions: u64,
+    /// Accepted steps.
+    pub accepted_steps: u64,
+    /// Rejected steps.
+    pub rejected_steps: u64,
+}
+
+impl Summary {
+    /// The integration counters per stratum, one text line each (the
+    /// stdout summary of `nh3d certify`).
+    #[must_use]
+    pub fn cost_lines(&self) -> String {
+        let mut out = String::from(
+            "integration cost per stratum (field evals incl. Jacobians / Jacobians / LU / steps accepted+rejected):\n",
+        );
+        for st in &self.strata {
+            let c = &st.cost;
+            out.push_str(&format!(
+                "  {:<16} n {:>5}: {} / {} / {} / {}+{} (median {} field evals per trajectory, max {})\n",
+                st.stratum.name(),
+                st.count,
+                c.field_evals,
+                c.jacobian_evals,
+                c.lu_decompositions,
+                c.accepted_steps,
+                c.rejected_steps,
+                st.median_field_evals,
+                st.max_field_evals
+            ));
+        }
+        out
+    }
+}
+
+impl IntegrationCost {
+    /// The sums over `records`.
+    #[must_use]
+    pub fn of<'r>(records: impl IntoIterator<Item = &'r SampleRecord>) -> IntegrationCost {
+        records
+            .into_iter()
+            .fold(IntegrationCost::default(), |a, r| IntegrationCost {
+                field_evals: a.field_evals + r.field_evals,
+                jacobian_evals: a.jacobian_evals + r.jacobian_evals,
+                lu_decompositions: a.lu_decompositions + r.lu_decompositions,
+                accepted_steps: a.accepted_steps + r.accepted_steps,
+                rejected_steps: a.rejected_steps + r.rejected_steps,
+            })
+    }
 }
 
 /// Re-integration of the worst bound-ratio cases at a 100x tighter tolerance.
@@ -374,6 +438,7 @@ pub(super) fn summarise(
                 input_violations: rs.iter().filter(|r| r.input_violations > 0).count(),
                 v_increases: rs.iter().filter(|r| r.v_increases > 0).count(),
                 paths: rs.iter().fold(PathCounts::default(), |a, r| a + r.paths),
+                cost: IntegrationCost::of(rs.iter().copied()),
             }
         })
         .collect();

@@ -75,8 +75,15 @@ pub struct SampleRecord {
     /// Number of states checked (step ends plus output samples).
     pub checks: u64,
     /// Field evaluations of the integrator (plant evaluations in a sampled
-    /// loop); for a failed run the count up to the failure.
+    /// loop), including those of the finite-difference Jacobians; for a
+    /// failed run the count up to the failure.
     pub field_evals: u64,
+    /// Jacobians of the field (Rodas4; 0 for the explicit methods).
+    #[serde(default)]
+    pub jacobian_evals: u64,
+    /// LU factorisations of the Rosenbrock iteration matrix.
+    #[serde(default)]
+    pub lu_decompositions: u64,
     /// Accepted steps.
     pub accepted_steps: u64,
     /// Rejected steps.
@@ -137,6 +144,8 @@ impl SampleRecord {
             peak_r: 0.0,
             checks: 0,
             field_evals: 0,
+            jacobian_evals: 0,
+            lu_decompositions: 0,
             accepted_steps: 0,
             rejected_steps: 0,
             input_violations: 0,
@@ -147,6 +156,17 @@ impl SampleRecord {
             max_v_increase: f64::NEG_INFINITY,
             paths: PathCounts::default(),
         }
+    }
+}
+
+impl SampleRecord {
+    /// Copies the integrator's counters (nh3d_sim::Stats) into the record.
+    pub(super) fn set_counters(&mut self, stats: &Stats) {
+        self.field_evals = stats.field_evals;
+        self.jacobian_evals = stats.jacobian_evals;
+        self.lu_decompositions = stats.lu_decompositions;
+        self.accepted_steps = stats.accepted_steps;
+        self.rejected_steps = stats.rejected_steps;
     }
 }
 
