@@ -255,8 +255,8 @@ pub fn simulate_one_with(
 ) -> Trajectory {
     let mut rows = Vec::new();
     let mut paths = PathCounts::default();
-    let outcome = run_loop(ic, st, policy, progress, &mut rows, &mut paths)
-        .unwrap_or_else(Outcome::Failed);
+    let outcome =
+        run_loop(ic, st, policy, progress, &mut rows, &mut paths).unwrap_or_else(Outcome::Failed);
     Trajectory {
         ic: ic.clone(),
         rows,
@@ -305,8 +305,8 @@ fn run_loop(
         let (s, cart) = match st.plant {
             Plant::Spherical => {
                 let s = Spherical::from_array(smp.x);
-                let c = law::spherical_to_cartesian(&s, &Target::ORIGIN)
-                    .map_err(|e| law_msg(&e))?;
+                let c =
+                    law::spherical_to_cartesian(&s, &Target::ORIGIN).map_err(|e| law_msg(&e))?;
                 (s, [c.x, c.y, c.z, c.psi, c.theta])
             }
             Plant::Cartesian => (
@@ -555,7 +555,12 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
                 ),
                 _ => "no rows computed".to_owned(),
             };
-            let _ = writeln!(report, "IC {} [{}]: FAILED: {m}; {kept}", i + 1, tr.ic.label);
+            let _ = writeln!(
+                report,
+                "IC {} [{}]: FAILED: {m}; {kept}",
+                i + 1,
+                tr.ic.label
+            );
             continue;
         }
         let end = match &tr.outcome {

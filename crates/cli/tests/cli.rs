@@ -997,10 +997,16 @@ fn simulate_failure_keeps_its_rows_and_says_failed() {
     assert!(tr.t.len() > 1, "rows kept up to the failure");
     let t_last = *tr.t.last().unwrap();
     assert!(t_last > 0.0 && t_last < 2.0, "{t_last}");
-    assert!(so.contains(&format!("{} rows kept up to t = ", tr.t.len())), "{so}");
+    assert!(
+        so.contains(&format!("{} rows kept up to t = ", tr.t.len())),
+        "{so}"
+    );
     // The budget is stated in --help.
     let help = text(&run(&["simulate", "--help"], b"").stdout);
-    assert!(help.contains("--max-evals") && help.contains("2000000"), "{help}");
+    assert!(
+        help.contains("--max-evals") && help.contains("2000000"),
+        "{help}"
+    );
 }
 
 /// Issue 15 item 1: a 1e7-row output grid is refused before any work with
@@ -1023,6 +1029,9 @@ fn simulate_refuses_an_output_grid_over_the_row_budget() {
     );
     let se = text(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{se}");
-    assert!(se.contains("--dt-out") && se.contains("budget of 1000000"), "{se}");
+    assert!(
+        se.contains("--dt-out") && se.contains("budget of 1000000"),
+        "{se}"
+    );
     assert!(!dir.exists(), "nothing written");
 }

@@ -540,7 +540,7 @@ pub fn run<C: Control>(
     watch: Watch<'_, C::Error>,
 ) -> Result<Run<C::Error>, SetupError> {
     let policy = &spec.policy;
-    let rows = policy.output_rows(spec.t_end, spec.dt_out)?;
+    policy.output_rows(spec.t_end, spec.dt_out)?;
     let x0 = match spec.plant {
         Plant::Spherical => spec.start.to_array(),
         Plant::Cartesian => cartesian_of(&spec.start).map_err(SetupError::Start)?,
@@ -630,7 +630,6 @@ pub fn run<C: Control>(
     let (samples, hits, terminal, stats, error) = match spec.timing {
         Timing::Continuous => {
             let grid = Grid::new(0.0, spec.t_end, spec.dt_out).map_err(SetupError::Grid)?;
-            debug_assert!(grid.len() <= rows);
             let mut view = View::new(plant, &spec.start);
             let field = |_t: f64, x: &[f64; 5]| -> Result<[f64; 5], C::Error> {
                 field_evals.set(field_evals.get() + 1);
@@ -673,8 +672,9 @@ pub fn run<C: Control>(
                 match plant {
                     // A trial stage outside D or at rho <= 0 (the field has
                     // v / rho) is an overshoot of the trial step: rejected.
-                    Plant::Spherical => open_loop_field(&Spherical::from_array(*x), *u)
-                        .unwrap_or([STAGE_REJECT; 5]),
+                    Plant::Spherical => {
+                        open_loop_field(&Spherical::from_array(*x), *u).unwrap_or([STAGE_REJECT; 5])
+                    }
                     Plant::Cartesian => cartesian_plant(x, u),
                 }
             };
@@ -685,17 +685,12 @@ pub fn run<C: Control>(
                 held.set(u);
                 Ok(u)
             };
-            let (sol, error) = match simulate_zoh_keep_partial(
-                plant_fn,
-                controller,
-                x0,
-                grid,
-                &opts,
-                &mut events,
-            ) {
-                Ok(sol) => (sol, None),
-                Err(failed) => (*failed.partial, Some(failed.error)),
-            };
+            let (sol, error) =
+                match simulate_zoh_keep_partial(plant_fn, controller, x0, grid, &opts, &mut events)
+                {
+                    Ok(sol) => (sol, None),
+                    Err(failed) => (*failed.partial, Some(failed.error)),
+                };
             let samples = sol
                 .samples
                 .iter()
@@ -724,7 +719,12 @@ pub fn run<C: Control>(
     })
 }
 
-fn end_of(terminal: Option<&EventHit<5>>, slots: &Slots, request: StopRequest, stats: &Stats) -> End {
+fn end_of(
+    terminal: Option<&EventHit<5>>,
+    slots: &Slots,
+    request: StopRequest,
+    stats: &Stats,
+) -> End {
     let Some(h) = terminal else {
         return End::Horizon;
     };

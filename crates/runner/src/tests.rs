@@ -55,7 +55,10 @@ impl Control for FailsAfter {
 #[test]
 fn decay_rate_is_the_smallest_of_the_five() {
     assert_eq!(PAPER_GAINS.decay_rate(), 0.15);
-    let g = Gains { k4: 0.1, ..PAPER_GAINS };
+    let g = Gains {
+        k4: 0.1,
+        ..PAPER_GAINS
+    };
     assert_eq!(g.decay_rate(), 0.1);
     assert_ne!(g.decay_rate(), PAPER_GAINS.decay_rate());
 }
@@ -75,14 +78,26 @@ fn one_method_choice() {
 
 #[test]
 fn an_oversized_output_grid_is_refused_before_any_work() {
-    let mut ctl = FailsAfter { calls: 0, n: u64::MAX };
+    let mut ctl = FailsAfter {
+        calls: 0,
+        n: u64::MAX,
+    };
     let s = Spec {
         t_end: 1.0,
         dt_out: 1e-7,
         ..spec([1.0, 0.1, 0.1, 0.1, 0.1], 1.0)
     };
     let err = run(&s, &mut ctl, Watch::default()).unwrap_err();
-    assert!(matches!(err, SetupError::OutputBudget { max_rows: MAX_OUTPUT_ROWS, .. }), "{err}");
+    assert!(
+        matches!(
+            err,
+            SetupError::OutputBudget {
+                max_rows: MAX_OUTPUT_ROWS,
+                ..
+            }
+        ),
+        "{err}"
+    );
     assert!(err.to_string().contains("budget"));
     assert_eq!(ctl.calls, 0, "no field evaluation before the refusal");
     // Just inside the budget it runs.
@@ -130,8 +145,17 @@ fn the_near_singular_start_converges_under_the_policy() {
 #[test]
 fn a_failed_run_keeps_its_samples_and_counters() {
     let mut ctl = FailsAfter { calls: 0, n: 300 };
-    let r = run(&spec([1.0, 0.3, 0.2, 0.1, 0.1], 30.0), &mut ctl, Watch::default()).unwrap();
-    assert!(matches!(r.outcome, Err(SimError::Field { .. })), "{:?}", r.outcome);
+    let r = run(
+        &spec([1.0, 0.3, 0.2, 0.1, 0.1], 30.0),
+        &mut ctl,
+        Watch::default(),
+    )
+    .unwrap();
+    assert!(
+        matches!(r.outcome, Err(SimError::Field { .. })),
+        "{:?}",
+        r.outcome
+    );
     assert!(r.samples.len() > 10, "kept {} samples", r.samples.len());
     let t_last = r.last().unwrap().t;
     assert!(t_last > 0.0 && t_last < 30.0);
@@ -150,12 +174,20 @@ fn the_evaluation_budget_stops_the_run() {
     let r = run(&s, &mut NominalLaw, Watch::default()).unwrap();
     match r.outcome {
         Ok(End::Budget { t, field_evals }) => {
-            assert!(t < 30.0 && field_evals > 500 && field_evals < 600, "{t} {field_evals}");
+            assert!(
+                t < 30.0 && field_evals > 500 && field_evals < 600,
+                "{t} {field_evals}"
+            );
         }
         other => panic!("{other:?}"),
     }
     // Without the budget the same run reaches the horizon.
-    let r = run(&spec([1.0, 0.3, 0.2, 0.1, 0.1], 30.0), &mut NominalLaw, Watch::default()).unwrap();
+    let r = run(
+        &spec([1.0, 0.3, 0.2, 0.1, 0.1], 30.0),
+        &mut NominalLaw,
+        Watch::default(),
+    )
+    .unwrap();
     assert_eq!(r.outcome.unwrap(), End::Horizon);
 }
 

@@ -217,7 +217,8 @@ pub fn run_sample_variant(
             m.rec.set_counters(&stats);
             (t, (t, x))
         }
-        Err((f, stats)) => {
+        Err(failed) => {
+            let (f, stats) = *failed;
             if f.reason == FailureReason::OutsideDomain {
                 m.barrier_at(f.t);
             }

@@ -344,7 +344,7 @@ pub(super) struct Integrated {
 /// them). A trial stage outside D is rejected ([`nh3d_loop::STAGE_REJECT`]).
 ///
 /// On failure the counters of the run up to the failure are returned beside it.
-pub(super) fn integrate(r: Loop<'_>, timing: Timing) -> Result<Integrated, (Failure, Stats)> {
+pub(super) fn integrate(r: Loop<'_>, timing: Timing) -> Result<Integrated, Box<(Failure, Stats)>> {
     let spec = Spec {
         plant: Plant::Spherical,
         timing,
@@ -396,13 +396,13 @@ pub(super) fn integrate(r: Loop<'_>, timing: Timing) -> Result<Integrated, (Fail
             reason: FailureReason::Invalid,
             message: e.to_string(),
         };
-        (f, Stats::default())
+        Box::new((f, Stats::default()))
     })?;
     if let Err(e) = &run.outcome {
         let mut f = failure_of(e);
         // The record keeps the time of the last accepted step.
         f.t = mon.borrow().t_last;
-        return Err((f, run.stats));
+        return Err(Box::new((f, run.stats)));
     }
     let mut m = mon.borrow_mut();
     for smp in &run.samples {
