@@ -17,10 +17,10 @@ fn main() {
         ..Config::default()
     };
     match run(&cfg, &|_| {}) {
-        Ok(s) => {
+        Ok(nh3d_certify::Certification { summary: s, timing }) => {
             println!(
                 "{} samples in {:.3} s on {} threads: {:.0} samples/s (tolerance study {:.3} s extra)",
-                s.samples, s.timing.wall_s, s.timing.threads, s.timing.samples_per_s, s.timing.tolerance_study_s
+                s.samples, timing.wall_s, timing.threads, timing.samples_per_s, timing.tolerance_study_s
             );
             println!(
                 "field evaluations: median {} per trajectory, total {}",

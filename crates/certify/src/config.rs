@@ -171,7 +171,7 @@ pub enum CertifyError {
         /// The operating-system error.
         message: String,
     },
-    /// Serialising the summary failed.
+    /// Serialising the summary, the timing or a partial result failed.
     Json(String),
     /// `docs/certificate.json` could not be parsed.
     Certificate(String),
@@ -209,7 +209,7 @@ impl fmt::Display for CertifyError {
                 write!(f, "sampling failed for sample {index}: {reason}")
             }
             Self::Io { path, message } => write!(f, "{}: {message}", path.display()),
-            Self::Json(m) => write!(f, "summary serialisation failed: {m}"),
+            Self::Json(m) => write!(f, "serialisation failed: {m}"),
             Self::Certificate(m) => write!(f, "certificate.json: {m}"),
             Self::Plot { figure, reason } => write!(f, "drawing {figure} failed: {reason}"),
         }

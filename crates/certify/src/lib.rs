@@ -5,6 +5,7 @@ mod config;
 mod report;
 mod run;
 mod sampling;
+mod shard;
 mod variant;
 
 pub use config::{CertifyError, Config, DEFAULT_CONTROL_RATE};
@@ -15,13 +16,15 @@ pub use report::{
     LinkedFigure, FIGURE_FILES,
 };
 pub use run::{
-    bounded_horizon, metric_d, rate_c, run, run_sample, run_sample_variant, run_variant, Envelope,
-    Failure, FailureReason, SampleRecord, StratumStats, Summary, Timing, ToleranceStudy, Violation,
-    ViolationKind, HORIZON_PER_RANGE, V_CONVERGED, V_MONO_TOL,
+    bounded_horizon, merge, metric_d, rate_c, read_partials, run, run_sample, run_sample_variant,
+    run_shard, run_variant, Certification, Envelope, Failure, FailureReason, FineRun, MergeError,
+    Partial, SampleRecord, ShardTiming, StratumStats, Summary, Timing, ToleranceStudy, Violation,
+    ViolationKind, HORIZON_PER_RANGE, PARTIAL_FORMAT, PARTIAL_VERSION, V_CONVERGED, V_MONO_TOL,
 };
 pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,
 };
+pub use shard::{Shard, ShardError};
 pub use variant::{
     ControlError, Controller, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
     DEFAULT_RANGE_RATE, INPUT_TOL,

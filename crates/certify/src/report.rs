@@ -9,7 +9,7 @@ use plotters::prelude::*;
 use serde_json::Value;
 
 use crate::config::CertifyError;
-use crate::run::{SampleRecord, Summary};
+use crate::run::{SampleRecord, Summary, Timing};
 use crate::sampling::{Stratum, SAMPLING_DESIGN};
 
 /// The SVG figures referenced by `report.html`, in this order: histogram of
@@ -358,10 +358,10 @@ fn html(
         h,
         "<p>Converged: {} / {}; reached the stop level V &le; {:e} V(0) before t_end: {}. Max bound ratio {:.12}. \
          Estimate of K in eq. ges_bound: <b>{:.6}</b> (sample {}). Field evaluations: {} total, median {} per trajectory. \
-         Wall time {:.3} s on {} threads ({:.0} samples/s; tolerance study {:.3} s more).</p>",
+         Wall-clock timing is kept out of this page and of summary.json (the same configuration gives the same bytes): \
+         nh3d certify writes it to timing.json.</p>",
         s.converged, s.samples, c.v_stop, s.reached_stop, s.max_bound_ratio, s.k_estimate, s.k_estimate_index,
-        s.total_field_evals, s.median_field_evals, s.timing.wall_s, s.timing.threads, s.timing.samples_per_s,
-        s.timing.tolerance_study_s
+        s.total_field_evals, s.median_field_evals
     );
     h.push_str("<h2>Configuration</h2>\n<table>");
     let rows: [(&str, String); 12] = [
@@ -492,7 +492,7 @@ fn html(
     })
 }
 
-fn output_err(e: OutputError) -> CertifyError {
+pub(crate) fn output_err(e: OutputError) -> CertifyError {
     match e {
         OutputError::Io { path, message } => CertifyError::Io { path, message },
         OutputError::Blocked { ref path } => CertifyError::Io {
@@ -547,7 +547,7 @@ pub fn write_report_with_figures(
     out_dir: &Path,
     extra: &[LinkedFigure],
 ) -> Result<Vec<PathBuf>, CertifyError> {
-    write_report_with_sections(summary, certificate_json, out_dir, extra, &[])
+    write_report_with_sections(summary, certificate_json, out_dir, extra, &[], None)
 }
 
 /// A section of HTML made elsewhere (for example the bounded-redesign
@@ -564,7 +564,10 @@ pub struct HtmlSection {
     pub html: String,
 }
 
-/// [`write_report_with_figures`] plus extra HTML `sections`.
+/// [`write_report_with_figures`] plus extra HTML `sections`, and with
+/// `timing` given, `timing.json` in the same set (the wall-clock times,
+/// kept out of `summary.json` and `report.html` so that those two are the
+/// same bytes for the same configuration).
 ///
 /// # Errors
 /// As [`write_report`].
@@ -574,8 +577,13 @@ pub fn write_report_with_sections(
     out_dir: &Path,
     extra: &[LinkedFigure],
     sections: &[HtmlSection],
+    timing: Option<&Timing>,
 ) -> Result<Vec<PathBuf>, CertifyError> {
     let json = serde_json::to_vec_pretty(summary).map_err(|e| CertifyError::Json(e.to_string()))?;
+    let timing_json = timing
+        .map(serde_json::to_vec_pretty)
+        .transpose()
+        .map_err(|e| CertifyError::Json(e.to_string()))?;
     let page = html(summary, certificate_json, extra, sections)?;
     register_fonts();
     let figs = [
@@ -591,5 +599,8 @@ pub fn write_report_with_sections(
     }
     set.write("report.html", page.as_bytes())
         .map_err(output_err)?;
+    if let Some(t) = timing_json {
+        set.write("timing.json", &t).map_err(output_err)?;
+    }
     set.commit().map_err(output_err)
 }

@@ -5,8 +5,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use nh3d_certify::{
-    run, stratum_counts, write_report, Config, FailureReason, Stratum, Summary, Timing,
-    FIGURE_FILES,
+    run, stratum_counts, write_report, Config, FailureReason, Stratum, FIGURE_FILES,
 };
 
 fn small(samples: usize) -> Config {
@@ -36,7 +35,8 @@ fn small_run_has_no_violations_and_converges() {
         calls.fetch_add(1, Ordering::Relaxed);
         last.fetch_max(k, Ordering::Relaxed);
     })
-    .unwrap();
+    .unwrap()
+    .summary;
     assert_eq!(calls.load(Ordering::Relaxed), 200);
     assert_eq!(last.load(Ordering::Relaxed), 200);
     assert_eq!(s.samples, 200);
@@ -73,27 +73,16 @@ fn small_run_has_no_violations_and_converges() {
     assert!(s.tolerance_study.max_abs_diff < 1e-3 * s.config.bound_tol);
 }
 
-fn without_timing(mut s: Summary) -> Summary {
-    s.timing = Timing {
-        wall_s: 0.0,
-        samples_per_s: 0.0,
-        tolerance_study_s: 0.0,
-        threads: 0,
-    };
-    s
-}
-
+/// Issue 15, item 7: the summary holds no timing, so the same seed gives
+/// the same bytes of summary.json; another seed gives other starts.
 #[test]
 fn same_seed_same_summary() {
     let cfg = small(60);
-    let a = without_timing(run(&cfg, &|_| {}).unwrap());
-    let b = without_timing(run(&cfg, &|_| {}).unwrap());
-    assert_eq!(
-        serde_json::to_string(&a).unwrap(),
-        serde_json::to_string(&b).unwrap()
-    );
-    let c = without_timing(run(&Config { seed: 8, ..cfg }, &|_| {}).unwrap());
-    assert_ne!(a.records[0].ic, c.records[0].ic);
+    let json =
+        |cfg: &Config| serde_json::to_vec_pretty(&run(cfg, &|_| {}).unwrap().summary).unwrap();
+    let a = json(&cfg);
+    assert_eq!(a, json(&cfg));
+    assert_ne!(a, json(&Config { seed: 8, ..cfg }));
 }
 
 #[test]
@@ -102,7 +91,7 @@ fn doubled_rate_is_caught() {
         rate_scale: 2.0,
         ..small(40)
     };
-    let s = run(&cfg, &|_| {}).unwrap();
+    let s = run(&cfg, &|_| {}).unwrap().summary;
     assert!(s.bound_violations > 0);
     assert!(s.max_bound_ratio > 1.0 + cfg.bound_tol);
     let v = s
@@ -121,7 +110,7 @@ fn temp_dir(name: &str) -> PathBuf {
 
 #[test]
 fn report_files_verdict_and_obligations() {
-    let s = run(&small(40), &|_| {}).unwrap();
+    let s = run(&small(40), &|_| {}).unwrap().summary;
     let cert = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../docs/certificate.json"

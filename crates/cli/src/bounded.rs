@@ -9,7 +9,7 @@ use std::error::Error;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use nh3d_certify::{run_variant, Bounds, Config, HtmlSection, Summary, Variant, V_MONO_TOL};
+use nh3d_certify::{run_variant, Bounds, Certification, Config, HtmlSection, Variant, V_MONO_TOL};
 use nh3d_generated::Gains;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -61,8 +61,8 @@ pub struct Bounded {
     pub tan_zeta0: f64,
     /// Nominal, saturated, clipped from the near-singular start.
     pub runs: Vec<VariantRun>,
-    /// Nominal, saturated, clipped certification summaries (same starts).
-    pub cert: Vec<Summary>,
+    /// Nominal, saturated, clipped certifications (same starts).
+    pub cert: Vec<Certification>,
     /// Files written.
     pub files: Vec<PathBuf>,
     /// Control rate of the bounded variants (`None`: continuous time).
@@ -262,7 +262,7 @@ fn section_html(b: &Bounded, prefix: &str) -> String {
          <figcaption>V(t) of the three variants, log axis (dashed: V = 1e-6; each run stops at V &lt; 1e-12 and values more than 12 decades below the peak are not drawn). PNG: <a href=\"{prefix}lyapunov.png\">lyapunov.png</a>.</figcaption></figure>"
     );
     // Side-by-side certification.
-    let c0 = b.cert.first().map(|s| &s.config);
+    let c0 = b.cert.first().map(|c| &c.summary.config);
     let _ = writeln!(
         h,
         "<h3>Side-by-side certification</h3>\n<p>The same {} seeded starts (seed {}, every stratum including the near-singular shells) for each variant, \
@@ -276,7 +276,8 @@ fn section_html(b: &Bounded, prefix: &str) -> String {
         rate_text(b.control_rate)
     );
     h.push_str("<table><tr><th>variant</th><th>converged</th><th>failures</th><th>barrier violations</th><th>input-violating trajectories (steps)</th><th>V-increase trajectories</th><th>peak outside box</th><th>max peak |v|, |q|, |r|</th><th>median / max time to V &le; 1e-6 (converged)</th><th>wall [s]</th></tr>\n");
-    for s in &b.cert {
+    for c in &b.cert {
+        let s = &c.summary;
         let nominal = s.variant.name == "nominal";
         let outside = s
             .records
@@ -344,7 +345,7 @@ fn section_html(b: &Bounded, prefix: &str) -> String {
             } else {
                 stop_txt
             },
-            s.timing.wall_s
+            c.timing.wall_s
         );
     }
     h.push_str("</table>\n");
@@ -416,9 +417,9 @@ fn findings(b: &Bounded) -> String {
     let _ = write!(
         f,
         "On the {} shared certification starts:",
-        b.cert.first().map_or(0, |s| s.samples)
+        b.cert.first().map_or(0, |c| c.summary.samples)
     );
-    for s in &b.cert {
+    for s in b.cert.iter().map(|c| &c.summary) {
         let nominal = s.variant.name == "nominal";
         let _ = write!(
             f,
@@ -634,7 +635,7 @@ pub fn summary_line(b: &Bounded) -> String {
             r.v_increases
         );
     }
-    for c in &b.cert {
+    for c in b.cert.iter().map(|c| &c.summary) {
         let _ = write!(
             s,
             "certify {}: {}/{} converged, {} failures, {} input-violating, {} V-increase trajectories; ",

@@ -5,11 +5,11 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use clap::Args;
+use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use nh3d_certify::{
-    run_variant, verdict, write_report_with_sections, Config, HtmlSection, LinkedFigure, Summary,
-    Variant,
+    merge, read_partials, run_shard, run_variant, verdict, write_report_with_sections,
+    Certification, Config, HtmlSection, LinkedFigure, MergeError, Shard, Summary, Variant,
 };
 
 use crate::args::{parse_gains, VariantOpts, PAPER_GAINS};
@@ -66,10 +66,41 @@ pub struct CertifyOpts {
 
 /// `nh3d certify`.
 #[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct CertifyArgs {
+    /// `merge`: combine the partial results of sharded runs.
+    #[command(subcommand)]
+    action: Option<CertifyAction>,
     #[command(flatten)]
     opts: CertifyOpts,
-    /// Output directory (report.html, summary.json, figures).
+    /// Run only the K-th of N disjoint parts of the sample set (sample i is
+    /// in part (i mod N) + 1) and write its partial result
+    /// OUT/shard-K-of-N.cbor instead of the report; `nh3d certify merge`
+    /// combines the N partial results into the report a single run writes.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<Shard>,
+    /// Output directory (report.html, summary.json, timing.json, figures;
+    /// with --shard the partial result).
+    #[arg(long, default_value = "out/certify")]
+    out: PathBuf,
+}
+
+/// Subcommands of `nh3d certify`.
+#[derive(Subcommand, Debug)]
+pub enum CertifyAction {
+    /// Merge the partial results of `nh3d certify --shard K/N` (all N of
+    /// one configuration) into the report.html and summary.json that the
+    /// single run writes (same bytes; timing.json apart).
+    Merge(MergeArgs),
+}
+
+/// `nh3d certify merge`.
+#[derive(Args, Debug)]
+pub struct MergeArgs {
+    /// Partial results: shard-K-of-N.cbor files, or directories holding them.
+    #[arg(required = true, value_name = "DIR")]
+    inputs: Vec<PathBuf>,
+    /// Output directory (report.html, summary.json, timing.json, figures).
     #[arg(long, default_value = "out/certify")]
     out: PathBuf,
 }
@@ -206,6 +237,21 @@ fn solver_note(s: &Summary) -> String {
     }
 }
 
+/// The progress bar of `samples` samples (hidden with `--quiet`).
+fn progress_bar(samples: usize, quiet: bool) -> ProgressBar {
+    let bar = if quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(samples as u64)
+    };
+    if let Ok(style) = ProgressStyle::with_template(
+        "certify {bar:40} {pos}/{len} samples  {elapsed_precise} (eta {eta})",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
 fn certify_into(
     cfg: &Config,
     variant: &Variant,
@@ -214,20 +260,23 @@ fn certify_into(
     extra: &[LinkedFigure],
     sections: &[HtmlSection],
 ) -> Result<ExitCode, CliError> {
-    let bar = if quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(cfg.samples as u64)
-    };
-    if let Ok(style) = ProgressStyle::with_template(
-        "certify {bar:40} {pos}/{len} samples  {elapsed_precise} (eta {eta})",
-    ) {
-        bar.set_style(style);
-    }
-    let summary = run_variant(cfg, variant, &|done| bar.set_position(done as u64))
+    let bar = progress_bar(cfg.samples, quiet);
+    let cert = run_variant(cfg, variant, &|done| bar.set_position(done as u64))
         .map_err(|e| CliError::Failure(e.to_string()))?;
     bar.finish_and_clear();
-    let bounded = (!matches!(variant, Variant::Nominal)).then(|| bounded_line(&summary));
+    report_into(cert, out, extra, sections)
+}
+
+/// Writes the report of `cert` into `out` and prints its verdict; the exit
+/// code of [`clean`].
+fn report_into(
+    cert: Certification,
+    out: &Path,
+    extra: &[LinkedFigure],
+    sections: &[HtmlSection],
+) -> Result<ExitCode, CliError> {
+    let Certification { summary, timing } = cert;
+    let bounded = (summary.variant.name != Variant::Nominal.name()).then(|| bounded_line(&summary));
     // A bounded variant's own checks (inputs in the box, V never rising,
     // paths) go into the report too, not only to stdout: the header's
     // verdict covers the bound and barrier checks only.
@@ -242,17 +291,29 @@ fn certify_into(
             ),
         });
     }
-    write_report_with_sections(&summary, Some(CERTIFICATE_JSON), out, extra, &all)
-        .map_err(|e| CliError::Failure(e.to_string()))?;
+    write_report_with_sections(
+        &summary,
+        Some(CERTIFICATE_JSON),
+        out,
+        extra,
+        &all,
+        Some(&timing),
+    )
+    .map_err(|e| CliError::Failure(e.to_string()))?;
     let clean = clean(&summary);
     if let Some(line) = &bounded {
         println!("nh3d certify: {line}");
     }
+    let took = match timing.shards.len() {
+        1 => format!("{:.1} s, {} threads", timing.wall_s, timing.threads),
+        n => format!(
+            "merged {n} shards: {:.1} s summed over the shards, up to {} threads each",
+            timing.wall_s, timing.threads
+        ),
+    };
     println!(
-        "nh3d certify: {} ({:.1} s, {} threads; K estimate {:.4}, max bound ratio {:.9})",
+        "nh3d certify: {} ({took}; K estimate {:.4}, max bound ratio {:.9})",
         verdict(&summary),
-        summary.timing.wall_s,
-        summary.timing.threads,
         summary.k_estimate,
         summary.max_bound_ratio
     );
@@ -267,11 +328,74 @@ fn certify_into(
     })
 }
 
-/// Runs `nh3d certify`.
+/// Runs `nh3d certify` (one run, one shard, or `merge`).
 pub fn run_certify(a: &CertifyArgs) -> Result<ExitCode, CliError> {
+    if let Some(CertifyAction::Merge(m)) = &a.action {
+        return run_merge(m);
+    }
     let (cfg, variant) = config_of(&a.opts)?;
+    if let Some(shard) = a.shard {
+        if shard.count() > cfg.samples {
+            return Err(CliError::Usage(format!(
+                "--shard: {shard} splits {} samples into {} shards, so a shard would be empty",
+                cfg.samples,
+                shard.count()
+            )));
+        }
+    }
     prepare_dir(&a.out).map_err(|e| CliError::Failure(e.to_string()))?;
-    certify_into(&cfg, &variant, a.opts.quiet, &a.out, &[], &[])
+    match a.shard {
+        Some(shard) => run_one_shard(&cfg, &variant, shard, a.opts.quiet, &a.out),
+        None => certify_into(&cfg, &variant, a.opts.quiet, &a.out, &[], &[]),
+    }
+}
+
+/// `nh3d certify --shard K/N`: the shard's partial result, no report. The
+/// verdict is the merge's: a shard that wrote its result exits 0.
+fn run_one_shard(
+    cfg: &Config,
+    variant: &Variant,
+    shard: Shard,
+    quiet: bool,
+    out: &Path,
+) -> Result<ExitCode, CliError> {
+    let bar = progress_bar(shard.len(cfg.samples), quiet);
+    let partial = run_shard(cfg, variant, shard, &|done| bar.set_position(done as u64))
+        .map_err(|e| CliError::Failure(e.to_string()))?;
+    bar.finish_and_clear();
+    let path = partial
+        .write(out)
+        .map_err(|e| CliError::Failure(e.to_string()))?;
+    let t = &partial.timing;
+    println!(
+        "nh3d certify: shard {shard}: {} of {} samples in {:.1} s ({} threads); partial result {}",
+        t.samples,
+        cfg.samples,
+        t.wall_s + t.tolerance_study_s,
+        t.threads,
+        path.display()
+    );
+    println!(
+        "when all {} shards are done: nh3d certify merge {}",
+        shard.count(),
+        out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `nh3d certify merge`: partial results that cannot be read are an I/O
+/// failure (exit 1); partial results that do not make one whole run
+/// (missing, overlapping, of different configurations, not partial
+/// results) are bad input (exit 2).
+fn run_merge(m: &MergeArgs) -> Result<ExitCode, CliError> {
+    let err = |e: MergeError| match e {
+        MergeError::Read { .. } => CliError::Failure(e.to_string()),
+        other => CliError::Usage(format!("merge: {other}")),
+    };
+    let parts = read_partials(&m.inputs).map_err(err)?;
+    let cert = merge(parts).map_err(err)?;
+    prepare_dir(&m.out).map_err(|e| CliError::Failure(e.to_string()))?;
+    report_into(cert, &m.out, &[], &[])
 }
 
 /// Runs `nh3d report`: `nh3d simulate --out DIR/simulate`, then

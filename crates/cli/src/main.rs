@@ -7,7 +7,9 @@
 //!   and the figures as PNG and SVG.
 //!
 //! * `nh3d certify` runs the Monte Carlo certification of Theorem 1 and
-//!   writes `report.html`, `summary.json` and the SVG figures.
+//!   writes `report.html`, `summary.json` (the same bytes for the same
+//!   seed), `timing.json` and the SVG figures; `--shard K/N` runs one of N
+//!   parts into a partial result, `nh3d certify merge` combines them.
 //! * `nh3d report` = `simulate` into `DIR/simulate` + `certify` into
 //!   `DIR/certify`, the report showing the paper figures.
 //! * `nh3d select --config FILE.toml` ranks the candidate variants under
@@ -49,7 +51,8 @@ enum Command {
     /// conditions and gains) and write trajectories and figures.
     Simulate(simulate::SimulateArgs),
     /// Monte Carlo certification of Theorem 1 (default 10 000 samples):
-    /// writes DIR/report.html, DIR/summary.json and the figures.
+    /// writes DIR/report.html, DIR/summary.json and the figures
+    /// (`--shard K/N` and `nh3d certify merge` split it over machines).
     Certify(certify::CertifyArgs),
     /// `simulate` into DIR/simulate and `certify` into DIR/certify; the
     /// certification report shows the simulation figures.

@@ -445,6 +445,178 @@ fn certify_small_run_writes_the_report() {
     }
 }
 
+/// The files of one certification run that must not depend on when or
+/// where it ran (everything but timing.json).
+const DETERMINISTIC_FILES: [&str; 5] = [
+    "summary.json",
+    "report.html",
+    "bound_ratio_hist.svg",
+    "settle_vs_tanzeta.svg",
+    "v_envelopes.svg",
+];
+
+fn certify_files(name: &str, seed: &str) -> (PathBuf, Vec<Vec<u8>>) {
+    let dir = tmp(name);
+    let out = run(
+        &[
+            "certify",
+            "--samples",
+            "200",
+            "--seed",
+            seed,
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let files = DETERMINISTIC_FILES
+        .iter()
+        .map(|f| std::fs::read(dir.join(f)).unwrap())
+        .collect();
+    (dir, files)
+}
+
+/// Issue 15, item 7: two runs with the same seed write byte-identical
+/// summary.json, report.html and figures; the timing goes to timing.json
+/// alone. Another seed changes summary.json (so the comparison can fail).
+#[test]
+fn certify_same_seed_same_bytes_timing_apart() {
+    let (dir_a, a) = certify_files("certify-seed-a", "11");
+    let (dir_b, b) = certify_files("certify-seed-b", "11");
+    for ((name, x), y) in DETERMINISTIC_FILES.iter().zip(&a).zip(&b) {
+        assert!(x == y, "{name} differs between two runs with the same seed");
+    }
+    let summary = text(&a[0]);
+    for key in ["wall_s", "samples_per_s", "tolerance_study_s", "threads"] {
+        assert!(!summary.contains(key), "summary.json holds {key}");
+    }
+    for dir in [&dir_a, &dir_b] {
+        let t: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("timing.json")).unwrap())
+                .unwrap();
+        assert!(t["wall_s"].as_f64().unwrap() > 0.0, "{t}");
+    }
+    let (_, c) = certify_files("certify-seed-c", "12");
+    assert!(a[0] != c[0], "summary.json does not depend on the seed");
+}
+
+/// Issue 13, item 5: a 400-sample run equals the merge of its 4 shards,
+/// byte for byte outside timing.json (a short horizon keeps it fast).
+#[test]
+fn certify_merge_of_four_shards_is_the_single_run() {
+    let common = [
+        "--samples",
+        "400",
+        "--t-end",
+        "2",
+        "--max-steps",
+        "20000",
+        "--quiet",
+    ];
+    let single = tmp("certify-single");
+    let mut a = vec!["certify"];
+    a.extend(common);
+    a.extend(["--out", single.to_str().unwrap()]);
+    let o = run(&a, b"");
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let shards = tmp("certify-shards");
+    for k in 1..=4 {
+        let shard = format!("{k}/4");
+        let mut a = vec!["certify", "--shard", &shard];
+        a.extend(common);
+        a.extend(["--out", shards.to_str().unwrap()]);
+        let o = run(&a, b"");
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+        assert!(text(&o.stdout).contains(&format!("shard {k}/4: 100 of 400 samples")));
+        assert!(shards.join(format!("shard-{k}-of-4.cbor")).is_file());
+    }
+    // A shard writes its partial result and nothing else.
+    assert_eq!(std::fs::read_dir(&shards).unwrap().count(), 4);
+    let merged = tmp("certify-merged");
+    let o = run(
+        &[
+            "certify",
+            "merge",
+            shards.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stdout).contains("merged 4 shards"),
+        "{}",
+        text(&o.stdout)
+    );
+    for f in DETERMINISTIC_FILES {
+        let (x, y) = (
+            std::fs::read(single.join(f)).unwrap(),
+            std::fs::read(merged.join(f)).unwrap(),
+        );
+        assert!(x == y, "{f}: the merge differs from the single run");
+    }
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("timing.json")).unwrap())
+            .unwrap();
+    assert_eq!(t["shards"].as_array().unwrap().len(), 4, "{t}");
+    // Three of the four shards: a usage error naming the missing one.
+    std::fs::remove_file(shards.join("shard-3-of-4.cbor")).unwrap();
+    let bad = tmp("certify-merged-bad");
+    let o = run(
+        &[
+            "certify",
+            "merge",
+            shards.to_str().unwrap(),
+            "--out",
+            bad.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("missing: 3/4"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert!(!bad.exists());
+}
+
+/// Bad `--shard` values are usage errors (exit 2) that write nothing.
+#[test]
+fn certify_bad_shard_exits_2() {
+    for (shard, says) in [
+        ("0/4", "1..=4"),
+        ("5/4", "1..=4"),
+        ("1/0", "at least 1"),
+        ("garbage", "not a shard"),
+        ("3/1000", "a shard would be empty"),
+    ] {
+        let dir = tmp("certify-bad-shard");
+        let o = run(
+            &[
+                "certify",
+                "--samples",
+                "200",
+                "--shard",
+                shard,
+                "--out",
+                dir.to_str().unwrap(),
+            ],
+            b"",
+        );
+        assert_eq!(o.status.code(), Some(2), "{shard}: {}", text(&o.stderr));
+        assert!(
+            text(&o.stderr).contains(says),
+            "{shard}: {}",
+            text(&o.stderr)
+        );
+        assert!(!dir.exists(), "{shard} created {}", dir.display());
+    }
+}
+
 #[test]
 fn certify_bad_input_exits_2_and_writes_nothing() {
     for args in [

@@ -3,6 +3,7 @@
 //! it ([`monitor`]), and the summary over all samples ([`summary`]).
 
 mod monitor;
+mod partial;
 mod summary;
 mod trajectory;
 
@@ -16,12 +17,29 @@ use rayon::prelude::*;
 
 use crate::config::{CertifyError, Config};
 use crate::sampling::{draw_sample, stratum_counts, Sample, STRATA};
+use crate::shard::Shard;
 use crate::variant::{ControlError, Controller, Variant};
 
 use monitor::Monitor;
-pub use summary::{StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind};
+pub use partial::{
+    merge, read_partials, FineRun, MergeError, Partial, PARTIAL_FORMAT, PARTIAL_VERSION,
+};
+pub use summary::{
+    ShardTiming, StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind,
+};
 use trajectory::{integrate_continuous, integrate_sampled, Integrated, Loop};
 pub use trajectory::{Envelope, Failure, FailureReason, SampleRecord};
+
+/// What [`run`] returns: the deterministic [`Summary`] (`summary.json`,
+/// `report.html`) and the wall-clock [`Timing`] (`timing.json`), apart.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Certification {
+    /// Everything measured about the trajectories: a function of the
+    /// configuration (and variant) alone.
+    pub summary: Summary,
+    /// How long it took.
+    pub timing: Timing,
+}
 
 /// Convergence level of the bounded variants: a trajectory of `saturated`
 /// or `clipped` converges when `V(t) <= V_CONVERGED` (absolute, the issue's
@@ -302,13 +320,14 @@ pub fn bounded_horizon(t_end: f64, variant: &Variant, ic: &[f64; 5]) -> f64 {
 /// threads, in no particular order of calls but with increasing values per
 /// call site; the last call reports `cfg.samples`).
 ///
-/// The result is deterministic in `cfg` except for [`Summary::timing`].
+/// The [`Summary`] is a function of `cfg` alone (same seed, same bytes of
+/// `summary.json`); the wall-clock [`Timing`] is returned beside it.
 ///
 /// # Errors
 /// [`CertifyError::InvalidConfig`] for an invalid configuration,
 /// [`CertifyError::Sampling`] if a sample cannot be drawn. Failed
 /// integrations are not errors: they are counted and listed.
-pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary, CertifyError> {
+pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Certification, CertifyError> {
     run_variant(cfg, &Variant::Nominal, progress)
 }
 
@@ -317,17 +336,54 @@ pub fn run(cfg: &Config, progress: &(dyn Fn(usize) + Sync)) -> Result<Summary, C
 /// the same `cfg` (same seed and sample count: same initial conditions).
 /// The tolerance study is run for the nominal law only.
 ///
+/// A single run is the one shard [`Shard::WHOLE`] ([`run_shard`]) combined
+/// as [`merge`] combines many, so that a merge of shards and a single run
+/// share every line of the summary's code.
+///
 /// # Errors
 /// As [`run`].
 pub fn run_variant(
     cfg: &Config,
     variant: &Variant,
     progress: &(dyn Fn(usize) + Sync),
-) -> Result<Summary, CertifyError> {
+) -> Result<Certification, CertifyError> {
+    let whole = run_shard(cfg, variant, Shard::WHOLE, progress)?;
+    let flown = whole.variant.clone();
+    Ok(partial::combine(cfg, flown, vec![whole]))
+}
+
+/// Runs the `shard`-th part of the certification [`run_variant`] would run
+/// (the samples of [`Shard::indices`]) and returns its partial result,
+/// which [`merge`] combines with the other shards' into the [`Summary`] of
+/// the single run. `progress` counts this shard's samples.
+///
+/// Besides the per-sample records the partial keeps the tolerance-study
+/// re-runs of its own 10 worst bound-ratio cases: the 10 worst of the whole
+/// run are among them, so [`merge`] integrates nothing.
+///
+/// # Errors
+/// As [`run`]; [`CertifyError::InvalidConfig`] (`shard`) for a shard count
+/// above the sample count (a shard would be empty).
+pub fn run_shard(
+    cfg: &Config,
+    variant: &Variant,
+    shard: Shard,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Partial, CertifyError> {
     cfg.validate()?;
     let nominal = matches!(variant, Variant::Nominal);
     let n = cfg.samples;
-    let samples: Vec<Sample> = (0..n)
+    if shard.count() > n {
+        return Err(CertifyError::InvalidConfig {
+            field: "shard",
+            reason: format!(
+                "{shard}: {} shards for {n} samples would leave a shard empty",
+                shard.count()
+            ),
+        });
+    }
+    let samples: Vec<Sample> = shard
+        .indices(n)
         .map(|i| draw_sample(cfg, i))
         .collect::<Result<_, _>>()?;
     let counts = stratum_counts(n);
@@ -353,7 +409,7 @@ pub fn run_variant(
         })
         .collect();
     let wall_s = t0.elapsed().as_secs_f64();
-    let mut records = Vec::with_capacity(n);
+    let mut records = Vec::with_capacity(samples.len());
     let mut envelopes = Vec::new();
     for (r, e) in results {
         records.push(r);
@@ -362,51 +418,47 @@ pub fn run_variant(
     records.sort_by_key(|r| r.index);
     envelopes.sort_by_key(|e| e.index);
 
-    // Tolerance study: the worst bound cases again at rtol / 100.
+    // Tolerance study: this shard's worst bound cases again at rtol / 100.
     let t1 = Instant::now();
-    let worst_bound = summary::top_by(&records, |r| r.max_bound_ratio);
-    let fine = Config {
-        rtol: (cfg.rtol * 1e-2).max(1e-14),
-        ..*cfg
+    let fine_cfg = partial::fine_config(cfg);
+    let study = if nominal {
+        summary::top_by(&records, |r| r.max_bound_ratio)
+    } else {
+        Vec::new()
     };
-    let study: &[SampleRecord] = if nominal { &worst_bound } else { &[] };
-    let cases: Vec<(usize, f64, f64, f64)> = study
+    let fine: Vec<FineRun> = study
         .par_iter()
         .map(|r| {
-            let s = samples[r.index];
-            let (rf, _) = run_sample(&fine, &s, false);
-            (
-                r.index,
-                r.max_bound_ratio,
-                rf.max_bound_ratio,
-                (r.max_k - rf.max_k).abs(),
-            )
+            // The record's index is one of this shard's samples.
+            let s = samples[(r.index - (shard.index() - 1)) / shard.count()];
+            let (rf, _) = run_sample(&fine_cfg, &s, false);
+            FineRun {
+                index: r.index,
+                max_bound_ratio: rf.max_bound_ratio,
+                max_k: rf.max_k,
+            }
         })
         .collect();
-    let tolerance_study = ToleranceStudy {
-        rtol_fine: fine.rtol,
-        max_abs_diff: cases
-            .iter()
-            .map(|c| (c.1 - c.2).abs())
-            .fold(0.0, summary::nan_max),
-        max_k_diff: cases.iter().map(|c| c.3).fold(0.0, summary::nan_max),
-        cases: cases.iter().map(|c| (c.0, c.1, c.2)).collect(),
-    };
     let tolerance_study_s = t1.elapsed().as_secs_f64();
-    let timing = Timing {
-        wall_s,
-        samples_per_s: n as f64 / wall_s.max(1e-9),
-        tolerance_study_s,
-        threads: rayon::current_num_threads(),
+    // The variant as flown: at a control rate, with the held-r~ bound and
+    // the hold check (`Variant::for_sampled_data`), as every sample ran it.
+    let flown = match cfg.control_rate {
+        Some(rate) if !nominal => variant.for_sampled_data(rate),
+        _ => *variant,
     };
-    Ok(summary::summarise(
+    Ok(Partial::new(
         cfg,
-        variant,
+        &flown,
+        shard,
         records,
-        summary::Measured {
-            tolerance_study,
-            timing,
-            envelopes,
+        envelopes,
+        fine,
+        ShardTiming {
+            shard,
+            samples: samples.len(),
+            wall_s,
+            tolerance_study_s,
+            threads: rayon::current_num_threads(),
         },
     ))
 }

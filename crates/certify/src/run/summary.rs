@@ -7,7 +7,8 @@ use super::trajectory::{Envelope, SampleRecord};
 use super::{rate_c, VIOLATIONS_LISTED, WORST_N};
 use crate::config::Config;
 use crate::sampling::{Stratum, STRATA};
-use crate::variant::{PathCounts, Variant, VariantInfo};
+use crate::shard::Shard;
+use crate::variant::{PathCounts, VariantInfo};
 
 /// What was violated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -112,20 +113,62 @@ pub struct ToleranceStudy {
     pub max_k_diff: f64,
 }
 
-/// Wall-clock measurements (the only non-deterministic part of a [`Summary`]).
+/// Wall-clock measurements of a certification: the only non-deterministic
+/// result, kept out of [`Summary`] (and so out of `summary.json` and
+/// `report.html`) so that the same configuration gives the same bytes;
+/// `nh3d certify` writes it to `timing.json` beside them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
-    /// Wall time of the Monte Carlo loop (without the tolerance study), seconds.
+    /// Wall time of the Monte Carlo loops (without the tolerance studies),
+    /// seconds, summed over the shards (a single run is one shard).
     pub wall_s: f64,
-    /// Samples per second.
+    /// Samples per second of that wall time.
     pub samples_per_s: f64,
-    /// Wall time of the tolerance study, seconds.
+    /// Wall time of the tolerance studies, seconds, summed over the shards.
+    pub tolerance_study_s: f64,
+    /// Most rayon threads of any shard.
+    pub threads: usize,
+    /// Each shard's own measurements, by shard (one entry, 1/1, for a single run).
+    pub shards: Vec<ShardTiming>,
+    /// Wall time of combining the shards' partial results, seconds.
+    pub merge_s: f64,
+}
+
+impl Timing {
+    /// The timing of a certification made of `shards`, combined in `merge_s` seconds.
+    #[must_use]
+    pub fn of_shards(mut shards: Vec<ShardTiming>, merge_s: f64) -> Timing {
+        shards.sort_by_key(|s| s.shard);
+        let wall_s: f64 = shards.iter().map(|s| s.wall_s).sum();
+        let samples: usize = shards.iter().map(|s| s.samples).sum();
+        Timing {
+            wall_s,
+            samples_per_s: samples as f64 / wall_s.max(1e-9),
+            tolerance_study_s: shards.iter().map(|s| s.tolerance_study_s).sum(),
+            threads: shards.iter().map(|s| s.threads).max().unwrap_or(0),
+            shards,
+            merge_s,
+        }
+    }
+}
+
+/// Wall-clock measurements of one shard ([`run_shard`](crate::run_shard)).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShardTiming {
+    /// Which shard.
+    pub shard: Shard,
+    /// Its samples.
+    pub samples: usize,
+    /// Wall time of its Monte Carlo loop, seconds.
+    pub wall_s: f64,
+    /// Wall time of its tolerance study, seconds.
     pub tolerance_study_s: f64,
     /// Rayon threads.
     pub threads: usize,
 }
 
-/// Result of [`run`](crate::run).
+/// Result of [`run`](crate::run): a function of the configuration and the
+/// variant alone (no timing: see [`Timing`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// The configuration.
@@ -170,8 +213,6 @@ pub struct Summary {
     pub envelopes: Vec<Envelope>,
     /// Every sample, sorted by index.
     pub records: Vec<SampleRecord>,
-    /// Wall-clock timing.
-    pub timing: Timing,
     /// The controller variant certified.
     #[serde(default)]
     pub variant: VariantInfo,
@@ -317,18 +358,18 @@ fn violations_of(r: &SampleRecord, out: &mut Vec<Violation>) {
 /// Everything [`summarise`] needs besides the records.
 pub(super) struct Measured {
     pub tolerance_study: ToleranceStudy,
-    pub timing: Timing,
     pub envelopes: Vec<Envelope>,
 }
 
-/// The summary of `records` (sorted by index) for `cfg` and `variant`.
+/// The summary of `records` (sorted by index) for `cfg` and the variant
+/// `flown` (as every sample ran it: `Variant::for_sampled_data` at a
+/// control rate).
 pub(super) fn summarise(
     cfg: &Config,
-    variant: &Variant,
+    flown: VariantInfo,
     records: Vec<SampleRecord>,
     measured: Measured,
 ) -> Summary {
-    let nominal = matches!(variant, Variant::Nominal);
     let n = records.len();
     let worst_bound = top_by(&records, |r| r.max_bound_ratio);
     let mut violations = Vec::new();
@@ -422,13 +463,7 @@ pub(super) fn summarise(
         tolerance_study: measured.tolerance_study,
         envelopes: measured.envelopes,
         records,
-        timing: measured.timing,
-        // The variant as flown: at a control rate, with the held-r~ bound and
-        // the hold check (`Variant::for_sampled_data`), as every sample ran it.
-        variant: match cfg.control_rate {
-            Some(rate) if !nominal => variant.for_sampled_data(rate).info(),
-            _ => variant.info(),
-        },
+        variant: flown,
         input_violations,
         input_violation_steps,
         max_input_excess,
