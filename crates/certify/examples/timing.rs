@@ -27,11 +27,11 @@ fn main() {
                 s.median_field_evals, s.total_field_evals
             );
             println!(
-                "bound violations {}, barrier violations {}, failures {}, converged {}/{}, reached stop {}",
+                "bound violations {:?}, barrier violations {}, failures {}, converged {}/{}, reached stop {}",
                 s.bound_violations, s.barrier_violations, s.failures, s.converged, s.samples, s.reached_stop
             );
             println!(
-                "max bound ratio {:.9}, K estimate {:.4} (sample {}), tolerance study max |dratio| {:e}, max |dK| {:e}",
+                "max bound ratio {:.9?}, K estimate {:.4?} (sample {:?}), tolerance study max |dratio| {:e}, max |dK| {:e}",
                 s.max_bound_ratio, s.k_estimate, s.k_estimate_index, s.tolerance_study.max_abs_diff, s.tolerance_study.max_k_diff
             );
             let mut reasons = std::collections::BTreeMap::<String, usize>::new();
@@ -43,7 +43,7 @@ fn main() {
             println!("failure reasons: {reasons:?}");
             for st in &s.strata {
                 println!(
-                    "  {:<15} n={:<5} fail={} bv={} conv={} stop={} settled={} med_settle={:?} max_ratio={:.6} K={:.3} peak v={:.3e} q={:.3e} r={:.3e} med_evals={} max_evals={}",
+                    "  {:<15} n={:<5} fail={} bv={:?} conv={} stop={} settled={} med_settle={:?} max_ratio={:.6?} K={:.3?} peak v={:.3e} q={:.3e} r={:.3e} med_evals={} max_evals={}",
                     st.stratum.name(), st.count, st.failures, st.bound_violations, st.converged, st.reached_stop, st.settled,
                     st.median_settle.map(|t| (t * 100.0).round() / 100.0), st.max_bound_ratio, st.max_k, st.peak_v, st.peak_q, st.peak_r,
                     st.median_field_evals, st.max_field_evals

@@ -17,9 +17,10 @@ pub use report::{
 };
 pub use run::{
     bounded_horizon, merge, metric_d, rate_c, read_partials, run, run_sample, run_sample_variant,
-    run_shard, run_variant, Certification, Envelope, Failure, FailureReason, FineRun, MergeError,
-    Partial, SampleRecord, ShardTiming, StratumStats, Summary, Timing, ToleranceStudy, Violation,
-    ViolationKind, HORIZON_PER_RANGE, PARTIAL_FORMAT, PARTIAL_VERSION, V_CONVERGED, V_MONO_TOL,
+    run_shard, run_variant, Certification, CheckOutcome, Envelope, Failure, FailureReason, FineRun,
+    MergeError, Partial, SampleRecord, ShardTiming, StratumStats, Summary, Timing, ToleranceStudy,
+    Violation, ViolationKind, HORIZON_PER_RANGE, PARTIAL_FORMAT, PARTIAL_VERSION, V_CONVERGED,
+    V_MONO_TOL,
 };
 pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,

@@ -21,7 +21,10 @@ pub const FIGURE_FILES: [&str; 3] = [
 ];
 
 /// One-line verdict, e.g. `"0 bound violations, 0 barrier violations, 0
-/// integration failures, 0 not converged over 10000 samples"`.
+/// integration failures, 0 not converged over 10000 samples"`. For a
+/// bounded variant, to which the GES bound does not apply, the checks that
+/// do: `"GES bound not applicable (bounded variant), 0 input violations, 0
+/// V increases, 0 barrier violations, ..."`.
 #[must_use]
 pub fn verdict(s: &Summary) -> String {
     let not_conv = s
@@ -29,10 +32,22 @@ pub fn verdict(s: &Summary) -> String {
         .iter()
         .filter(|r| r.failure.is_none() && !r.converged)
         .count();
+    let checked = match s.bound_violations {
+        Some(b) => format!("{b} bound violations"),
+        None => format!(
+            "GES bound not applicable (bounded variant), {} input violations, {} V increases",
+            s.input_violations, s.v_increases
+        ),
+    };
     format!(
-        "{} bound violations, {} barrier violations, {} integration failures, {} not converged over {} samples",
-        s.bound_violations, s.barrier_violations, s.failures, not_conv, s.samples
+        "{checked}, {} barrier violations, {} integration failures, {} not converged over {} samples",
+        s.barrier_violations, s.failures, not_conv, s.samples
     )
+}
+
+/// `x` formatted by `f`, or `n/a` where the GES bound does not apply.
+fn or_na<T>(x: Option<T>, f: impl Fn(T) -> String) -> String {
+    x.map_or_else(|| "n/a".to_owned(), f)
 }
 
 fn opt(t: Option<f64>) -> String {
@@ -347,21 +362,32 @@ fn html(
 ) -> Result<String, CertifyError> {
     let c = &s.config;
     let mut h = String::new();
-    let clean = s.bound_violations == 0 && s.barrier_violations == 0;
+    let clean = s.bound_violations.unwrap_or(0) == 0
+        && s.barrier_violations == 0
+        && s.input_violations == 0
+        && s.v_increases == 0;
     let _ = writeln!(
         h,
         "<p class=\"verdict {}\">{}</p>",
         if clean { "ok" } else { "bad" },
         esc(&verdict(s))
     );
+    let ges = match (s.max_bound_ratio, s.k_estimate, s.k_estimate_index) {
+        (Some(ratio), Some(k), Some(i)) => {
+            format!("Max bound ratio {ratio:.12}. Estimate of K in eq. ges_bound: <b>{k:.6}</b> (sample {i}).")
+        }
+        _ => "The exponential bound of Theorem 1 (eq. Vdot_bound) and its constant K (eq. ges_bound) are \
+              <b>not applicable</b> to a bounded variant (no rate is proved for it): neither is checked nor reported. \
+              The checks that apply are listed below."
+            .to_owned(),
+    };
     let _ = writeln!(
         h,
-        "<p>Converged: {} / {}; reached the stop level V &le; {:e} V(0) before t_end: {}. Max bound ratio {:.12}. \
-         Estimate of K in eq. ges_bound: <b>{:.6}</b> (sample {}). Field evaluations: {} total, median {} per trajectory. \
+        "<p>Converged: {} / {}; reached the stop level V &le; {:e} V(0) before t_end: {}. {ges} \
+         Field evaluations: {} total, median {} per trajectory. \
          Wall-clock timing is kept out of this page and of summary.json (the same configuration gives the same bytes): \
          nh3d certify writes it to timing.json.</p>",
-        s.converged, s.samples, c.v_stop, s.reached_stop, s.max_bound_ratio, s.k_estimate, s.k_estimate_index,
-        s.total_field_evals, s.median_field_evals
+        s.converged, s.samples, c.v_stop, s.reached_stop, s.total_field_evals, s.median_field_evals
     );
     h.push_str("<h2>Configuration</h2>\n<table>");
     let rows: [(&str, String); 12] = [
@@ -405,24 +431,40 @@ fn html(
     }
     h.push_str("</ul>\n<h2>Method: integration</h2>\n");
     let _ = writeln!(h, "<p>The nominal closed loop dTheta/dt = f(Theta) is integrated in continuous time with DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5, as a sampled-data loop at the control rate unless run in continuous time. The error control is rtol = {:e}, atol = 1e-3 rtol. A run stops at t_end or at the terminal event V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out).</p>", c.rtol);
-    h.push_str("<h2>Checks and tolerance argument</h2>\n<ul>\n");
-    let _ = writeln!(h, "<li>(a) exponential bound: V(t) &le; V(0) e<sup>-2ct</sup> (1 + bound_tol) (eq. Vdot_bound), checked at the initial state, at every accepted integrator step end and at every output sample (dense output, spacing dt_out).</li>");
-    h.push_str("<li>(b) barrier: |zeta(t)| &lt; pi/2 at the same points; the law also refuses any state outside D, which would end the run as a failure.</li>\n");
-    h.push_str("<li>(c) convergence: V reaches v_stop V(0) (terminal event located on the dense output), or V(t_end)/V(0) &le; e<sup>-2c t_end</sup> (1 + bound_tol).</li>\n");
-    h.push_str("<li>(d) K of eq. ges_bound: max over checked t of |Theta(t)|<sub>D</sub> / (|Theta(0)|<sub>D</sub> e<sup>-ct</sup>), |Theta|<sub>D</sub> = rho + |delta| + |gamma| + |tan zeta| + |theta| (eq. metricD). This is a lower estimate of the true K over D (a sup over sampled starts and checked times).</li>\n");
-    let ts = &s.tolerance_study;
-    let _ = writeln!(
+    h.push_str("<h2>Checks and tolerance argument</h2>\n<table class=\"checks\"><tr><th>check</th><th>applies</th><th>violating trajectories</th><th>what</th></tr>\n");
+    for k in &s.checks {
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            esc(&k.name),
+            if k.applies { "yes" } else { "no" },
+            or_na(k.violations, |v| v.to_string()),
+            esc(&k.statement)
+        );
+    }
+    h.push_str("</table>\n");
+    if s.bound_violations.is_some() {
+        h.push_str("<ul>\n");
+        let _ = writeln!(h, "<li>(a) exponential bound: V(t) &le; V(0) e<sup>-2ct</sup> (1 + bound_tol) (eq. Vdot_bound), checked at the initial state, at every accepted integrator step end and at every output sample (dense output, spacing dt_out).</li>");
+        h.push_str("<li>(b) barrier: |zeta(t)| &lt; pi/2 at the same points; the law also refuses any state outside D, which would end the run as a failure.</li>\n");
+        h.push_str("<li>(c) convergence: V reaches v_stop V(0) (terminal event located on the dense output), or V(t_end)/V(0) &le; e<sup>-2c t_end</sup> (1 + bound_tol).</li>\n");
+        h.push_str("<li>(d) K of eq. ges_bound: max over checked t of |Theta(t)|<sub>D</sub> / (|Theta(0)|<sub>D</sub> e<sup>-ct</sup>), |Theta|<sub>D</sub> = rho + |delta| + |gamma| + |tan zeta| + |theta| (eq. metricD). This is a lower estimate of the true K over D (a sup over sampled starts and checked times).</li>\n");
+        let ts = &s.tolerance_study;
+        let _ = writeln!(
         h,
         "<li>Why bound_tol = {:e} is enough and not too generous: the integrator keeps the local error per step below rtol = {:e} relative (atol = 1e-3 rtol); the measured global error of nh3d-sim's Dormand-Prince is 5-10 rtol over long horizons (crates/sim README), so the computed V, quadratic in the state, carries a relative error of order 10<sup>-8</sup>, two orders below bound_tol. This is measured, not assumed: the {} worst bound-ratio cases were re-integrated at rtol = {:e}; the max bound ratio changed by at most {:.3e} (K by at most {:.3e}). A defect in the law or in the proof (c too large) shows up as an O(1) excess; the companion test with c doubled produces violations.</li>",
         c.bound_tol, c.rtol, ts.cases.len(), ts.rtol_fine, ts.max_abs_diff, ts.max_k_diff
     );
-    h.push_str("</ul>\n<h2>Per stratum</h2>\n<table><tr><th>stratum</th><th>n</th><th>failures</th><th>bound viol.</th><th>barrier viol.</th><th>converged</th><th>reached stop</th><th>settled</th><th>median / max settle [s]</th><th>max bound ratio</th><th>max K</th><th>median V(t_f)/V(0)</th><th>peak |v|</th><th>peak |q|</th><th>peak |r|</th><th>median / max field evals</th></tr>\n");
+        h.push_str("</ul>\n");
+    }
+    h.push_str("<h2>Per stratum</h2>\n<table><tr><th>stratum</th><th>n</th><th>failures</th><th>bound viol.</th><th>barrier viol.</th><th>converged</th><th>reached stop</th><th>settled</th><th>median / max settle [s]</th><th>max bound ratio</th><th>max K</th><th>median V(t_f)/V(0)</th><th>peak |v|</th><th>peak |q|</th><th>peak |r|</th><th>median / max field evals</th></tr>\n");
     for st in &s.strata {
         let _ = writeln!(
             h,
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} / {}</td><td>{:.12}</td><td>{:.4}</td><td>{:.2e}</td><td>{:.3e}</td><td>{:.3e}</td><td>{:.3e}</td><td>{} / {}</td></tr>",
-            st.stratum.name(), st.count, st.failures, st.bound_violations, st.barrier_violations, st.converged,
-            st.reached_stop, st.settled, opt(st.median_settle), opt(st.max_settle), st.max_bound_ratio, st.max_k,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} / {}</td><td>{}</td><td>{}</td><td>{:.2e}</td><td>{:.3e}</td><td>{:.3e}</td><td>{:.3e}</td><td>{} / {}</td></tr>",
+            st.stratum.name(), st.count, st.failures, or_na(st.bound_violations, |b| b.to_string()), st.barrier_violations, st.converged,
+            st.reached_stop, st.settled, opt(st.median_settle), opt(st.max_settle),
+            or_na(st.max_bound_ratio, |r| format!("{r:.12}")), or_na(st.max_k, |k| format!("{k:.4}")),
             st.median_final_ratio, st.peak_v, st.peak_q, st.peak_r, st.median_field_evals, st.max_field_evals
         );
     }
@@ -443,13 +485,17 @@ fn html(
         h.push_str("</table>\n");
     }
     h.push_str("<h2>Worst cases</h2>\n<p>Replay a case with the command in the last column (initial state in spherical coordinates rho, delta, gamma, zeta, theta; values printed to full precision). Cases with non-default gains list them.</p>\n");
-    worst_table(
-        &mut h,
-        "By bound ratio V(t)/(V(0) e^-2ct)",
-        &s.worst_bound,
-        c.gains,
-    );
-    worst_table(&mut h, "By K", &s.worst_k, c.gains);
+    if s.bound_violations.is_some() {
+        worst_table(
+            &mut h,
+            "By bound ratio V(t)/(V(0) e^-2ct)",
+            &s.worst_bound,
+            c.gains,
+        );
+        worst_table(&mut h, "By K", &s.worst_k, c.gains);
+    } else {
+        h.push_str("<p>No ranking by bound ratio or by K: the GES bound does not apply to a bounded variant.</p>\n");
+    }
     worst_table(
         &mut h,
         "By settle time (unsettled or failed first)",
@@ -462,6 +508,10 @@ fn html(
         "settle time vs |tan zeta0|",
         "V(t)/V(0) envelopes against exp(-2ct)",
     ]) {
+        if *f == FIGURE_FILES[0] && s.bound_violations.is_none() {
+            h.push_str("<p>(The histogram of the bound ratio is not shown: the GES bound does not apply to a bounded variant.)</p>\n");
+            continue;
+        }
         let _ = writeln!(h, "<p><img src=\"{f}\" alt=\"{alt}\"></p>");
     }
     if !extra.is_empty() {

@@ -41,10 +41,13 @@ fn small_run_has_no_violations_and_converges() {
     assert_eq!(last.load(Ordering::Relaxed), 200);
     assert_eq!(s.samples, 200);
     assert_eq!(s.records.len(), 200);
-    assert_eq!(s.bound_violations, 0, "{:#?}", s.violations);
+    assert_eq!(s.bound_violations, Some(0), "{:#?}", s.violations);
     assert_eq!(s.barrier_violations, 0, "{:#?}", s.violations);
-    assert!(s.max_bound_ratio <= 1.0 + s.config.bound_tol);
-    assert!(s.k_estimate >= 1.0 && s.k_estimate.is_finite());
+    assert!(s.max_bound_ratio.unwrap() <= 1.0 + s.config.bound_tol);
+    let k = s.k_estimate.unwrap();
+    assert!(k >= 1.0 && k.is_finite());
+    let ges = s.checks.iter().find(|c| c.name == "ges-bound").unwrap();
+    assert!(ges.applies && ges.violations == Some(0), "{ges:?}");
     for r in &s.records {
         // Either certified, or the integration budget ran out: nothing else.
         if let Some(f) = &r.failure {
@@ -92,8 +95,8 @@ fn doubled_rate_is_caught() {
         ..small(40)
     };
     let s = run(&cfg, &|_| {}).unwrap().summary;
-    assert!(s.bound_violations > 0);
-    assert!(s.max_bound_ratio > 1.0 + cfg.bound_tol);
+    assert!(s.bound_violations.unwrap() > 0);
+    assert!(s.max_bound_ratio.unwrap() > 1.0 + cfg.bound_tol);
     let v = s
         .violations
         .iter()

@@ -167,15 +167,16 @@ fn config_of(o: &CertifyOpts) -> Result<(Config, Variant), CliError> {
     Ok((cfg, variant))
 }
 
-/// Whether a summary has no violation (exit code 0): no bound or barrier
-/// violation, and for the bounded variants no input outside the box and no
-/// increase of V between accepted steps. As for the nominal law,
+/// Whether a summary has no violation (exit code 0): no bound violation
+/// (where the GES bound applies: the nominal law), no barrier violation, no
+/// input outside the box (bounded variants) and no increase of V between
+/// accepted steps. As for the nominal law,
 /// integration failures (e.g. an exhausted step budget) and trajectories
 /// that have not reached `V <= 1e-6` by `t_end` are counted and printed
 /// (and listed in the report) but do not change the exit code.
 #[must_use]
 pub fn clean(s: &Summary) -> bool {
-    s.bound_violations == 0
+    s.bound_violations.is_none_or(|b| b == 0)
         && s.barrier_violations == 0
         && s.input_violations == 0
         && s.v_increases == 0
@@ -311,12 +312,12 @@ fn report_into(
             timing.wall_s, timing.threads
         ),
     };
-    println!(
-        "nh3d certify: {} ({took}; K estimate {:.4}, max bound ratio {:.9})",
-        verdict(&summary),
-        summary.k_estimate,
-        summary.max_bound_ratio
-    );
+    // The GES bound's numbers only where it applies (the nominal law).
+    let ges = match (summary.k_estimate, summary.max_bound_ratio) {
+        (Some(k), Some(ratio)) => format!("; K estimate {k:.4}, max bound ratio {ratio:.9}"),
+        _ => String::new(),
+    };
+    println!("nh3d certify: {} ({took}{ges})", verdict(&summary));
     println!("report: {}", out.join("report.html").display());
     // Bound or barrier violations are a failed certification (exit 1);
     // integration failures are listed in the report but do not change the

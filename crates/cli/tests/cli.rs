@@ -430,8 +430,18 @@ fn certify_small_run_writes_the_report() {
         "{stdout}"
     );
     assert!(stdout.contains("report.html"), "{stdout}");
+    // The nominal law: the GES bound applies, its numbers are headlined
+    // (the companion of certify_saturated_marks_the_ges_bound_not_applicable).
+    assert!(stdout.contains("K estimate"), "{stdout}");
+    let sj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(sj["checks"][0]["name"], "ges-bound");
+    assert_eq!(sj["checks"][0]["applies"], true);
+    assert_eq!(sj["bound_violations"], 0);
+    assert!(sj["k_estimate"].as_f64().unwrap() >= 1.0);
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(html.contains("0 bound violations, 0 barrier violations"));
+    assert!(html.contains("Estimate of K in eq. ges_bound"));
     // The method section (the rescaled-time paragraph went with the rescaling).
     assert!(html.contains("<h2>Method: integration</h2>"));
     assert!(html.contains("switching to the L-stable Rosenbrock method Rodas4"));
@@ -813,6 +823,72 @@ fn certify_saturated_small_run_no_violations() {
     assert_eq!(sj["variant"]["hold_period"].as_f64(), Some(1e-3));
     let j: String = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(j.contains("\"name\": \"saturated\"") || j.contains("\"name\":\"saturated\""));
+}
+
+/// Issue 15, item 3: a bounded variant has no proved rate, so the
+/// exponential bound and K are not headlined as checked (stdout, report,
+/// summary.json): the checks that apply are, and the GES bound is marked
+/// not applicable.
+#[test]
+fn certify_saturated_marks_the_ges_bound_not_applicable() {
+    let out = tmp("cert-saturated-na");
+    let o = run(
+        &[
+            "certify",
+            "--variant",
+            "saturated",
+            "--samples",
+            "20",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        b"",
+    );
+    let so = text(&o.stdout);
+    assert!(o.status.success(), "{so}\n{}", text(&o.stderr));
+    for claim in ["bound violations", "K estimate", "max bound ratio"] {
+        assert!(!so.contains(claim), "stdout headlines {claim:?}: {so}");
+    }
+    assert!(
+        so.contains("GES bound not applicable (bounded variant), 0 input violations, 0 V increases, 0 barrier violations"),
+        "{so}"
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    for claim in ["0 bound violations", "Estimate of K", "Max bound ratio"] {
+        assert!(!html.contains(claim), "report.html headlines {claim:?}");
+    }
+    assert!(html.contains("GES bound not applicable (bounded variant)"));
+    assert!(html.contains("<b>not applicable</b> to a bounded variant"));
+    let sj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "bound_violations",
+        "max_bound_ratio",
+        "k_estimate",
+        "k_estimate_index",
+    ] {
+        assert!(sj[key].is_null(), "summary.json {key} = {}", sj[key]);
+    }
+    assert!(sj["worst_bound"].as_array().unwrap().is_empty());
+    for st in sj["strata"].as_array().unwrap() {
+        assert!(
+            st["max_bound_ratio"].is_null() && st["max_k"].is_null(),
+            "{st}"
+        );
+    }
+    let checks = sj["checks"].as_array().unwrap();
+    let check = |name: &str| checks.iter().find(|c| c["name"] == name).unwrap().clone();
+    assert_eq!(check("ges-bound")["applies"], false);
+    assert!(check("ges-bound")["statement"]
+        .as_str()
+        .unwrap()
+        .starts_with("not applicable"));
+    for name in ["input-box", "v-non-increasing", "barrier", "convergence"] {
+        let c = check(name);
+        assert_eq!(c["applies"], true, "{c}");
+        assert_eq!(c["violations"], 0, "{c}");
+    }
 }
 
 /// Without the range-rate cap the hold check has to act (it scales the held

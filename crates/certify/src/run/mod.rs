@@ -25,7 +25,8 @@ pub use partial::{
     merge, read_partials, FineRun, MergeError, Partial, PARTIAL_FORMAT, PARTIAL_VERSION,
 };
 pub use summary::{
-    ShardTiming, StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind,
+    CheckOutcome, ShardTiming, StratumStats, Summary, Timing, ToleranceStudy, Violation,
+    ViolationKind,
 };
 use trajectory::{integrate_continuous, integrate_sampled, Integrated, Loop};
 pub use trajectory::{Envelope, Failure, FailureReason, SampleRecord};

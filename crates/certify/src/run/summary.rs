@@ -59,8 +59,8 @@ pub struct StratumStats {
     pub count: usize,
     /// Integration failures.
     pub failures: usize,
-    /// Bound violations.
-    pub bound_violations: usize,
+    /// Bound violations (`None`: the GES bound does not apply, a bounded variant).
+    pub bound_violations: Option<usize>,
     /// Barrier violations.
     pub barrier_violations: usize,
     /// Converged trajectories.
@@ -73,10 +73,10 @@ pub struct StratumStats {
     pub median_settle: Option<f64>,
     /// Max settle time over settled trajectories.
     pub max_settle: Option<f64>,
-    /// Max bound ratio.
-    pub max_bound_ratio: f64,
-    /// Max K estimate.
-    pub max_k: f64,
+    /// Max bound ratio (`None` where the GES bound does not apply).
+    pub max_bound_ratio: Option<f64>,
+    /// Max K estimate (`None` where the GES bound does not apply).
+    pub max_k: Option<f64>,
     /// Median `V(t_final)/V(0)`.
     pub median_final_ratio: f64,
     /// Peak `|v|`.
@@ -167,6 +167,83 @@ pub struct ShardTiming {
     pub threads: usize,
 }
 
+/// One check of the certification and its outcome.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CheckOutcome {
+    /// Stable name: `ges-bound`, `input-box`, `v-non-increasing`,
+    /// `barrier`, `convergence`.
+    pub name: String,
+    /// Whether the check applies to the variant certified.
+    pub applies: bool,
+    /// Trajectories violating it (`None` where it does not apply; for
+    /// `convergence`, those that did not converge, failures included).
+    pub violations: Option<usize>,
+    /// What is checked, or why it does not apply.
+    pub statement: String,
+}
+
+/// The checks of a certification of the nominal law (`nominal`) or of a
+/// bounded variant, with their violation counts.
+fn checks(
+    nominal: bool,
+    bound: usize,
+    input: usize,
+    v_increase: usize,
+    barrier: usize,
+    not_converged: usize,
+) -> Vec<CheckOutcome> {
+    let check = |name: &str, applies: bool, violations: usize, statement: &str| CheckOutcome {
+        name: name.to_owned(),
+        applies,
+        violations: applies.then_some(violations),
+        statement: statement.to_owned(),
+    };
+    let ges = if nominal {
+        "V(t) <= V(0) e^(-2ct) (1 + bound_tol) at every checked time (eq. Vdot_bound), and the \
+         constant K of eq. ges_bound estimated"
+    } else {
+        "not applicable: the exponential bound of Theorem 1 (eq. Vdot_bound) and its constant K \
+         (eq. ges_bound) are proved for the nominal law; no rate is proved for a bounded variant, \
+         so neither is checked nor reported"
+    };
+    vec![
+        check("ges-bound", nominal, bound, ges),
+        check(
+            "input-box",
+            !nominal,
+            input,
+            if nominal {
+                "not applicable: the nominal law has no input box"
+            } else {
+                "every input at every accepted step end inside the box up to INPUT_TOL \
+                 (a sampled-data run: the held input)"
+            },
+        ),
+        check(
+            "v-non-increasing",
+            true,
+            v_increase,
+            "V(t_k+1) <= V(t_k) (1 + max(V_MONO_TOL, 10 rtol)) at consecutive accepted step ends",
+        ),
+        check(
+            "barrier",
+            true,
+            barrier,
+            "|zeta(t)| < pi/2 at every checked state",
+        ),
+        check(
+            "convergence",
+            true,
+            not_converged,
+            if nominal {
+                "V reaches v_stop V(0) before t_end, or V(t_end)/V(0) <= e^(-2c t_end) (1 + bound_tol)"
+            } else {
+                "V <= V_CONVERGED (1e-6) before the trajectory's horizon"
+            },
+        ),
+    ]
+}
+
 /// Result of [`run`](crate::run): a function of the configuration and the
 /// variant alone (no timing: see [`Timing`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -177,8 +254,10 @@ pub struct Summary {
     pub c: f64,
     /// Samples.
     pub samples: usize,
-    /// Bound violations (count).
-    pub bound_violations: usize,
+    /// Trajectories violating the exponential bound of Theorem 1
+    /// (eq. Vdot_bound); `None` for a bounded variant, to which the bound
+    /// does not apply (no rate is proved for it: see [`Summary::checks`]).
+    pub bound_violations: Option<usize>,
     /// Barrier violations (count).
     pub barrier_violations: usize,
     /// Integration failures (count).
@@ -187,17 +266,21 @@ pub struct Summary {
     pub converged: usize,
     /// Trajectories reaching the stop level before `t_end`.
     pub reached_stop: usize,
-    /// Max bound ratio over all samples and times.
-    pub max_bound_ratio: f64,
-    /// The estimate of K in eq. ges_bound: max over samples and times.
-    pub k_estimate: f64,
+    /// Max bound ratio over all samples and times (`None`: not applicable).
+    pub max_bound_ratio: Option<f64>,
+    /// The estimate of K in eq. ges_bound: max over samples and times
+    /// (`None`: not applicable).
+    pub k_estimate: Option<f64>,
     /// Sample attaining `k_estimate`.
-    pub k_estimate_index: usize,
+    pub k_estimate_index: Option<usize>,
+    /// The checks run and those that do not apply to the variant, each
+    /// with its count of violating trajectories.
+    pub checks: Vec<CheckOutcome>,
     /// Listed violations (at most 200; the counts above are complete).
     pub violations: Vec<Violation>,
-    /// Top 10 by max bound ratio.
+    /// Top 10 by max bound ratio (empty where the GES bound does not apply).
     pub worst_bound: Vec<SampleRecord>,
-    /// Top 10 by K.
+    /// Top 10 by K (empty where the GES bound does not apply).
     pub worst_k: Vec<SampleRecord>,
     /// Top 10 by settle time (unsettled first, by final ratio).
     pub worst_settle: Vec<SampleRecord>,
@@ -370,8 +453,11 @@ pub(super) fn summarise(
     records: Vec<SampleRecord>,
     measured: Measured,
 ) -> Summary {
+    // The exponential bound and K are the nominal law's (Theorem 1): for a
+    // bounded variant they are neither checked nor reported (issue 15.3).
+    let nominal = flown.name == crate::variant::Variant::Nominal.name();
+    let ges = |x| nominal.then_some(x);
     let n = records.len();
-    let worst_bound = top_by(&records, |r| r.max_bound_ratio);
     let mut violations = Vec::new();
     for r in &records {
         violations_of(r, &mut violations);
@@ -393,18 +479,19 @@ pub(super) fn summarise(
                 stratum: *st,
                 count: rs.len(),
                 failures: rs.iter().filter(|r| r.failure.is_some()).count(),
-                bound_violations: rs.iter().filter(|r| r.bound_violation.is_some()).count(),
+                bound_violations: nominal
+                    .then(|| rs.iter().filter(|r| r.bound_violation.is_some()).count()),
                 barrier_violations: rs.iter().filter(|r| r.zeta_violation.is_some()).count(),
                 converged: rs.iter().filter(|r| r.converged).count(),
                 reached_stop: rs.iter().filter(|r| r.t_stop.is_some()).count(),
                 settled: settles.len(),
                 max_settle: settles.iter().copied().reduce(f64::max),
                 median_settle: median_f(settles),
-                max_bound_ratio: rs
+                max_bound_ratio: ges(rs
                     .iter()
                     .map(|r| r.max_bound_ratio)
-                    .fold(f64::NEG_INFINITY, nan_max),
-                max_k: rs.iter().map(|r| r.max_k).fold(f64::NEG_INFINITY, nan_max),
+                    .fold(f64::NEG_INFINITY, nan_max)),
+                max_k: ges(rs.iter().map(|r| r.max_k).fold(f64::NEG_INFINITY, nan_max)),
                 median_final_ratio: median_f(rs.iter().map(|r| r.final_ratio).collect())
                     .unwrap_or(f64::NAN),
                 peak_v: rs.iter().map(|r| r.peak_v).fold(0.0, f64::max),
@@ -419,13 +506,20 @@ pub(super) fn summarise(
         })
         .collect();
 
-    let worst_k = top_by(&records, |r| r.max_k);
+    let (worst_bound, worst_k) = if nominal {
+        (
+            top_by(&records, |r| r.max_bound_ratio),
+            top_by(&records, |r| r.max_k),
+        )
+    } else {
+        (Vec::new(), Vec::new())
+    };
     let worst_settle = top_by(&records, |r| match r.t_settle {
         Some(t) => t,
         // Unsettled trajectories first, ordered by how far they got.
         None => cfg.t_end + 1.0 + r.final_ratio.max(0.0).log10().max(-300.0) + 300.0,
     });
-    let k_estimate_index = worst_k.first().map_or(0, |r| r.index);
+    let converged = records.iter().filter(|r| r.converged).count();
     let input_violation_steps = records.iter().map(|r| r.input_violations).sum();
     let max_input_excess = records
         .iter()
@@ -442,17 +536,25 @@ pub(super) fn summarise(
         config: *cfg,
         c: rate_c(&cfg.gains) * cfg.rate_scale,
         samples: n,
-        bound_violations,
+        bound_violations: nominal.then_some(bound_violations),
         barrier_violations,
         failures,
-        converged: records.iter().filter(|r| r.converged).count(),
+        converged,
         reached_stop: records.iter().filter(|r| r.t_stop.is_some()).count(),
-        max_bound_ratio: records
+        max_bound_ratio: ges(records
             .iter()
             .map(|r| r.max_bound_ratio)
-            .fold(f64::NEG_INFINITY, nan_max),
-        k_estimate: worst_k.first().map_or(f64::NAN, |r| r.max_k),
-        k_estimate_index,
+            .fold(f64::NEG_INFINITY, nan_max)),
+        k_estimate: worst_k.first().map(|r| r.max_k),
+        k_estimate_index: worst_k.first().map(|r| r.index),
+        checks: checks(
+            nominal,
+            bound_violations,
+            input_violations,
+            v_increases,
+            barrier_violations,
+            n - converged,
+        ),
         violations,
         worst_bound,
         worst_k,
