@@ -430,8 +430,18 @@ fn certify_small_run_writes_the_report() {
         "{stdout}"
     );
     assert!(stdout.contains("report.html"), "{stdout}");
+    // The nominal law: the GES bound applies, its numbers are headlined
+    // (the companion of certify_saturated_marks_the_ges_bound_not_applicable).
+    assert!(stdout.contains("K estimate"), "{stdout}");
+    let sj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(sj["checks"][0]["name"], "ges-bound");
+    assert_eq!(sj["checks"][0]["applies"], true);
+    assert_eq!(sj["bound_violations"], 0);
+    assert!(sj["k_estimate"].as_f64().unwrap() >= 1.0);
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(html.contains("0 bound violations, 0 barrier violations"));
+    assert!(html.contains("Estimate of K in eq. ges_bound"));
     // The method section (the rescaled-time paragraph went with the rescaling).
     assert!(html.contains("<h2>Method: integration</h2>"));
     assert!(html.contains("switching to the L-stable Rosenbrock method Rodas4"));
@@ -442,6 +452,178 @@ fn certify_small_run_writes_the_report() {
         "v_envelopes.svg",
     ] {
         assert!(dir.join(f).is_file(), "{f} missing");
+    }
+}
+
+/// The files of one certification run that must not depend on when or
+/// where it ran (everything but timing.json).
+const DETERMINISTIC_FILES: [&str; 5] = [
+    "summary.json",
+    "report.html",
+    "bound_ratio_hist.svg",
+    "settle_vs_tanzeta.svg",
+    "v_envelopes.svg",
+];
+
+fn certify_files(name: &str, seed: &str) -> (PathBuf, Vec<Vec<u8>>) {
+    let dir = tmp(name);
+    let out = run(
+        &[
+            "certify",
+            "--samples",
+            "200",
+            "--seed",
+            seed,
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let files = DETERMINISTIC_FILES
+        .iter()
+        .map(|f| std::fs::read(dir.join(f)).unwrap())
+        .collect();
+    (dir, files)
+}
+
+/// Issue 15, item 7: two runs with the same seed write byte-identical
+/// summary.json, report.html and figures; the timing goes to timing.json
+/// alone. Another seed changes summary.json (so the comparison can fail).
+#[test]
+fn certify_same_seed_same_bytes_timing_apart() {
+    let (dir_a, a) = certify_files("certify-seed-a", "11");
+    let (dir_b, b) = certify_files("certify-seed-b", "11");
+    for ((name, x), y) in DETERMINISTIC_FILES.iter().zip(&a).zip(&b) {
+        assert!(x == y, "{name} differs between two runs with the same seed");
+    }
+    let summary = text(&a[0]);
+    for key in ["wall_s", "samples_per_s", "tolerance_study_s", "threads"] {
+        assert!(!summary.contains(key), "summary.json holds {key}");
+    }
+    for dir in [&dir_a, &dir_b] {
+        let t: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("timing.json")).unwrap())
+                .unwrap();
+        assert!(t["wall_s"].as_f64().unwrap() > 0.0, "{t}");
+    }
+    let (_, c) = certify_files("certify-seed-c", "12");
+    assert!(a[0] != c[0], "summary.json does not depend on the seed");
+}
+
+/// Issue 13, item 5: a 400-sample run equals the merge of its 4 shards,
+/// byte for byte outside timing.json (a short horizon keeps it fast).
+#[test]
+fn certify_merge_of_four_shards_is_the_single_run() {
+    let common = [
+        "--samples",
+        "400",
+        "--t-end",
+        "2",
+        "--max-steps",
+        "20000",
+        "--quiet",
+    ];
+    let single = tmp("certify-single");
+    let mut a = vec!["certify"];
+    a.extend(common);
+    a.extend(["--out", single.to_str().unwrap()]);
+    let o = run(&a, b"");
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    let shards = tmp("certify-shards");
+    for k in 1..=4 {
+        let shard = format!("{k}/4");
+        let mut a = vec!["certify", "--shard", &shard];
+        a.extend(common);
+        a.extend(["--out", shards.to_str().unwrap()]);
+        let o = run(&a, b"");
+        assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+        assert!(text(&o.stdout).contains(&format!("shard {k}/4: 100 of 400 samples")));
+        assert!(shards.join(format!("shard-{k}-of-4.cbor")).is_file());
+    }
+    // A shard writes its partial result and nothing else.
+    assert_eq!(std::fs::read_dir(&shards).unwrap().count(), 4);
+    let merged = tmp("certify-merged");
+    let o = run(
+        &[
+            "certify",
+            "merge",
+            shards.to_str().unwrap(),
+            "--out",
+            merged.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stdout).contains("merged 4 shards"),
+        "{}",
+        text(&o.stdout)
+    );
+    for f in DETERMINISTIC_FILES {
+        let (x, y) = (
+            std::fs::read(single.join(f)).unwrap(),
+            std::fs::read(merged.join(f)).unwrap(),
+        );
+        assert!(x == y, "{f}: the merge differs from the single run");
+    }
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("timing.json")).unwrap())
+            .unwrap();
+    assert_eq!(t["shards"].as_array().unwrap().len(), 4, "{t}");
+    // Three of the four shards: a usage error naming the missing one.
+    std::fs::remove_file(shards.join("shard-3-of-4.cbor")).unwrap();
+    let bad = tmp("certify-merged-bad");
+    let o = run(
+        &[
+            "certify",
+            "merge",
+            shards.to_str().unwrap(),
+            "--out",
+            bad.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o.stderr));
+    assert!(
+        text(&o.stderr).contains("missing: 3/4"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert!(!bad.exists());
+}
+
+/// Bad `--shard` values are usage errors (exit 2) that write nothing.
+#[test]
+fn certify_bad_shard_exits_2() {
+    for (shard, says) in [
+        ("0/4", "1..=4"),
+        ("5/4", "1..=4"),
+        ("1/0", "at least 1"),
+        ("garbage", "not a shard"),
+        ("3/1000", "a shard would be empty"),
+    ] {
+        let dir = tmp("certify-bad-shard");
+        let o = run(
+            &[
+                "certify",
+                "--samples",
+                "200",
+                "--shard",
+                shard,
+                "--out",
+                dir.to_str().unwrap(),
+            ],
+            b"",
+        );
+        assert_eq!(o.status.code(), Some(2), "{shard}: {}", text(&o.stderr));
+        assert!(
+            text(&o.stderr).contains(says),
+            "{shard}: {}",
+            text(&o.stderr)
+        );
+        assert!(!dir.exists(), "{shard} created {}", dir.display());
     }
 }
 
@@ -641,6 +823,72 @@ fn certify_saturated_small_run_no_violations() {
     assert_eq!(sj["variant"]["hold_period"].as_f64(), Some(1e-3));
     let j: String = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(j.contains("\"name\": \"saturated\"") || j.contains("\"name\":\"saturated\""));
+}
+
+/// Issue 15, item 3: a bounded variant has no proved rate, so the
+/// exponential bound and K are not headlined as checked (stdout, report,
+/// summary.json): the checks that apply are, and the GES bound is marked
+/// not applicable.
+#[test]
+fn certify_saturated_marks_the_ges_bound_not_applicable() {
+    let out = tmp("cert-saturated-na");
+    let o = run(
+        &[
+            "certify",
+            "--variant",
+            "saturated",
+            "--samples",
+            "20",
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        b"",
+    );
+    let so = text(&o.stdout);
+    assert!(o.status.success(), "{so}\n{}", text(&o.stderr));
+    for claim in ["bound violations", "K estimate", "max bound ratio"] {
+        assert!(!so.contains(claim), "stdout headlines {claim:?}: {so}");
+    }
+    assert!(
+        so.contains("GES bound not applicable (bounded variant), 0 input violations, 0 V increases, 0 barrier violations"),
+        "{so}"
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    for claim in ["0 bound violations", "Estimate of K", "Max bound ratio"] {
+        assert!(!html.contains(claim), "report.html headlines {claim:?}");
+    }
+    assert!(html.contains("GES bound not applicable (bounded variant)"));
+    assert!(html.contains("<b>not applicable</b> to a bounded variant"));
+    let sj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "bound_violations",
+        "max_bound_ratio",
+        "k_estimate",
+        "k_estimate_index",
+    ] {
+        assert!(sj[key].is_null(), "summary.json {key} = {}", sj[key]);
+    }
+    assert!(sj["worst_bound"].as_array().unwrap().is_empty());
+    for st in sj["strata"].as_array().unwrap() {
+        assert!(
+            st["max_bound_ratio"].is_null() && st["max_k"].is_null(),
+            "{st}"
+        );
+    }
+    let checks = sj["checks"].as_array().unwrap();
+    let check = |name: &str| checks.iter().find(|c| c["name"] == name).unwrap().clone();
+    assert_eq!(check("ges-bound")["applies"], false);
+    assert!(check("ges-bound")["statement"]
+        .as_str()
+        .unwrap()
+        .starts_with("not applicable"));
+    for name in ["input-box", "v-non-increasing", "barrier", "convergence"] {
+        let c = check(name);
+        assert_eq!(c["applies"], true, "{c}");
+        assert_eq!(c["violations"], 0, "{c}");
+    }
 }
 
 /// Without the range-rate cap the hold check has to act (it scales the held

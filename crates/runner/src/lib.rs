@@ -478,6 +478,7 @@ fn law_error(e: nh3d_law::LawError) -> LawError {
         L::OutsideDomain { zeta } => LawError::OutsideDomain { zeta },
         L::OnSingularAxis { horizontal_range } => LawError::OnSingularAxis { horizontal_range },
         L::PitchedTarget { theta } => LawError::PitchedTarget { theta },
+        L::OutOfRange { field, value } => LawError::OutOfRange { field, value },
         L::NonFiniteOutput { output } => LawError::NonFiniteOutput { output },
     }
 }
