@@ -13,7 +13,15 @@
 //!   `templates/`, autoescape on); [`html_escape`]: the one escaper for the
 //!   bodies the reports build.
 //! - [`register_fonts`], [`FONT`], [`color`]: the embedded DejaVu fonts and
-//!   the palette of every figure.
+//!   the palette of every figure; [`log_tick`]: the tick labels of every
+//!   logarithmic axis (`1e8`, not `100000000.0`).
+//! - [`num`] / [`sig`]: the one number formatter for prose (significant
+//!   digits, short exponents, no negative zero); CSV, JSON and replay
+//!   commands keep full precision instead.
+//! - [`Report`]: the one report layout (verdict, key figures, evidence
+//!   index, then details; table of contents; captioned figures).
+//! - [`page_problems`]: the check that a written page's images, links and
+//!   captions are all there.
 
 #![forbid(unsafe_code)]
 
@@ -23,6 +31,14 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 use plotters::style::{FontStyle, RGBColor};
+
+mod check;
+mod layout;
+mod num;
+
+pub use check::page_problems;
+pub use layout::{Figure, Report, Section};
+pub use num::{log_tick, num, num_opt, sig};
 
 /// What went wrong writing output.
 #[derive(Debug, Clone, PartialEq, Eq)]
