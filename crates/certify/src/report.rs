@@ -3,7 +3,10 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use nh3d_report::{html_escape as esc, register_fonts, OutputError, OutputSet, FONT};
+use nh3d_report::{
+    html_escape as esc, log_tick, num, num_opt, register_fonts, sig, Figure, OutputError,
+    OutputSet, Report, Section, FONT,
+};
 
 use plotters::prelude::*;
 use serde_json::Value;
@@ -13,7 +16,8 @@ use crate::run::{SampleRecord, Summary};
 use crate::sampling::{Stratum, SAMPLING_DESIGN};
 
 /// The SVG figures referenced by `report.html`, in this order: histogram of
-/// the max bound ratio, settle time vs `|tan zeta0|`, `V(t)/V(0)` envelopes.
+/// the decay margin at the last checked time, settle time vs `|tan zeta0|`,
+/// `V(t)/V(0)` envelopes.
 pub const FIGURE_FILES: [&str; 3] = [
     "bound_ratio_hist.svg",
     "settle_vs_tanzeta.svg",
@@ -36,7 +40,7 @@ pub fn verdict(s: &Summary) -> String {
 }
 
 fn opt(t: Option<f64>) -> String {
-    t.map_or_else(|| "&ndash;".to_owned(), |t| format!("{t:.3}"))
+    num_opt(t)
 }
 
 fn replay(r: &SampleRecord) -> String {
@@ -48,16 +52,33 @@ fn plot_err(figure: &'static str) -> impl Fn(String) -> CertifyError {
     move |reason| CertifyError::Plot { figure, reason }
 }
 
+/// `log10` of the bound ratio `V(t_f) / (V(0) e^{-2c t_f})` at the last
+/// checked time `t_f` (eq. Vdot_bound): how many decades below the bound the
+/// trajectory ends (`0` = on the bound). The max of the ratio over `t` is 1
+/// at `t = 0` by definition, so its histogram is one bar; this margin is
+/// what differs between samples. Computed in logs, so `e^{-2c t_f}` never
+/// underflows. `None` for a sample without a positive, finite `V(t_f)`.
+fn decay_margin(r: &SampleRecord) -> Option<f64> {
+    (r.final_ratio > 0.0 && r.final_ratio.is_finite() && r.t_final.is_finite())
+        .then(|| r.final_ratio.log10() + 2.0 * r.c * r.t_final / std::f64::consts::LN_10)
+}
+
+/// Samples whose max bound ratio exceeds 1 somewhere after `t = 0`.
+fn tight_after_start(s: &Summary) -> usize {
+    s.records
+        .iter()
+        .filter(|r| r.max_bound_ratio > 1.0 && r.t_max_bound_ratio > 0.0)
+        .count()
+}
+
 fn hist_svg(s: &Summary) -> Result<String, CertifyError> {
     let e = plot_err(FIGURE_FILES[0]);
-    let vals: Vec<f64> = s
-        .records
-        .iter()
-        .map(|r| r.max_bound_ratio)
-        .filter(|v| v.is_finite())
-        .collect();
-    let lo = vals.iter().copied().fold(1.0, f64::min).min(0.99);
-    let hi = vals.iter().copied().fold(1.0, f64::max) * (1.0 + 1e-9);
+    let vals: Vec<f64> = s.records.iter().filter_map(decay_margin).collect();
+    let lim = (1.0 + s.config.bound_tol).log10();
+    let lo = vals.iter().copied().fold(lim, f64::min);
+    let hi = vals.iter().copied().fold(lim, f64::max);
+    let pad = ((hi - lo) * 0.04).max(0.05);
+    let (lo, hi) = (lo - pad, hi + pad);
     let bins = 40usize;
     let w = (hi - lo) / bins as f64;
     let mut counts = vec![0usize; bins];
@@ -74,8 +95,8 @@ fn hist_svg(s: &Summary) -> Result<String, CertifyError> {
         root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
         let mut ch = ChartBuilder::on(&root)
             .caption(
-                "max over t of V(t) / (V(0) exp(-2ct)) per sample",
-                (FONT, 18),
+                "decay margin at the last checked time: V(t_f) / (V(0) exp(-2c t_f))",
+                (FONT, 17),
             )
             .margin(10)
             .x_label_area_size(40)
@@ -83,8 +104,9 @@ fn hist_svg(s: &Summary) -> Result<String, CertifyError> {
             .build_cartesian_2d(lo..hi, 0.0..ymax)
             .map_err(|x| e(x.to_string()))?;
         ch.configure_mesh()
-            .x_desc("max bound ratio (1 = the bound of eq. Vdot_bound)")
+            .x_desc("V(t_f) / (V(0) exp(-2c t_f)), log axis (1 = on the bound of eq. Vdot_bound)")
             .y_desc("samples")
+            .x_label_formatter(&|v| log_tick(10f64.powf(*v)))
             .draw()
             .map_err(|x| e(x.to_string()))?;
         ch.draw_series(counts.iter().enumerate().map(|(k, &c)| {
@@ -92,15 +114,15 @@ fn hist_svg(s: &Summary) -> Result<String, CertifyError> {
             Rectangle::new([(x0, 0.0), (x0 + w, c as f64)], BLUE.mix(0.6).filled())
         }))
         .map_err(|x| e(x.to_string()))?;
-        let lim = 1.0 + s.config.bound_tol;
         ch.draw_series(LineSeries::new(
             [(lim, 0.0), (lim, ymax)],
             RED.stroke_width(2),
         ))
         .map_err(|x| e(x.to_string()))?
-        .label("1 + bound_tol")
-        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+        .label("bound: 1 + bound_tol")
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
         ch.configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()
@@ -132,8 +154,8 @@ fn scatter_svg(s: &Summary) -> Result<String, CertifyError> {
         let mut ch = ChartBuilder::on(&root)
             .caption(
                 format!(
-                    "time to V <= {:e} V(0) vs |tan zeta0| (unsettled / failed at top)",
-                    s.config.settle_ratio
+                    "time to V <= {} V(0) vs |tan zeta0| (unsettled / failed at top)",
+                    num(s.config.settle_ratio)
                 ),
                 (FONT, 16),
             )
@@ -145,6 +167,7 @@ fn scatter_svg(s: &Summary) -> Result<String, CertifyError> {
         ch.configure_mesh()
             .x_desc("|tan zeta0|")
             .y_desc("settle time [s]")
+            .x_label_formatter(&|v| log_tick(*v))
             .draw()
             .map_err(|x| e(x.to_string()))?;
         for (st, _) in crate::sampling::STRATA {
@@ -192,6 +215,7 @@ fn envelope_svg(s: &Summary) -> Result<String, CertifyError> {
         ch.configure_mesh()
             .x_desc("t [s]")
             .y_desc("V(t)/V(0)")
+            .y_label_formatter(&|v| log_tick(*v))
             .draw()
             .map_err(|x| e(x.to_string()))?;
         for env in &s.envelopes {
@@ -223,7 +247,7 @@ fn envelope_svg(s: &Summary) -> Result<String, CertifyError> {
             .collect();
         ch.draw_series(LineSeries::new(bound, BLACK.stroke_width(3)))
             .map_err(|x| e(x.to_string()))?
-            .label(format!("exp(-2ct), c = {}", s.c))
+            .label(format!("exp(-2ct), c = {}", num(s.c)))
             .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.stroke_width(3)));
         ch.configure_series_labels()
             .background_style(WHITE.mix(0.8))
@@ -241,21 +265,23 @@ fn worst_table(h: &mut String, title: &str, rows: &[SampleRecord], paper: [f64; 
         let gains = if r.gains == paper {
             String::new()
         } else {
-            format!("<br><small>gains {:?}</small>", r.gains)
+            // Replayable gains: full precision.
+            let [a, b, c, d, e] = r.gains;
+            format!("<br><small>gains {a},{b},{c},{d},{e}</small>")
         };
         let _ = writeln!(
             h,
-            "<tr><td>{}</td><td>{}</td><td>{:.12} ({:.3})</td><td>{:.4} ({:.3})</td><td>{}</td><td>{:.3e}</td><td>{}</td><td>{:.3e}</td><td><code>{}</code>{}</td></tr>",
+            "<tr><td>{}</td><td>{}</td><td>{} ({})</td><td>{} ({})</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td><code>{}</code>{}</td></tr>",
             r.index,
             r.stratum.name(),
-            r.max_bound_ratio,
-            r.t_max_bound_ratio,
-            r.max_k,
-            r.t_max_k,
+            sig(r.max_bound_ratio, 10),
+            num(r.t_max_bound_ratio),
+            sig(r.max_k, 5),
+            num(r.t_max_k),
             opt(r.t_settle),
-            r.final_ratio,
-            r.failure.as_ref().map_or_else(String::new, |f| esc(&format!("{} at t = {:.3e}", f.reason, f.t))),
-            r.peak_q,
+            num(r.final_ratio),
+            r.failure.as_ref().map_or_else(String::new, |f| esc(&format!("{} at t = {}", f.reason, num(f.t)))),
+            num(r.peak_q),
             esc(&replay(r)),
             gains
         );
@@ -263,28 +289,29 @@ fn worst_table(h: &mut String, title: &str, rows: &[SampleRecord], paper: [f64; 
     h.push_str("</table>\n");
 }
 
-fn obligations_html(h: &mut String, cert: Option<&str>) -> Result<(), CertifyError> {
-    h.push_str("<h2>Proof obligations (docs/certificate.json)</h2>\n");
-    let Some(text) = cert else {
-        h.push_str("<p>No certificate was given.</p>\n");
-        return Ok(());
-    };
+/// The proof obligations of `docs/certificate.json`, parsed.
+struct Obligations {
+    certificate: String,
+    all_proved: String,
+    sources_sha256: String,
+    /// `(id, title, status, equations, number of checks)`.
+    rows: Vec<(String, String, String, String, usize)>,
+    /// `(obligation id, finding)`.
+    findings: Vec<(String, Value)>,
+}
+
+fn str_of(x: Option<&Value>) -> String {
+    x.and_then(Value::as_str).unwrap_or("?").to_owned()
+}
+
+fn parse_obligations(text: &str) -> Result<Obligations, CertifyError> {
     let v: Value =
         serde_json::from_str(text).map_err(|e| CertifyError::Certificate(e.to_string()))?;
     let obligations = v
         .get("obligations")
         .and_then(Value::as_array)
         .ok_or_else(|| CertifyError::Certificate("no `obligations` array".into()))?;
-    let st = |x: Option<&Value>| x.and_then(Value::as_str).unwrap_or("?").to_owned();
-    let _ = writeln!(
-        h,
-        "<p>{} &mdash; all proved: <b>{}</b>; sources sha256 <code>{}</code></p>",
-        esc(&st(v.get("certificate"))),
-        v.get("all_proved")
-            .map_or("?".to_owned(), ToString::to_string),
-        esc(&st(v.get("sources_sha256")))
-    );
-    h.push_str("<table class=\"obligations\"><tr><th>id</th><th>title</th><th>status</th><th>equations</th><th>checks</th></tr>\n");
+    let mut rows = Vec::new();
     let mut findings = Vec::new();
     for o in obligations {
         let eqs = o
@@ -301,42 +328,190 @@ fn obligations_html(h: &mut String, cert: Option<&str>) -> Result<(), CertifyErr
             .get("checks")
             .and_then(Value::as_array)
             .map_or(0, Vec::len);
-        let status = st(o.get("status"));
-        let _ = writeln!(
-            h,
-            "<tr><td>{}</td><td>{}</td><td class=\"{}\">{}</td><td><code>{}</code></td><td>{}</td></tr>",
-            esc(&st(o.get("id"))),
-            esc(&st(o.get("title"))),
-            if status == "proved" { "ok" } else { "bad" },
-            esc(&status),
-            esc(&eqs),
-            checks
-        );
+        rows.push((
+            str_of(o.get("id")),
+            str_of(o.get("title")),
+            str_of(o.get("status")),
+            eqs,
+            checks,
+        ));
         if let Some(fs) = o.get("findings").and_then(Value::as_array) {
             for f in fs {
-                findings.push((st(o.get("id")), f.clone()));
+                findings.push((str_of(o.get("id")), f.clone()));
             }
         }
     }
-    h.push_str("</table>\n<h3>Findings</h3>\n");
-    if findings.is_empty() {
+    Ok(Obligations {
+        certificate: str_of(v.get("certificate")),
+        all_proved: v
+            .get("all_proved")
+            .map_or("?".to_owned(), ToString::to_string),
+        sources_sha256: str_of(v.get("sources_sha256")),
+        rows,
+        findings,
+    })
+}
+
+fn status_class(status: &str) -> &'static str {
+    if status == "proved" {
+        "ok"
+    } else {
+        "bad"
+    }
+}
+
+/// The evidence index: one line per obligation status (badges), the
+/// findings, the violation count and the commands to reproduce.
+fn evidence_html(s: &Summary, ob: Option<&Obligations>) -> String {
+    let mut h = String::from("<table class=\"evidence\">\n");
+    match ob {
+        Some(ob) => {
+            let proved = ob.rows.iter().filter(|r| r.2 == "proved").count();
+            let _ = write!(
+                h,
+                "<tr><th>proof obligations</th><td><b class=\"{}\">{proved} / {} proved</b> ({}): ",
+                if proved == ob.rows.len() { "ok" } else { "bad" },
+                ob.rows.len(),
+                esc(&ob.certificate)
+            );
+            for (id, title, status, _, _) in &ob.rows {
+                let _ = write!(
+                    h,
+                    "<span class=\"badge {}\" title=\"{}\">{} {}</span>",
+                    status_class(status),
+                    esc(title),
+                    esc(id),
+                    esc(status)
+                );
+            }
+            h.push_str(" <a href=\"#obligations\">table</a></td></tr>\n<tr><th>findings (paper)</th><td>");
+            if ob.findings.is_empty() {
+                h.push_str("none");
+            } else {
+                let parts: Vec<String> = ob
+                    .findings
+                    .iter()
+                    .map(|(oid, f)| {
+                        format!(
+                            "<b>{}</b> ({}, <code>{}</code>): {}",
+                            esc(&str_of(f.get("id"))),
+                            esc(oid),
+                            esc(&str_of(f.get("equation"))),
+                            esc(&str_of(f.get("corrected")))
+                        )
+                    })
+                    .collect();
+                h.push_str(&parts.join("<br>"));
+            }
+            h.push_str(" <a href=\"#findings\">details</a></td></tr>\n");
+        }
+        None => h.push_str("<tr><th>proof obligations</th><td>no certificate was given</td></tr>\n"),
+    }
+    let _ = writeln!(
+        h,
+        "<tr><th>Monte Carlo checks</th><td>{} bound and {} barrier violations, {} integration failures over {} samples <a href=\"#violations\">violations</a> &middot; <a href=\"#worst-cases\">worst cases</a> &middot; <a href=\"#per-stratum\">per stratum</a></td></tr>",
+        s.bound_violations, s.barrier_violations, s.failures, s.samples
+    );
+    let _ = writeln!(
+        h,
+        "<tr><th>reproduce</th><td><code>{}</code> (the whole run) &middot; <code>nh3d simulate --ic sph:RHO,DELTA,GAMMA,ZETA,THETA</code> (one start; each worst case lists its own) &middot; data: <a href=\"summary.json\">summary.json</a></td></tr>\n</table>",
+        esc(&reproduce(s))
+    );
+    h
+}
+
+/// The `nh3d certify` command that reruns this certification (full
+/// precision: `{}` is the shortest form that reads back exactly).
+fn reproduce(s: &Summary) -> String {
+    let c = &s.config;
+    let [a, b, cc, d, e] = c.gains;
+    let mut cmd = format!(
+        "nh3d certify --samples {} --seed {} --gains {a},{b},{cc},{d},{e} --t-end {} --rtol {} --max-steps {}",
+        c.samples, c.seed, c.t_end, c.rtol, c.max_steps
+    );
+    if s.variant.name != "nominal" {
+        let _ = write!(cmd, " --variant {}", s.variant.name);
+        match c.control_rate {
+            Some(hz) => {
+                let _ = write!(cmd, " --control-rate {hz}");
+            }
+            None => cmd.push_str(" --control-rate continuous"),
+        }
+    }
+    cmd
+}
+
+fn obligations_table(ob: Option<&Obligations>) -> String {
+    let Some(ob) = ob else {
+        return "<p>No certificate was given.</p>\n".to_owned();
+    };
+    let mut h = String::new();
+    let _ = writeln!(
+        h,
+        "<p>{} &mdash; all proved: <b>{}</b>; sources sha256 <code>{}</code></p>",
+        esc(&ob.certificate),
+        esc(&ob.all_proved),
+        esc(&ob.sources_sha256)
+    );
+    h.push_str("<table class=\"obligations\"><tr><th>id</th><th>title</th><th>status</th><th>equations</th><th>checks</th></tr>\n");
+    for (id, title, status, eqs, checks) in &ob.rows {
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td class=\"{}\">{}</td><td><code>{}</code></td><td>{}</td></tr>",
+            esc(id),
+            esc(title),
+            status_class(status),
+            esc(status),
+            esc(eqs),
+            checks
+        );
+    }
+    h.push_str("</table>\n<h3 id=\"findings\">Findings</h3>\n");
+    if ob.findings.is_empty() {
         h.push_str("<p>None.</p>\n");
     } else {
         h.push_str("<table><tr><th>id</th><th>obligation</th><th>equation</th><th>statement</th><th>corrected</th></tr>\n");
-        for (oid, f) in findings {
+        for (oid, f) in &ob.findings {
             let _ = writeln!(
                 h,
                 "<tr><td>{}</td><td>{}</td><td><code>{}</code></td><td>{}</td><td>{}</td></tr>",
-                esc(&st(f.get("id"))),
-                esc(&oid),
-                esc(&st(f.get("equation"))),
-                esc(&st(f.get("statement"))),
-                esc(&st(f.get("corrected")))
+                esc(&str_of(f.get("id"))),
+                esc(oid),
+                esc(&str_of(f.get("equation"))),
+                esc(&str_of(f.get("statement"))),
+                esc(&str_of(f.get("corrected")))
             );
         }
         h.push_str("</table>\n");
     }
-    Ok(())
+    h
+}
+
+/// The captions of [`FIGURE_FILES`], each saying what to look for.
+fn key_figures(s: &Summary) -> Vec<Figure> {
+    let tight = tight_after_start(s);
+    vec![
+        Figure::new(
+            FIGURE_FILES[0],
+            "histogram of the decay margin at the last checked time",
+            &format!(
+                "Decay margin: every bar left of the red line ends below the bound V(0) e^(-2ct) of eq. Vdot_bound; a bar right of it is a violation. \
+                 ({tight} of {} samples exceed ratio 1 somewhere after t = 0; the largest ratio over all t is {}.)",
+                s.samples,
+                sig(s.max_bound_ratio, 10)
+            ),
+        ),
+        Figure::new(
+            FIGURE_FILES[2],
+            "V(t)/V(0) envelopes against exp(-2ct)",
+            "V(t)/V(0) of the worst samples per stratum (thin) under their bounds exp(-2ct) (faded) and the paper-gain bound (black): a thin line above its faded line is a bound violation.",
+        ),
+        Figure::new(
+            FIGURE_FILES[1],
+            "settle time vs |tan zeta0|",
+            "Settle time against |tan zeta0| per stratum: look for the growth towards the singular set (right) and for crosses at the top (not settled or failed).",
+        ),
+    ]
 }
 
 fn html(
@@ -346,46 +521,173 @@ fn html(
     sections: &[HtmlSection],
 ) -> Result<String, CertifyError> {
     let c = &s.config;
-    let mut h = String::new();
+    let ob = cert.map(parse_obligations).transpose()?;
     let clean = s.bound_violations == 0 && s.barrier_violations == 0;
-    let _ = writeln!(
-        h,
-        "<p class=\"verdict {}\">{}</p>",
-        if clean { "ok" } else { "bad" },
-        esc(&verdict(s))
+    let lead = format!(
+        "<p>Converged {} / {}; reached the stop level V &le; {} V(0) before t_end: {}. Max bound ratio {}; \
+         estimate of K in eq. ges_bound <b>{}</b> (sample {}); rate c = {}.</p>",
+        s.converged,
+        s.samples,
+        num(c.v_stop),
+        s.reached_stop,
+        sig(s.max_bound_ratio, 10),
+        sig(s.k_estimate, 5),
+        s.k_estimate_index,
+        num(s.c)
     );
-    let _ = writeln!(
-        h,
-        "<p>Converged: {} / {}; reached the stop level V &le; {:e} V(0) before t_end: {}. Max bound ratio {:.12}. \
-         Estimate of K in eq. ges_bound: <b>{:.6}</b> (sample {}). Field evaluations: {} total, median {} per trajectory. \
-         Wall time {:.3} s on {} threads ({:.0} samples/s; tolerance study {:.3} s more).</p>",
-        s.converged, s.samples, c.v_stop, s.reached_stop, s.max_bound_ratio, s.k_estimate, s.k_estimate_index,
-        s.total_field_evals, s.median_field_evals, s.timing.wall_s, s.timing.threads, s.timing.samples_per_s,
-        s.timing.tolerance_study_s
+    let mut key = key_figures(s);
+    // A bounded-redesign section brings its inputs figure to the top: it is
+    // what the redesign is for.
+    if let Some(sec) = sections.iter().find(|x| x.id == "bounded-redesign") {
+        if sec.html.contains("../bounded/inputs.svg") {
+            key.push(Figure::new(
+                "../bounded/inputs.svg",
+                "inputs of the nominal, saturated and clipped laws",
+                "Bounded redesign, near-singular start: the nominal inputs (blue) leave the box (dashed); the saturated and clipped inputs stay inside it.",
+            ));
+        }
+    }
+    let mut details = Vec::new();
+    for sec in sections {
+        details.push(Section::new(&sec.id, &sec.title, sec.html.clone()));
+    }
+    details.push(Section::new("per-stratum", "Per stratum", strata_html(s)));
+    details.push(Section::new("violations", "Violations", violations_html(s)));
+    let mut worst = String::from("<p>Replay a case with the command in the last column (initial state in spherical coordinates rho, delta, gamma, zeta, theta; values printed to full precision). Cases with non-default gains list them.</p>\n");
+    worst_table(
+        &mut worst,
+        "By bound ratio V(t)/(V(0) e^-2ct)",
+        &s.worst_bound,
+        c.gains,
     );
-    h.push_str("<h2>Configuration</h2>\n<table>");
+    worst_table(&mut worst, "By K", &s.worst_k, c.gains);
+    worst_table(
+        &mut worst,
+        "By settle time (unsettled or failed first)",
+        &s.worst_settle,
+        c.gains,
+    );
+    details.push(Section::new("worst-cases", "Worst cases", worst));
+    if !extra.is_empty() {
+        let mut h = String::new();
+        for f in extra {
+            h.push_str(
+                &Figure::new(
+                    &f.href,
+                    &f.caption,
+                    &format!("{} (nh3d simulate; click for full size).", f.caption),
+                )
+                .html(),
+            );
+            h.push('\n');
+        }
+        details.push(Section::new(
+            "paper-figures",
+            "Paper figures (nh3d simulate)",
+            h,
+        ));
+    }
+    details.push(Section::new(
+        "configuration",
+        "Configuration",
+        configuration_html(s),
+    ));
+    details.push(Section::new("method", "Method and checks", method_html(s)));
+    details.push(Section::new(
+        "obligations",
+        "Proof obligations (docs/certificate.json)",
+        obligations_table(ob.as_ref()),
+    ));
+    let report = Report {
+        title: "nh3d certification report".into(),
+        heading: "nh3d: Monte Carlo certification of Theorem 1".into(),
+        verdict: verdict(s),
+        verdict_ok: clean,
+        lead_html: lead,
+        key_figures: key,
+        evidence: vec![Section::new(
+            "evidence",
+            "Evidence index",
+            evidence_html(s, ob.as_ref()),
+        )],
+        details,
+    };
+    report.render().map_err(|e| CertifyError::Io {
+        path: PathBuf::from("report.html"),
+        message: e.to_string(),
+    })
+}
+
+fn strata_html(s: &Summary) -> String {
+    let mut h = String::from("<table><tr><th>stratum</th><th>n</th><th>failures</th><th>bound viol.</th><th>barrier viol.</th><th>converged</th><th>reached stop</th><th>settled</th><th>median / max settle [s]</th><th>max bound ratio</th><th>max K</th><th>median V(t_f)/V(0)</th><th>peak |v|</th><th>peak |q|</th><th>peak |r|</th><th>median / max field evals</th></tr>\n");
+    for st in &s.strata {
+        if st.count == 0 {
+            // An empty stratum has no maxima or medians (summary.json: null).
+            let _ = writeln!(
+                h,
+                "<tr><td>{}</td><td>0</td><td colspan=\"14\">no samples</td></tr>",
+                st.stratum.name()
+            );
+            continue;
+        }
+        let _ = writeln!(
+            h,
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} / {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} / {}</td></tr>",
+            st.stratum.name(), st.count, st.failures, st.bound_violations, st.barrier_violations, st.converged,
+            st.reached_stop, st.settled, opt(st.median_settle), opt(st.max_settle), sig(st.max_bound_ratio, 10), sig(st.max_k, 5),
+            num(st.median_final_ratio), num(st.peak_v), num(st.peak_q), num(st.peak_r), st.median_field_evals, st.max_field_evals
+        );
+    }
+    h.push_str("</table>\n<p>Peak inputs are the nominal law's |v|, |q|, |r| at the initial state and every accepted step end. Near-singular starts (large |tan zeta0|) demand pitch and yaw rates growing roughly like tan<sup>4</sup>(zeta0): this is what the bounded redesign is for. A failure <code>too-many-steps</code> means the trajectory exhausted the integration budget (max_steps) while resolving that fast motion; it is counted, not certified, and never silently dropped.</p>\n");
+    h
+}
+
+fn violations_html(s: &Summary) -> String {
+    if s.violations.is_empty() {
+        return "<p class=\"ok\">None.</p>\n".to_owned();
+    }
+    let mut h = String::from("<table><tr><th>kind</th><th>#</th><th>stratum</th><th>t</th><th>value</th><th>detail</th><th>replay</th></tr>\n");
+    for v in &s.violations {
+        let [a, b, cc, d, e] = v.ic;
+        let _ = writeln!(
+            h,
+            "<tr><td>{:?}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td><code>nh3d simulate --ic sph:{a},{b},{cc},{d},{e}</code></td></tr>",
+            v.kind, v.index, v.stratum.name(), sig(v.t, 6), sig(v.value, 10), esc(&v.detail)
+        );
+    }
+    h.push_str("</table>\n");
+    h
+}
+
+fn configuration_html(s: &Summary) -> String {
+    let c = &s.config;
+    let mut h = String::from("<table>");
     let rows: [(&str, String); 12] = [
         ("samples", c.samples.to_string()),
         ("seed", c.seed.to_string()),
-        ("gains k1..k5", format!("{:?}", c.gains)),
+        (
+            "gains k1..k5",
+            c.gains.map(|g| g.to_string()).join(", "),
+        ),
         (
             "c = min{k1, k1k2, k1k3, k4, k5} (x rate_scale)",
-            format!("{} (rate_scale {})", s.c, c.rate_scale),
+            format!("{} (rate_scale {})", num(s.c), num(c.rate_scale)),
         ),
-        ("t_end [s]", c.t_end.to_string()),
-        ("rtol (atol = 1e-3 rtol)", format!("{:e}", c.rtol)),
-        ("v_stop (relative)", format!("{:e}", c.v_stop)),
-        ("settle_ratio", format!("{:e}", c.settle_ratio)),
-        ("bound_tol", format!("{:e}", c.bound_tol)),
-        ("dt_out [s]", c.dt_out.to_string()),
+        ("t_end [s]", num(c.t_end)),
+        ("rtol (atol = 1e-3 rtol)", num(c.rtol)),
+        ("v_stop (relative)", num(c.v_stop)),
+        ("settle_ratio", num(c.settle_ratio)),
+        ("bound_tol", num(c.bound_tol)),
+        ("dt_out [s]", num(c.dt_out)),
         ("max_steps per trajectory", c.max_steps.to_string()),
         (
             "integrator",
             match c.control_rate {
                 Some(hz) => format!(
                     "nominal law: nh3d_sim::solve, Method::Auto (DOP853, switching to Rodas4 when stiff), continuous time; \
-                     bounded variants: sampled-data loop at {hz} Hz (nh3d_sim::simulate_zoh: input computed from the sampled state and held, |r~| <= r_max while held; plant DOPRI5), \
+                     bounded variants: sampled-data loop at {} Hz (nh3d_sim::simulate_zoh: input computed from the sampled state and held, |r~| <= r_max while held; plant DOPRI5), \
                      horizon t_end + ({} + |delta0|) rho0 / v_max; dense output",
+                    num(hz),
                     crate::run::HORIZON_PER_RANGE
                 ),
                 None => format!(
@@ -399,13 +701,29 @@ fn html(
     for (k, v) in rows {
         let _ = write!(h, "<tr><th>{}</th><td>{}</td></tr>", esc(k), esc(&v));
     }
-    h.push_str("</table>\n<h2>Sampling design</h2>\n<ul>\n");
+    let _ = writeln!(
+        h,
+        "</table>\n<p>Field evaluations: {} total, median {} per trajectory. Wall time {} s on {} threads ({} samples/s; tolerance study {} s more).</p>",
+        s.total_field_evals,
+        s.median_field_evals,
+        num(s.timing.wall_s),
+        s.timing.threads,
+        num(s.timing.samples_per_s),
+        num(s.timing.tolerance_study_s)
+    );
+    h.push_str("<h3>Sampling design</h3>\n<ul>\n");
     for part in SAMPLING_DESIGN.split(". ").filter(|p| !p.trim().is_empty()) {
         let _ = writeln!(h, "<li>{}.</li>", esc(part.trim().trim_end_matches('.')));
     }
-    h.push_str("</ul>\n<h2>Method: integration</h2>\n");
-    let _ = writeln!(h, "<p>The nominal closed loop dTheta/dt = f(Theta) is integrated in continuous time with DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5, as a sampled-data loop at the control rate unless run in continuous time. The error control is rtol = {:e}, atol = 1e-3 rtol. A run stops at t_end or at the terminal event V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out).</p>", c.rtol);
-    h.push_str("<h2>Checks and tolerance argument</h2>\n<ul>\n");
+    h.push_str("</ul>\n");
+    h
+}
+
+fn method_html(s: &Summary) -> String {
+    let c = &s.config;
+    let mut h = String::new();
+    let _ = writeln!(h, "<h3>Integration</h3>\n<p>The nominal closed loop dTheta/dt = f(Theta) is integrated in continuous time with DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5, as a sampled-data loop at the control rate unless run in continuous time. The error control is rtol = {}, atol = 1e-3 rtol. A run stops at t_end or at the terminal event V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out).</p>", num(c.rtol));
+    h.push_str("<h3>Checks and tolerance argument</h3>\n<ul>\n");
     let _ = writeln!(h, "<li>(a) exponential bound: V(t) &le; V(0) e<sup>-2ct</sup> (1 + bound_tol) (eq. Vdot_bound), checked at the initial state, at every accepted integrator step end and at every output sample (dense output, spacing dt_out).</li>");
     h.push_str("<li>(b) barrier: |zeta(t)| &lt; pi/2 at the same points; the law also refuses any state outside D, which would end the run as a failure.</li>\n");
     h.push_str("<li>(c) convergence: V reaches v_stop V(0) (terminal event located on the dense output), or V(t_end)/V(0) &le; e<sup>-2c t_end</sup> (1 + bound_tol).</li>\n");
@@ -413,83 +731,11 @@ fn html(
     let ts = &s.tolerance_study;
     let _ = writeln!(
         h,
-        "<li>Why bound_tol = {:e} is enough and not too generous: the integrator keeps the local error per step below rtol = {:e} relative (atol = 1e-3 rtol); the measured global error of nh3d-sim's Dormand-Prince is 5-10 rtol over long horizons (crates/sim README), so the computed V, quadratic in the state, carries a relative error of order 10<sup>-8</sup>, two orders below bound_tol. This is measured, not assumed: the {} worst bound-ratio cases were re-integrated at rtol = {:e}; the max bound ratio changed by at most {:.3e} (K by at most {:.3e}). A defect in the law or in the proof (c too large) shows up as an O(1) excess; the companion test with c doubled produces violations.</li>",
-        c.bound_tol, c.rtol, ts.cases.len(), ts.rtol_fine, ts.max_abs_diff, ts.max_k_diff
+        "<li>Why bound_tol = {} is enough and not too generous: the integrator keeps the local error per step below rtol = {} relative (atol = 1e-3 rtol); the measured global error of nh3d-sim's Dormand-Prince is 5-10 rtol over long horizons (crates/sim README), so the computed V, quadratic in the state, carries a relative error of order 10<sup>-8</sup>, two orders below bound_tol. This is measured, not assumed: the {} worst bound-ratio cases were re-integrated at rtol = {}; the max bound ratio changed by at most {} (K by at most {}). A defect in the law or in the proof (c too large) shows up as an O(1) excess; the companion test with c doubled produces violations.</li>",
+        num(c.bound_tol), num(c.rtol), ts.cases.len(), num(ts.rtol_fine), num(ts.max_abs_diff), num(ts.max_k_diff)
     );
-    h.push_str("</ul>\n<h2>Per stratum</h2>\n<table><tr><th>stratum</th><th>n</th><th>failures</th><th>bound viol.</th><th>barrier viol.</th><th>converged</th><th>reached stop</th><th>settled</th><th>median / max settle [s]</th><th>max bound ratio</th><th>max K</th><th>median V(t_f)/V(0)</th><th>peak |v|</th><th>peak |q|</th><th>peak |r|</th><th>median / max field evals</th></tr>\n");
-    for st in &s.strata {
-        let _ = writeln!(
-            h,
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} / {}</td><td>{:.12}</td><td>{:.4}</td><td>{:.2e}</td><td>{:.3e}</td><td>{:.3e}</td><td>{:.3e}</td><td>{} / {}</td></tr>",
-            st.stratum.name(), st.count, st.failures, st.bound_violations, st.barrier_violations, st.converged,
-            st.reached_stop, st.settled, opt(st.median_settle), opt(st.max_settle), st.max_bound_ratio, st.max_k,
-            st.median_final_ratio, st.peak_v, st.peak_q, st.peak_r, st.median_field_evals, st.max_field_evals
-        );
-    }
-    h.push_str("</table>\n<p>Peak inputs are the nominal law's |v|, |q|, |r| at the initial state and every accepted step end. Near-singular starts (large |tan zeta0|) demand pitch and yaw rates growing roughly like tan<sup>4</sup>(zeta0): this is what the bounded redesign is for. A failure <code>too-many-steps</code> means the trajectory exhausted the integration budget (max_steps) while resolving that fast motion; it is counted, not certified, and never silently dropped.</p>\n");
-    h.push_str("<h2>Violations</h2>\n");
-    if s.violations.is_empty() {
-        h.push_str("<p class=\"ok\">None.</p>\n");
-    } else {
-        h.push_str("<table><tr><th>kind</th><th>#</th><th>stratum</th><th>t</th><th>value</th><th>detail</th><th>replay</th></tr>\n");
-        for v in &s.violations {
-            let [a, b, cc, d, e] = v.ic;
-            let _ = writeln!(
-                h,
-                "<tr><td>{:?}</td><td>{}</td><td>{}</td><td>{:.6e}</td><td>{:.9e}</td><td>{}</td><td><code>nh3d simulate --ic sph:{a},{b},{cc},{d},{e}</code></td></tr>",
-                v.kind, v.index, v.stratum.name(), v.t, v.value, esc(&v.detail)
-            );
-        }
-        h.push_str("</table>\n");
-    }
-    h.push_str("<h2>Worst cases</h2>\n<p>Replay a case with the command in the last column (initial state in spherical coordinates rho, delta, gamma, zeta, theta; values printed to full precision). Cases with non-default gains list them.</p>\n");
-    worst_table(
-        &mut h,
-        "By bound ratio V(t)/(V(0) e^-2ct)",
-        &s.worst_bound,
-        c.gains,
-    );
-    worst_table(&mut h, "By K", &s.worst_k, c.gains);
-    worst_table(
-        &mut h,
-        "By settle time (unsettled or failed first)",
-        &s.worst_settle,
-        c.gains,
-    );
-    h.push_str("<h2>Figures</h2>\n");
-    for (f, alt) in FIGURE_FILES.iter().zip([
-        "histogram of the max bound ratio",
-        "settle time vs |tan zeta0|",
-        "V(t)/V(0) envelopes against exp(-2ct)",
-    ]) {
-        let _ = writeln!(h, "<p><img src=\"{f}\" alt=\"{alt}\"></p>");
-    }
-    if !extra.is_empty() {
-        h.push_str("<h2>Paper figures (nh3d simulate)</h2>\n");
-        for f in extra {
-            let (href, cap) = (esc(&f.href), esc(&f.caption));
-            let _ = writeln!(
-                h,
-                "<figure><a href=\"{href}\"><img src=\"{href}\" alt=\"{cap}\" style=\"max-width:100%\"></a><figcaption>{cap}</figcaption></figure>"
-            );
-        }
-    }
-    for sec in sections {
-        let _ = writeln!(h, "<h2 id=\"{}\">{}</h2>", esc(&sec.id), esc(&sec.title));
-        h.push_str(&sec.html);
-        h.push('\n');
-    }
-    obligations_html(&mut h, cert)?;
-    h.push_str("<p><small>Generated by nh3d-certify. Full per-sample data: <a href=\"summary.json\">summary.json</a>.</small></p>\n");
-    nh3d_report::page(
-        "nh3d certification report",
-        "nh3d: Monte Carlo certification of Theorem 1",
-        &h,
-    )
-    .map_err(|e| CertifyError::Io {
-        path: PathBuf::from("report.html"),
-        message: e.to_string(),
-    })
+    h.push_str("</ul>\n");
+    h
 }
 
 fn output_err(e: OutputError) -> CertifyError {
@@ -592,4 +838,100 @@ pub fn write_report_with_sections(
     set.write("report.html", page.as_bytes())
         .map_err(output_err)?;
     set.commit().map_err(output_err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Config;
+
+    /// `nh3d report --samples 5 --t-end 5` in miniature: 5 samples over 7
+    /// strata leave some strata empty.
+    fn tiny() -> Summary {
+        let cfg = Config {
+            samples: 5,
+            t_end: 5.0,
+            max_steps: 20_000,
+            ..Config::default()
+        };
+        crate::run(&cfg, &|_| {}).unwrap()
+    }
+
+    fn written(s: &Summary) -> (tempfile::TempDir, String) {
+        let d = tempfile::tempdir().unwrap();
+        write_report(s, None, d.path()).unwrap();
+        let page = std::fs::read_to_string(d.path().join("report.html")).unwrap();
+        (d, page)
+    }
+
+    /// The text drawn in an SVG (`<text ...>LABEL</text>`).
+    fn svg_texts(svg: &str) -> Vec<String> {
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| {
+                let body = &t[t.find('>')? + 1..];
+                Some(body[..body.find("</text>")?].to_owned())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn empty_strata_say_no_samples_instead_of_inf_or_nan() {
+        let s = tiny();
+        assert!(s.strata.iter().any(|st| st.count == 0), "no empty stratum");
+        let (_d, page) = written(&s);
+        for bad in ["-inf", "NaN", ">inf<", "-0<", "-0.000"] {
+            assert!(!page.contains(bad), "{bad} in the page");
+        }
+        assert!(page.contains("no samples"));
+    }
+
+    #[test]
+    fn the_histogram_spreads_the_samples_over_several_bars() {
+        let s = tiny();
+        let (d, _) = written(&s);
+        let svg = std::fs::read_to_string(d.path().join(FIGURE_FILES[0])).unwrap();
+        // Bars are the filled rectangles of non-zero height.
+        let bars = svg
+            .split("<rect")
+            .skip(1)
+            .filter(|r| r.contains("opacity=\"0.6\"") && !r.contains("height=\"0\""))
+            .count();
+        assert!(bars >= 2, "{bars} bar(s): all samples in one bar");
+        let margins: Vec<f64> = s.records.iter().filter_map(decay_margin).collect();
+        assert!(margins.iter().all(|m| *m < 0.0), "{margins:?}");
+    }
+
+    #[test]
+    fn log_axes_label_powers_of_ten() {
+        let s = tiny();
+        let (d, _) = written(&s);
+        for f in [FIGURE_FILES[1], FIGURE_FILES[2]] {
+            let svg = std::fs::read_to_string(d.path().join(f)).unwrap();
+            let texts = svg_texts(&svg);
+            assert!(texts.iter().any(|t| t.contains("e-")), "{f}: {texts:?}");
+            for t in &texts {
+                assert!(!t.contains("99999") && !t.contains("00000"), "{f}: tick {t}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_page_puts_verdict_figures_and_evidence_before_details() {
+        let s = tiny();
+        let cert = include_str!("../../../docs/certificate.json");
+        let d = tempfile::tempdir().unwrap();
+        write_report(&s, Some(cert), d.path()).unwrap();
+        let page = std::fs::read_to_string(d.path().join("report.html")).unwrap();
+        let at = |x: &str| page.find(x).unwrap_or_else(|| panic!("{x} missing"));
+        assert!(at("class=\"verdict") < at("id=\"key-figures\""));
+        assert!(at("id=\"key-figures\"") < at("id=\"evidence\""));
+        assert!(at("id=\"evidence\"") < at("id=\"details\""));
+        assert!(at("11 / 11 proved") < at("id=\"details\""));
+        assert!(at("nh3d certify --samples 5 --seed") < at("id=\"details\""));
+        assert_eq!(
+            nh3d_report::page_problems(&page, d.path()),
+            Vec::<String>::new()
+        );
+    }
 }
