@@ -384,7 +384,9 @@ fn evidence_html(s: &Summary, ob: Option<&Obligations>) -> String {
                     esc(status)
                 );
             }
-            h.push_str(" <a href=\"#obligations\">table</a></td></tr>\n<tr><th>findings (paper)</th><td>");
+            h.push_str(
+                " <a href=\"#obligations\">table</a></td></tr>\n<tr><th>findings (paper)</th><td>",
+            );
             if ob.findings.is_empty() {
                 h.push_str("none");
             } else {
@@ -405,7 +407,9 @@ fn evidence_html(s: &Summary, ob: Option<&Obligations>) -> String {
             }
             h.push_str(" <a href=\"#findings\">details</a></td></tr>\n");
         }
-        None => h.push_str("<tr><th>proof obligations</th><td>no certificate was given</td></tr>\n"),
+        None => {
+            h.push_str("<tr><th>proof obligations</th><td>no certificate was given</td></tr>\n")
+        }
     }
     let _ = writeln!(
         h,
@@ -911,7 +915,10 @@ mod tests {
             let texts = svg_texts(&svg);
             assert!(texts.iter().any(|t| t.contains("e-")), "{f}: {texts:?}");
             for t in &texts {
-                assert!(!t.contains("99999") && !t.contains("00000"), "{f}: tick {t}");
+                assert!(
+                    !t.contains("99999") && !t.contains("00000"),
+                    "{f}: tick {t}"
+                );
             }
         }
     }

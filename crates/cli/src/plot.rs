@@ -10,7 +10,10 @@ use std::path::PathBuf;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use nh3d_report::{color, register_fonts, OutputError, OutputSet, FONT};
+use nh3d_report::{
+    color, linear_tick, log_tick, num, register_fonts, thin_for_pixels, OutputError, OutputSet,
+    FONT, MIN_SEGMENT_PX,
+};
 
 use crate::traj::{Row, Trajectory};
 
@@ -212,8 +215,12 @@ where
             .x_label_area_size(if k + 1 == spec.len() { 40 } else { 24 })
             .y_label_area_size(70)
             .build_cartesian_2d(0.0..tm, lo..hi)?;
+        let y_tick = move |v: &f64| linear_tick(*v, hi - lo);
+        let x_tick = move |v: &f64| linear_tick(*v, tm);
         let mut mesh = chart.configure_mesh();
         mesh.y_desc(*name)
+            .y_label_formatter(&y_tick)
+            .x_label_formatter(&x_tick)
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 15))
             .light_line_style(RGBColor(240, 240, 240))
@@ -232,11 +239,14 @@ where
         }
         for (i, tr) in trajs.iter().enumerate() {
             let col = color(i);
+            let pts = thin_for_pixels(
+                tr.rows.iter().map(|r| (r.t, get(r))),
+                |p| chart.backend_coord(p),
+                MIN_SEGMENT_PX,
+                |p| p.1.is_finite(),
+            );
             chart
-                .draw_series(LineSeries::new(
-                    tr.rows.iter().map(|r| (r.t, get(r))),
-                    col.stroke_width(2),
-                ))?
+                .draw_series(LineSeries::new(pts, col.stroke_width(2)))?
                 .label(label(i, tr))
                 .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2)));
         }
@@ -274,6 +284,7 @@ where
         let (a, b) = padded(lo[d], hi[d]);
         a..b
     };
+    let span = [0, 1, 2].map(|d| r(d).end - r(d).start);
     let mut chart = ChartBuilder::on(root)
         .caption(
             "Closed-loop paths (x, y horizontal; z vertical); o start, x target",
@@ -289,23 +300,51 @@ where
     });
     chart
         .configure_axes()
+        .x_formatter(&|v| linear_tick(*v, span[0]))
+        .y_formatter(&|v| linear_tick(*v, span[2]))
+        .z_formatter(&|v| linear_tick(*v, span[1]))
         .label_style((FONT, 13))
         .light_grid_style(RGBColor(230, 230, 230))
         .max_light_lines(3)
         .draw()?;
+    // The chart's projection applied to the axis coordinates in f64 (one
+    // rounding, at the end), for the data paths.
+    let spec = chart.as_coord_spec();
+    let proj = *spec.projection();
+    let ranges = [r(0), r(2), r(1)];
+    let size = spec.map_3d(&ranges[0].end, &ranges[1].end, &ranges[2].end);
+    let size = [size.0, size.1, size.2].map(f64::from);
+    let project = |p: &(f64, f64, f64)| -> (i32, i32) {
+        let f =
+            |k: usize, v: f64| (v - ranges[k].start) / (ranges[k].end - ranges[k].start) * size[k];
+        proj * (f(0, p.0), f(1, p.1), f(2, p.2))
+    };
     for (i, tr) in trajs.iter().enumerate() {
         let col = color(i);
+        // Projected in f64 (`project`) and thinned in pixel space
+        // (thin_for_pixels): plotters' own 3D translate rounds every axis
+        // to an integer and truncates the projection again, which draws a
+        // saw-tooth through 3000 rows.
+        let pts = thin_for_pixels(
+            tr.rows
+                .iter()
+                .filter(|r| r.cart[..3].iter().all(|v| v.is_finite()))
+                .map(|r| project(&(r.cart[0], r.cart[2], r.cart[1]))),
+            |p| *p,
+            MIN_SEGMENT_PX,
+            |_| true,
+        );
+        root.draw(&PathElement::new(pts, col.stroke_width(2)))?;
+        let start =
+            |d: usize| linear_tick(tr.rows.first().map_or(f64::NAN, |r| r.cart[d]), span[d]);
         chart
-            .draw_series(LineSeries::new(
-                tr.rows.iter().map(|r| (r.cart[0], r.cart[2], r.cart[1])),
-                col.stroke_width(2),
-            ))?
+            .draw_series(std::iter::empty::<PathElement<(f64, f64, f64)>>())?
             .label(format!(
-                "{} (start x={:.2}, y={:.2}, z={:.2})",
+                "{} (start x = {}, y = {}, z = {})",
                 label(i, tr),
-                tr.rows.first().map_or(f64::NAN, |r| r.cart[0]),
-                tr.rows.first().map_or(f64::NAN, |r| r.cart[1]),
-                tr.rows.first().map_or(f64::NAN, |r| r.cart[2])
+                start(0),
+                start(1),
+                start(2)
             ))
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2)));
         if let Some(r0) = tr.rows.first() {
@@ -353,7 +392,10 @@ where
     let (lo, hi) = (lo / 3.0, hi * 3.0);
     let mut chart = ChartBuilder::on(root)
         .caption(
-            format!("Lyapunov function V(t); dashed: V(0) exp(-2ct), c = {c}"),
+            format!(
+                "Lyapunov function V(t); dashed: V(0) exp(-2ct), c = {}",
+                num(c)
+            ),
             (FONT, 22),
         )
         .margin(12)
@@ -365,7 +407,7 @@ where
         .configure_mesh()
         .x_desc("t [s]")
         .y_desc("V")
-        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .y_label_formatter(&|v| log_tick(*v))
         .label_style((FONT, 14))
         .axis_desc_style((FONT, 15))
         .light_line_style(RGBColor(235, 235, 235))
@@ -383,14 +425,17 @@ where
             .filter(|&(_, b)| b >= lo)
             .collect();
         chart.draw_series(DashedLineSeries::new(bound, 10, 6, col.stroke_width(1)))?;
+        let pts = thin_for_pixels(
+            tr.rows
+                .iter()
+                .filter(|r| r.v > 0.0 && r.v.is_finite())
+                .map(|r| (r.t, r.v)),
+            |p| chart.backend_coord(p),
+            MIN_SEGMENT_PX,
+            |_| true,
+        );
         chart
-            .draw_series(LineSeries::new(
-                tr.rows
-                    .iter()
-                    .filter(|r| r.v > 0.0 && r.v.is_finite())
-                    .map(|r| (r.t, r.v)),
-                col.stroke_width(2),
-            ))?
+            .draw_series(LineSeries::new(pts, col.stroke_width(2)))?
             .label(label(i, tr))
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], col.stroke_width(2)));
     }

@@ -69,9 +69,7 @@ pub fn page_problems(page: &str, dir: &Path) -> Vec<String> {
         .iter()
         .filter(|t| t.name().as_utf8_str().eq_ignore_ascii_case("figure"))
     {
-        imgs_in_figures += fig
-            .query_selector(parser, "img")
-            .map_or(0, Iterator::count);
+        imgs_in_figures += fig.query_selector(parser, "img").map_or(0, Iterator::count);
         let caption = fig
             .query_selector(parser, "figcaption")
             .and_then(|mut it| it.next())

@@ -102,7 +102,13 @@ struct SectionCtx {
 
 fn anchor(id: &str) -> String {
     id.chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '-' })
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' {
+                c
+            } else {
+                '-'
+            }
+        })
         .collect()
 }
 
@@ -170,7 +176,11 @@ mod tests {
             verdict_ok: true,
             lead_html: "<p>lead</p>".into(),
             key_figures: vec![Figure::new("a.svg", "alt a", "look at <the> bar")],
-            evidence: vec![Section::new("obligations", "Proof obligations", "<p>E</p>".into())],
+            evidence: vec![Section::new(
+                "obligations",
+                "Proof obligations",
+                "<p>E</p>".into(),
+            )],
             details: vec![Section::new("method", "Method", "<p>M</p>".into())],
         }
     }

@@ -14,7 +14,8 @@
 //!   bodies the reports build.
 //! - [`register_fonts`], [`FONT`], [`color`]: the embedded DejaVu fonts and
 //!   the palette of every figure; [`log_tick`]: the tick labels of every
-//!   logarithmic axis (`1e8`, not `100000000.0`).
+//!   logarithmic axis (`1e8`, not `100000000.0`); [`thin_for_pixels`]: dense
+//!   polylines without the saw-tooth of plotters' integer pixel grid.
 //! - [`num`] / [`sig`]: the one number formatter for prose (significant
 //!   digits, short exponents, no negative zero); CSV, JSON and replay
 //!   commands keep full precision instead.
@@ -35,10 +36,12 @@ use plotters::style::{FontStyle, RGBColor};
 mod check;
 mod layout;
 mod num;
+mod polyline;
 
 pub use check::page_problems;
 pub use layout::{Figure, Report, Section};
-pub use num::{log_tick, num, num_opt, sig};
+pub use num::{linear_tick, log_tick, num, num_opt, sig};
+pub use polyline::{thin_for_pixels, MIN_SEGMENT_PX};
 
 /// What went wrong writing output.
 #[derive(Debug, Clone, PartialEq, Eq)]

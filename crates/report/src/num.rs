@@ -71,6 +71,18 @@ pub fn log_tick(x: f64) -> String {
     }
 }
 
+/// A value on a linear axis (or in a figure's legend) whose scale is
+/// `span`: [`num`], but the float noise of a zero (`-2.22e-16` on an axis
+/// of span 2, `cos(pi/2)`) prints as `0`.
+#[must_use]
+pub fn linear_tick(x: f64, span: f64) -> String {
+    if x.abs() <= 1e-9 * span.abs() {
+        "0".to_owned()
+    } else {
+        num(x)
+    }
+}
+
 fn trim_zeros(s: &str) -> String {
     if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.').to_owned()
@@ -139,5 +151,13 @@ mod tests {
         assert_eq!(log_tick(100.0), "100");
         assert_eq!(log_tick(1000.0), "1e3");
         assert_eq!(log_tick(2e8), "2e8");
+    }
+
+    #[test]
+    fn linear_ticks_snap_float_noise_to_zero() {
+        assert_eq!(linear_tick(-2.22e-16, 2.0), "0");
+        assert_eq!(linear_tick(-4.33e-17, 1.0), "0");
+        assert_eq!(linear_tick(-0.2, 2.0), "-0.2");
+        assert_eq!(linear_tick(3e-12, 1e-10), "3e-12");
     }
 }

@@ -645,11 +645,61 @@ pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
     out
 }
 
+/// Pixel offsets tried, in order, for a point's label (from the marker
+/// centre to the label's top-left corner): right, right above, right below,
+/// left, then stacked further above and below. The first that overlaps no
+/// marker and no label already placed wins.
+fn label_offsets(width: i32) -> Vec<(i32, i32)> {
+    let mut v = vec![(10, -8), (10, -24), (10, 8), (-width - 10, -8)];
+    for k in 2..12 {
+        v.push((12, -8 - 16 * k));
+        v.push((12, -8 + 16 * k));
+    }
+    v
+}
+
+/// An axis-aligned pixel box `(x0, y0, x1, y1)`.
+type PxBox = (i32, i32, i32, i32);
+
+fn overlaps(a: PxBox, b: PxBox) -> bool {
+    a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
+}
+
+/// Places one label per marker (pixel centres `at`, label sizes `sizes`)
+/// so that no two labels and no label and marker overlap, when any offset
+/// of [`label_offsets`] allows; returns each label's top-left corner.
+fn place_labels(at: &[(i32, i32)], sizes: &[(i32, i32)], marker_r: i32) -> Vec<(i32, i32)> {
+    let mut taken: Vec<PxBox> = at
+        .iter()
+        .map(|&(x, y)| (x - marker_r, y - marker_r, x + marker_r, y + marker_r))
+        .collect();
+    let mut out = Vec::with_capacity(at.len());
+    for (&(x, y), &(w, h)) in at.iter().zip(sizes) {
+        let offsets = label_offsets(w);
+        let pick = offsets
+            .iter()
+            .map(|&(dx, dy)| (x + dx, y + dy))
+            .find(|&(lx, ly)| {
+                let b = (lx - 1, ly - 1, lx + w + 1, ly + h + 1);
+                !taken.iter().any(|&t| overlaps(t, b))
+            })
+            .unwrap_or((x + offsets[0].0, y + offsets[0].1));
+        taken.push((pick.0, pick.1, pick.0 + w, pick.1 + h));
+        out.push(pick);
+    }
+    out
+}
+
 /// The Pareto plot (peak input usage against worst settle time) as SVG text.
+///
+/// Labels are placed clear of each other and of the markers
+/// ([`place_labels`]); a label moved away from its marker gets a leader
+/// line. The y axis is logarithmic with power-of-ten ticks.
 ///
 /// # Errors
 /// [`SelectError::Plot`].
 pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
+    use nh3d_report::{log_tick, num};
     nh3d_report::register_fonts();
     let perr = |e: &dyn core::fmt::Display| SelectError::Plot(e.to_string());
     let pts: Vec<(f64, f64, &CandidateResult)> = rk
@@ -668,6 +718,8 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
     let ymin = pts.iter().map(|p| p.1).fold(1.0_f64, f64::min) / 2.0;
     let ymax = pts.iter().map(|p| p.1).fold(1.0_f64, f64::max) * 3.0;
     let xmax = rk.t_end.max(rk.requirements.settle_time) * 1.08;
+    let font = (nh3d_report::FONT, 13);
+    let marker_r = 6;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
@@ -675,9 +727,10 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
         let mut chart = ChartBuilder::on(&root)
             .caption(
                 "nh3d select: peak input vs worst settle time",
-                ("sans-serif", 20),
+                (nh3d_report::FONT, 20),
             )
             .margin(15)
+            .margin_right(40)
             .x_label_area_size(45)
             .y_label_area_size(70)
             .build_cartesian_2d(0.0..xmax, (ymin..ymax).log_scale())
@@ -686,22 +739,45 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
             .configure_mesh()
             .x_desc("worst settle time [s] (not settled: plotted at the horizon)")
             .y_desc("peak input / limit")
+            .y_label_formatter(&|v| log_tick(*v))
+            .light_line_style(RGBColor(238, 238, 238))
+            .x_label_formatter(&|v| nh3d_report::linear_tick(*v, xmax))
             .draw()
             .map_err(|e| perr(&e))?;
         let red = RGBColor(200, 30, 30);
         let green = RGBColor(20, 140, 40);
+        let grey = BLACK.mix(0.4);
+        let blue = BLUE.mix(0.4);
         chart
-            .draw_series(LineSeries::new(
-                vec![(0.0, 1.0), (xmax, 1.0)],
-                BLACK.mix(0.4),
-            ))
+            .draw_series(LineSeries::new(vec![(0.0, 1.0), (xmax, 1.0)], grey))
             .map_err(|e| perr(&e))?
-            .label("limit");
+            .label("input limit (peak input = limit)")
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], grey.stroke_width(2)));
         let st = rk.requirements.settle_time;
         chart
-            .draw_series(LineSeries::new(vec![(st, ymin), (st, ymax)], BLUE.mix(0.4)))
+            .draw_series(LineSeries::new(vec![(st, ymin), (st, ymax)], blue))
             .map_err(|e| perr(&e))?
-            .label("settle-time requirement");
+            .label(format!("settle-time requirement ({} s)", num(st)))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], blue.stroke_width(2)));
+        // Marker legend: colour = qualifies, fill = Pareto-optimal.
+        for (text, col, filled) in [
+            ("qualifies (filled: Pareto-optimal)", green, true),
+            ("does not qualify (filled: Pareto-optimal)", red, true),
+            ("ring: dominated", BLACK, false),
+        ] {
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                .map_err(|e| perr(&e))?
+                .label(text)
+                .legend(move |(x, y)| {
+                    let style = if filled {
+                        col.filled()
+                    } else {
+                        col.stroke_width(2)
+                    };
+                    Circle::new((x + 10, y), 5, style)
+                });
+        }
         for (x, y, r) in &pts {
             let c = if r.qualifies { green } else { red };
             let style = if r.pareto {
@@ -710,23 +786,97 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
                 c.stroke_width(2)
             };
             chart
-                .draw_series(std::iter::once(Circle::new((*x, *y), 6, style)))
+                .draw_series(std::iter::once(Circle::new((*x, *y), marker_r, style)))
                 .map_err(|e| perr(&e))?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("{} ({})", r.name, r.rank),
-                    (*x, *y),
-                    ("sans-serif", 13).into_font().color(&BLACK),
-                )))
+        }
+        // Labels in pixel space, clear of each other and of the markers.
+        let texts: Vec<String> = pts
+            .iter()
+            .map(|(_, _, r)| format!("{} ({})", r.name, r.rank))
+            .collect();
+        let at: Vec<(i32, i32)> = pts
+            .iter()
+            .map(|(x, y, _)| chart.backend_coord(&(*x, *y)))
+            .collect();
+        let mut sizes = Vec::with_capacity(texts.len());
+        for t in &texts {
+            let (w, h) = root
+                .estimate_text_size(t, &font.into_text_style(&root))
                 .map_err(|e| perr(&e))?;
+            sizes.push((
+                i32::try_from(w).unwrap_or(i32::MAX),
+                i32::try_from(h).unwrap_or(i32::MAX),
+            ));
+        }
+        let corners = place_labels(&at, &sizes, marker_r);
+        for ((t, &(lx, ly)), (&(mx, my), &(w, h))) in
+            texts.iter().zip(&corners).zip(at.iter().zip(&sizes))
+        {
+            let (dx, dy) = (lx - mx, ly - my);
+            if (dx, dy) != (10, -8) {
+                // Leader from the marker to the label's nearer side.
+                let tx = if dx < 0 { lx + w } else { lx };
+                root.draw(&PathElement::new(
+                    [(mx, my), (tx, ly + h / 2)],
+                    BLACK.mix(0.5).stroke_width(1),
+                ))
+                .map_err(|e| perr(&e))?;
+            }
+            root.draw(&Text::new(
+                t.clone(),
+                (lx, ly),
+                font.into_font().color(&BLACK),
+            ))
+            .map_err(|e| perr(&e))?;
         }
         chart
             .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
+            .label_font(font)
             .draw()
             .map_err(|e| perr(&e))?;
         root.present().map_err(|e| perr(&e))?;
     }
     Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_never_overlap_even_for_coincident_points() {
+        // Five markers on one spot and two close by.
+        let at = [
+            (100, 100),
+            (100, 100),
+            (100, 100),
+            (100, 100),
+            (100, 100),
+            (104, 102),
+            (300, 300),
+        ];
+        let sizes = [(120, 14); 7];
+        let corners = place_labels(&at, &sizes, 6);
+        let boxes: Vec<PxBox> = corners
+            .iter()
+            .zip(&sizes)
+            .map(|(&(x, y), &(w, h))| (x, y, x + w, y + h))
+            .collect();
+        for i in 0..boxes.len() {
+            for j in 0..i {
+                assert!(!overlaps(boxes[i], boxes[j]), "{i} and {j}: {boxes:?}");
+            }
+            for &(mx, my) in &at {
+                assert!(
+                    !overlaps(boxes[i], (mx - 6, my - 6, mx + 6, my + 6)),
+                    "label {i} covers a marker"
+                );
+            }
+        }
+        // A lone point keeps the default place right of its marker.
+        assert_eq!(corners[6], (310, 292));
+    }
 }
