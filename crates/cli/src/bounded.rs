@@ -14,7 +14,7 @@ use nh3d_generated::Gains;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use nh3d_report::{color, register_fonts, OutputSet, FONT};
+use nh3d_report::{color, log_tick, num, register_fonts, Figure, OutputSet, Report, Section, FONT};
 
 use crate::simulate::{parse_ic, simulate_one, Outcome, Plant, Row, Setup, Trajectory};
 use crate::CliError;
@@ -167,12 +167,7 @@ pub fn run(dir: &Path, base: &Config) -> Result<Bounded, CliError> {
         files: Vec::new(),
         control_rate: base.control_rate,
     };
-    let body = format!(
-        "{}<p><a href=\"../certify/report.html\">certification report</a></p>\n",
-        section_html(&out, "")
-    );
-    let page =
-        nh3d_report::page("nh3d: bounded redesign", "Bounded redesign", &body).map_err(failure)?;
+    let page = standalone_page(&out).map_err(failure)?;
     set.write("report.html", page.as_bytes()).map_err(failure)?;
     out.files = set.commit().map_err(failure)?;
     Ok(out)
@@ -199,13 +194,13 @@ fn rate_text(rate: Option<f64>) -> String {
 }
 
 fn fmt_t(t: Option<f64>) -> String {
-    t.map_or_else(|| "not reached".to_owned(), |t| format!("{t:.2} s"))
+    t.map_or_else(|| "not reached".to_owned(), |t| format!("{} s", num(t)))
 }
 
 fn outcome(tr: &Trajectory) -> String {
     match &tr.outcome {
         Outcome::End => format!("reached t = {T_END} s"),
-        Outcome::Converged(t) => format!("V &lt; 1e-12 at t = {t:.2} s"),
+        Outcome::Converged(t) => format!("V &lt; 1e-12 at t = {} s", num(*t)),
         Outcome::Failed(m) => format!("failed: {}", m.replace('<', "&lt;")),
     }
 }
@@ -220,52 +215,138 @@ fn box_text(b: &Bounds) -> String {
     )
 }
 
-#[allow(clippy::too_many_lines)]
+/// The two figures of the near-singular start, under `prefix`.
+fn figures(prefix: &str) -> [Figure; 2] {
+    let png = |name: &str| format!(" PNG: <a href=\"{prefix}{name}.png\">{name}.png</a>.");
+    [
+        Figure {
+            src: format!("{prefix}inputs.svg"),
+            alt: "inputs of the three variants".into(),
+            caption_html: format!(
+                "Inputs v, q, r from {NEAR_SINGULAR_IC}, log |value| axis: look for the nominal peaks far above the dashed bound and the saturated and clipped inputs staying under it \
+                 (one axis for all variants per panel; values more than 12 decades below the panel's peak are not drawn).{}",
+                png("inputs")
+            ),
+        },
+        Figure {
+            src: format!("{prefix}lyapunov.svg"),
+            alt: "V(t) of the three variants".into(),
+            caption_html: format!(
+                "V(t) of the three variants, log axis: look for how much later the bounded variants cross the dashed V = 1e-6 (each run stops at V &lt; 1e-12).{}",
+                png("lyapunov")
+            ),
+        },
+    ]
+}
+
+/// The one-line verdict of the bounded comparison, from the runs.
+fn bounded_verdict(b: &Bounded) -> (String, bool) {
+    let mut parts = Vec::new();
+    let mut ok = true;
+    for r in &b.runs {
+        let name = r.variant.name();
+        let conv = r.t_conv.map_or("V <= 1e-6 not reached".to_owned(), |t| {
+            format!("V <= 1e-6 at {} s", num(t))
+        });
+        if name != "nominal" && r.violations > 0 {
+            ok = false;
+        }
+        parts.push(format!(
+            "{name}: {} of {} rows outside the box, {conv}",
+            r.violations,
+            r.traj.rows.len()
+        ));
+    }
+    (parts.join("; "), ok)
+}
+
+/// `out/bounded/report.html`: the bounded comparison in the report layout.
+fn standalone_page(b: &Bounded) -> Result<String, nh3d_report::OutputError> {
+    let (verdict, ok) = bounded_verdict(b);
+    let evidence = format!(
+        "<p>{}</p>\n<p>Reproduce: <code>nh3d report</code> (this page and the certification report); one variant: \
+         <code>nh3d simulate --ic {NEAR_SINGULAR_IC} --variant saturated --t-end {T_END}</code>. \
+         Certification report: <a href=\"../certify/report.html\">../certify/report.html</a>.</p>",
+        findings(b)
+    );
+    Report {
+        title: "nh3d: bounded redesign".into(),
+        heading: "Bounded redesign: nominal, saturated and clipped laws".into(),
+        verdict,
+        verdict_ok: ok,
+        lead_html: String::new(),
+        key_figures: figures("").to_vec(),
+        evidence: vec![Section::new(
+            "findings",
+            "Findings and reproduction",
+            evidence,
+        )],
+        details: vec![
+            Section::new(
+                "near-singular",
+                "Near-singular start",
+                near_singular_html(b),
+            ),
+            Section::new("certification", "Side-by-side certification", cert_html(b)),
+        ],
+    }
+    .render()
+}
+
 fn section_html(b: &Bounded, prefix: &str) -> String {
+    let mut h = near_singular_html(b);
+    for f in figures(prefix) {
+        h.push_str(&f.html());
+        h.push('\n');
+    }
+    h.push_str("<h3>Side-by-side certification</h3>\n");
+    h.push_str(&cert_html(b));
+    let _ = writeln!(h, "<h3>Findings</h3>\n<p>{}</p>", findings(b));
+    h
+}
+
+fn near_singular_html(b: &Bounded) -> String {
     let mut h = String::new();
     let bx = box_text(&b.bounds);
     let _ = writeln!(
         h,
         "<p>Nominal law of Theorem 1 (unbounded), the saturated CLF-QP filter (nh3d-saturate) and the clipped baseline (nominal inputs clamped), \
-         all with the box {bx}. Start <code>{NEAR_SINGULAR_IC}</code> (0.1 m off the vertical through the target at 1 m height, |tan &zeta;<sub>0</sub>| = {:.3}), \
+         all with the box {bx}. Start <code>{NEAR_SINGULAR_IC}</code> (0.1 m off the vertical through the target at 1 m height, |tan &zeta;<sub>0</sub>| = {}), \
          spherical plant, nominal law in continuous time, bounded variants {}, t<sub>end</sub> = {T_END} s, rows every {DT_OUT} s. \
          Table columns are measured on those rows: bound violations count the rows with an input outside the box (the nominal law is measured against the same box, which it ignores); \
          V increases count consecutive rows with V(t<sub>k+1</sub>) &gt; V(t<sub>k</sub>)(1 + {V_MONO_TOL:e}).</p>",
-        b.tan_zeta0,
+        num(b.tan_zeta0),
         rate_text(b.control_rate)
     );
     h.push_str("<table><tr><th>variant</th><th>time to V &le; 1e-6</th><th>peak |v| [m/s]</th><th>peak |q| [rad/s]</th><th>peak |r| [rad/s]</th><th>bound violations (rows)</th><th>max excess over box</th><th>V increases (rows)</th><th>final V</th><th>end</th></tr>\n");
     for r in &b.runs {
         let _ = writeln!(
             h,
-            "<tr><td>{}</td><td>{}</td><td>{:.4}</td><td>{:.4}</td><td>{:.4}</td><td>{} / {}</td><td>{:.3e}</td><td>{}</td><td>{:.3e}</td><td>{}</td></tr>",
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} / {}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             r.variant.name(),
             fmt_t(r.t_conv),
-            r.peak[0],
-            r.peak[1],
-            r.peak[2],
+            num(r.peak[0]),
+            num(r.peak[1]),
+            num(r.peak[2]),
             r.violations,
             r.traj.rows.len(),
-            r.max_excess,
+            num(r.max_excess),
             r.v_increases,
-            r.final_v,
+            num(r.final_v),
             outcome(&r.traj)
         );
     }
     h.push_str("</table>\n");
-    let _ = writeln!(
-        h,
-        "<figure><a href=\"{prefix}inputs.svg\"><img src=\"{prefix}inputs.svg\" alt=\"inputs of the three variants\" style=\"max-width:100%\"></a>\
-         <figcaption>Inputs v, q, r of the three variants from {NEAR_SINGULAR_IC} on a log |value| axis (one axis for all variants per panel, so the nominal peaks and the bounded inputs are both visible; \
-         values more than 12 decades below the panel's peak are not drawn; dashed: the bound). PNG: <a href=\"{prefix}inputs.png\">inputs.png</a>.</figcaption></figure>\n\
-         <figure><a href=\"{prefix}lyapunov.svg\"><img src=\"{prefix}lyapunov.svg\" alt=\"V(t) of the three variants\" style=\"max-width:100%\"></a>\
-         <figcaption>V(t) of the three variants, log axis (dashed: V = 1e-6; each run stops at V &lt; 1e-12 and values more than 12 decades below the peak are not drawn). PNG: <a href=\"{prefix}lyapunov.png\">lyapunov.png</a>.</figcaption></figure>"
-    );
-    // Side-by-side certification.
+    h
+}
+
+#[allow(clippy::too_many_lines)]
+fn cert_html(b: &Bounded) -> String {
+    let mut h = String::new();
     let c0 = b.cert.first().map(|s| &s.config);
     let _ = writeln!(
         h,
-        "<h3>Side-by-side certification</h3>\n<p>The same {} seeded starts (seed {}, every stratum including the near-singular shells) for each variant, \
+        "<p>The same {} seeded starts (seed {}, every stratum including the near-singular shells) for each variant, \
          t<sub>end</sub> = {} s (bounded variants: + ({} + |&delta;<sub>0</sub>|) &rho;<sub>0</sub>/v<sub>max</sub>, {}), at most {CERT_MAX_STEPS} attempted steps per trajectory (sampled runs: on top of two per sample) (nh3d-certify <code>run_variant</code>). \
          Input violations and V increases are checked at every accepted step end (bounded variants only: the nominal law has no box). \
          &ldquo;Peak outside box&rdquo; counts the trajectories whose peak |v|, |q| or |r| exceeds the box limit (all variants).</p>",
@@ -299,9 +380,9 @@ fn section_html(b: &Bounded, prefix: &str) -> String {
             "&ndash;".to_owned()
         } else {
             format!(
-                "{:.2} / {:.2} s",
-                stops[stops.len() / 2],
-                stops[stops.len() - 1]
+                "{} / {} s",
+                num(stops[stops.len() / 2]),
+                num(stops[stops.len() - 1])
             )
         };
         let mut reasons: Vec<String> = s
@@ -313,7 +394,7 @@ fn section_html(b: &Bounded, prefix: &str) -> String {
         reasons.dedup();
         let _ = writeln!(
             h,
-            "<tr><td>{}</td><td>{} / {}</td><td>{}{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} / {}</td><td>{:.4}, {:.4}, {:.4}</td><td>{}</td><td>{:.2}</td></tr>",
+            "<tr><td>{}</td><td>{} / {}</td><td>{}{}</td><td>{}</td><td>{}</td><td>{}</td><td>{} / {}</td><td>{}, {}, {}</td><td>{}</td><td>{}</td></tr>",
             s.variant.name,
             s.converged,
             s.samples,
@@ -336,19 +417,18 @@ fn section_html(b: &Bounded, prefix: &str) -> String {
             },
             outside,
             s.samples,
-            mx(|r| r.peak_v),
-            mx(|r| r.peak_q),
-            mx(|r| r.peak_r),
+            num(mx(|r| r.peak_v)),
+            num(mx(|r| r.peak_q)),
+            num(mx(|r| r.peak_r)),
             if nominal {
                 "stop level relative to V(0)".to_owned()
             } else {
                 stop_txt
             },
-            s.timing.wall_s
+            num(s.timing.wall_s)
         );
     }
     h.push_str("</table>\n");
-    let _ = writeln!(h, "<h3>Findings</h3>\n<p>{}</p>", findings(b));
     h
 }
 
@@ -363,40 +443,40 @@ fn findings(b: &Bounded) -> String {
     if let Some(n) = by_name(b, "nominal") {
         let _ = write!(
             f,
-            "From |tan &zeta;<sub>0</sub>| = {:.3} the nominal law peaks at |v| = {:.4} m/s, |q| = {:.4} rad/s, |r| = {:.4} rad/s \
-             ({:.1}, {:.1} and {:.1} times the limits {}, {}, {}); {} of {} rows are outside the box; V &le; 1e-6 {}. ",
-            b.tan_zeta0,
-            n.peak[0],
-            n.peak[1],
-            n.peak[2],
-            n.peak[0] / bx.v_max(),
-            n.peak[1] / bx.q_max(),
-            n.peak[2] / bx.r_max(),
+            "From |tan &zeta;<sub>0</sub>| = {} the nominal law peaks at |v| = {} m/s, |q| = {} rad/s, |r| = {} rad/s \
+             ({}, {} and {} times the limits {}, {}, {}); {} of {} rows are outside the box; V &le; 1e-6 {}. ",
+            num(b.tan_zeta0),
+            num(n.peak[0]),
+            num(n.peak[1]),
+            num(n.peak[2]),
+            num(n.peak[0] / bx.v_max()),
+            num(n.peak[1] / bx.q_max()),
+            num(n.peak[2] / bx.r_max()),
             bx.v_max(),
             bx.q_max(),
             bx.r_max(),
             n.violations,
             n.traj.rows.len(),
             n.t_conv
-                .map_or("is not reached".to_owned(), |t| format!("at t = {t:.2} s"))
+                .map_or("is not reached".to_owned(), |t| format!("at t = {} s", num(t)))
         );
     }
     for name in ["saturated", "clipped"] {
         if let Some(r) = by_name(b, name) {
             let _ = write!(
                 f,
-                "The {name} variant {} (max excess {:.3e}), V increases at {} rows, and V &le; 1e-6 {}{}. ",
+                "The {name} variant {} (max excess {}), V increases at {} rows, and V &le; 1e-6 {}{}. ",
                 if r.violations == 0 {
                     "stays inside the box at every row".to_owned()
                 } else {
                     format!("leaves the box at {} rows", r.violations)
                 },
-                r.max_excess,
+                num(r.max_excess),
                 r.v_increases,
                 r.t_conv
-                    .map_or("is not reached".to_owned(), |t| format!("at t = {t:.2} s")),
+                    .map_or("is not reached".to_owned(), |t| format!("at t = {} s", num(t))),
                 if r.t_conv.is_none() {
-                    format!(" (final V = {:.3e})", r.final_v)
+                    format!(" (final V = {})", num(r.final_v))
                 } else {
                     String::new()
                 }
@@ -407,9 +487,9 @@ fn findings(b: &Bounded) -> String {
         if let (Some(tn), Some(ts)) = (n.t_conv, s.t_conv) {
             let _ = write!(
                 f,
-                "Respecting the box costs the saturated variant {:.2} s ({:.1}x the nominal time to V &le; 1e-6). ",
-                ts - tn,
-                if tn > 0.0 { ts / tn } else { f64::NAN }
+                "Respecting the box costs the saturated variant {} s ({}x the nominal time to V &le; 1e-6). ",
+                num(ts - tn),
+                num(if tn > 0.0 { ts / tn } else { f64::NAN })
             );
         }
     }
@@ -577,7 +657,7 @@ where
         .configure_mesh()
         .x_desc("t [s]")
         .y_desc(y_desc)
-        .y_label_formatter(&|v| format!("{v:.0e}"))
+        .y_label_formatter(&|v| log_tick(*v))
         .label_style((FONT, 13))
         .axis_desc_style((FONT, 14))
         .light_line_style(RGBColor(235, 235, 235))
@@ -624,12 +704,13 @@ pub fn summary_line(b: &Bounded) -> String {
     for r in &b.runs {
         let _ = write!(
             s,
-            "{}: V <= 1e-6 {}, peak |v| {:.4} |q| {:.4} |r| {:.4}, {} rows outside the box, {} V increases; ",
+            "{}: V <= 1e-6 {}, peak |v| {} |q| {} |r| {}, {} rows outside the box, {} V increases; ",
             r.variant.name(),
-            r.t_conv.map_or("not reached".to_owned(), |t| format!("at {t:.2} s")),
-            r.peak[0],
-            r.peak[1],
-            r.peak[2],
+            r.t_conv
+                .map_or("not reached".to_owned(), |t| format!("at {} s", num(t))),
+            num(r.peak[0]),
+            num(r.peak[1]),
+            num(r.peak[2]),
             r.violations,
             r.v_increases
         );

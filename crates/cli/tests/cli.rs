@@ -530,7 +530,7 @@ fn report_has_the_bounded_redesign_section() {
         assert!(svg.contains(v), "legend {v} missing");
     }
     let html = std::fs::read_to_string(dir.join("certify/report.html")).unwrap();
-    assert!(html.contains("id=\"bounded-redesign\">Bounded redesign</h2>"));
+    assert!(html.contains("id=\"bounded-redesign\"><h2>Bounded redesign</h2>"));
     assert!(html.contains("Side-by-side certification"));
     assert!(html.contains("Findings"));
     for href in ["../bounded/inputs.svg", "../bounded/lyapunov.svg"] {

@@ -21,7 +21,7 @@ pub use config::{
 };
 pub use eval::{evaluate, excess, EvalSettings, Requirement, Trajectory};
 pub use report::{
-    aggregate, rank, recommend, render_markdown, render_terminal, write_pareto_svg,
+    aggregate, rank, recommend, render_html, render_markdown, render_terminal, write_pareto_svg,
     CandidateResult, Ranking, Recommendation, RequirementFailure, WorstCase,
 };
 pub use scenario::{draw, PartId, Start};
@@ -38,7 +38,7 @@ pub struct SelectArgs {
     /// best gains found join the candidates as `nominal-searched`.
     #[arg(long)]
     pub search_gains: bool,
-    /// Output directory (table.md, ranking.json, pareto.svg, search.json).
+    /// Output directory (report.html, table.md, ranking.json, pareto.svg, search.json).
     #[arg(long, default_value = "out/select")]
     pub out: PathBuf,
     /// Do not print the table (the caller may still show `Outcome::terminal`).
@@ -188,7 +188,7 @@ pub fn select(
 
 /// `nh3d select`: reads the configuration, optionally runs the gain
 /// search, evaluates every candidate, writes `table.md`, `ranking.json`,
-/// `pareto.svg` (and `search.json`) atomically into `args.out`.
+/// `pareto.svg`, `report.html` (and `search.json`) atomically into `args.out`.
 ///
 /// # Errors
 /// [`SelectError`]; on a configuration error nothing is written.
@@ -232,6 +232,9 @@ pub fn run(
     set.write("ranking.json", json.as_bytes()).map_err(io)?;
     let svg = write_pareto_svg(&ranking)?;
     set.write("pareto.svg", svg.as_bytes()).map_err(io)?;
+    let html =
+        render_html(&ranking, search.as_ref(), &args.config, args.search_gains).map_err(io)?;
+    set.write("report.html", html.as_bytes()).map_err(io)?;
     if let Some(s) = &search {
         let json = serde_json::to_string_pretty(s).map_err(|e| SelectError::Io {
             path: args.out.join("search.json"),

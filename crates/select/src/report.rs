@@ -10,6 +10,7 @@ use crate::config::{Candidate, Limits, Requirements, SelectConfig};
 use crate::eval::{bounds_arg, Requirement, Trajectory};
 use crate::search::SearchResult;
 use crate::SelectError;
+use nh3d_report::num;
 
 /// The worst start for one failed requirement.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -268,27 +269,31 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
                 w.settle,
                 match w.settle {
                     Some(t) => format!(
-                        "V <= {} reached at t = {t:.3} s > {} s",
-                        cfg.requirements.eps, cfg.requirements.settle_time
+                        "V <= {} reached at t = {} s > {} s",
+                        cfg.requirements.eps,
+                        nh3d_report::num(t),
+                        cfg.requirements.settle_time
                     ),
                     None => format!(
-                        "V <= {} not reached (V(0) = {:.3e}, stopped at t = {:.3} s)",
-                        cfg.requirements.eps, w.v0, w.t_final
+                        "V <= {} not reached (V(0) = {}, stopped at t = {} s)",
+                        cfg.requirements.eps,
+                        nh3d_report::num(w.v0),
+                        nh3d_report::num(w.t_final)
                     ),
                 },
             ),
             Requirement::InputLimits => (
                 finite(w.max_excess),
                 format!(
-                    "v in [{:.3}, {:.3}], peak |q| {:.3}, peak |r| {:.3} against v in [{}, {}], q {}, r {} ({} step ends outside)",
-                    w.v_range[0], w.v_range[1], w.peak_q, w.peak_r, l.v_min, l.v_max, l.q_max, l.r_max, w.bound_violations
+                    "v in [{}, {}], peak |q| {}, peak |r| {} against v in [{}, {}], q {}, r {} ({} step ends outside)",
+                    nh3d_report::num(w.v_range[0]), nh3d_report::num(w.v_range[1]), nh3d_report::num(w.peak_q), nh3d_report::num(w.peak_r), l.v_min, l.v_max, l.q_max, l.r_max, w.bound_violations
                 ),
             ),
             Requirement::SingularMargin => (
                 Some(w.singular_margin),
                 format!(
-                    "pi/2 - max|zeta| = {:.3e} rad < {} rad",
-                    w.singular_margin,
+                    "pi/2 - max|zeta| = {} rad < {} rad",
+                    nh3d_report::num(w.singular_margin),
                     cfg.requirements.min_singular_margin.unwrap_or(0.0)
                 ),
             ),
@@ -377,7 +382,10 @@ pub fn rank(results: &mut [CandidateResult]) {
 }
 
 fn fmt_opt(x: Option<f64>) -> String {
-    x.map_or_else(|| "not reached".to_owned(), |t| format!("{t:.2} s"))
+    x.map_or_else(
+        || "not reached".to_owned(),
+        |t| format!("{} s", nh3d_report::num(t)),
+    )
 }
 
 /// The recommendation: the best-ranked qualifying candidate, why it won,
@@ -392,9 +400,9 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
         Some(w) => {
             let _ = writeln!(
                 text,
-                "Recommended: {} ({}). It meets every requirement on {}/{} starts (required fraction {}): V <= {} by {} s (worst {}, median {}), inputs within the limits (peak usage {:.3} of the limits), worst relative V increase {:.2e}, closest approach to the singular set {:.3e} rad.",
+                "Recommended: {} ({}). It meets every requirement on {}/{} starts (required fraction {}): V <= {} by {} s (worst {}, median {}), inputs within the limits (peak usage {} of the limits), worst relative V increase {}, closest approach to the singular set {} rad.",
                 w.name, w.description, w.passed, w.total, q.min_fraction, q.eps, q.settle_time,
-                fmt_opt(w.worst_settle), fmt_opt(w.median_settle), w.peak_usage, w.worst_v_increase, w.min_singular_margin
+                fmt_opt(w.worst_settle), fmt_opt(w.median_settle), nh3d_report::num(w.peak_usage), nh3d_report::num(w.worst_v_increase), nh3d_report::num(w.min_singular_margin)
             );
             let others_q: Vec<&CandidateResult> =
                 results[1..].iter().filter(|r| r.qualifies).collect();
@@ -406,12 +414,12 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
                 for o in others_q {
                     let _ = writeln!(
                         text,
-                        "- {}: {}/{} pass, worst settle {}, peak usage {:.3}, median settle {}",
+                        "- {}: {}/{} pass, worst settle {}, peak usage {}, median settle {}",
                         o.name,
                         o.passed,
                         o.total,
                         fmt_opt(o.worst_settle),
-                        o.peak_usage,
+                        nh3d_report::num(o.peak_usage),
                         fmt_opt(o.median_settle)
                     );
                 }
@@ -491,18 +499,18 @@ fn rows(rk: &Ranking) -> Vec<[String; 14]> {
                 if r.qualifies { "yes" } else { "no" }.to_owned(),
                 format!("{}/{}", r.passed, r.total),
                 r.worst_settle.map_or_else(
-                    || format!("> {:.1} ({} unsettled)", rk.t_end, r.total - r.settled),
-                    |t| format!("{t:.2}"),
+                    || format!("> {} ({} unsettled)", num(rk.t_end), r.total - r.settled),
+                    num,
                 ),
                 r.median_settle
-                    .map_or_else(|| "not reached".to_owned(), |t| format!("{t:.2}")),
-                format!("[{:.3}, {:.3}]", r.v_range[0], r.v_range[1]),
-                format!("{:.3}", r.peak_q),
-                format!("{:.3}", r.peak_r),
-                format!("{:.3}", r.peak_usage),
+                    .map_or_else(|| "not reached".to_owned(), num),
+                format!("[{}, {}]", num(r.v_range[0]), num(r.v_range[1])),
+                num(r.peak_q),
+                num(r.peak_r),
+                num(r.peak_usage),
                 format!("{}", r.starts_with_violations),
-                format!("{:.1e}", r.worst_v_increase),
-                format!("{:.2e}", r.min_singular_margin),
+                nh3d_report::sig(r.worst_v_increase, 2),
+                num(r.min_singular_margin),
             ]
         })
         .collect()
@@ -544,9 +552,9 @@ fn search_text(s: &SearchResult) -> String {
         Some(b) => {
             let _ = writeln!(
                 t,
-                "Gain search: best k = ({}, {}, {}, {}, {}), c = {:.4}, input margin {:.3} (min over starts of the relative slack to the limits); paper gains: c = {:.4}, margin {:.3}.",
-                b.gains[0], b.gains[1], b.gains[2], b.gains[3], b.gains[4], b.c, b.margin,
-                s.paper.c, s.paper.margin
+                "Gain search: best k = ({}, {}, {}, {}, {}), c = {}, input margin {} (min over starts of the relative slack to the limits); paper gains: c = {}, margin {}.",
+                b.gains[0], b.gains[1], b.gains[2], b.gains[3], b.gains[4], num(b.c), num(b.margin),
+                num(s.paper.c), num(s.paper.margin)
             );
         }
         None => {
@@ -622,8 +630,10 @@ pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
     for r in &rk.candidates {
         let _ = writeln!(
             out,
-            "- **{}**: {} (c = {:.4})",
-            r.name, r.description, r.rate_c
+            "- **{}**: {} (c = {})",
+            r.name,
+            r.description,
+            num(r.rate_c)
         );
     }
     if let Some(s) = search {
@@ -643,6 +653,99 @@ pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
         }
     }
     out
+}
+
+/// `report.html`: the verdict (the recommendation), the Pareto plot, the
+/// evidence index (why each candidate won or lost, with replays; the
+/// command to reproduce), then the ranked table and the set-up, in the one
+/// report layout (`nh3d_report::Report`).
+///
+/// # Errors
+/// [`nh3d_report::OutputError::Template`] (only if the template were broken).
+pub fn render_html(
+    rk: &Ranking,
+    search: Option<&SearchResult>,
+    config: &std::path::Path,
+    search_gains: bool,
+) -> Result<String, nh3d_report::OutputError> {
+    use nh3d_report::{html_escape as esc, Figure, Report, Section};
+    let verdict = rk
+        .recommendation
+        .text
+        .lines()
+        .next()
+        .unwrap_or("")
+        .to_owned();
+    let mut evidence = String::from("<ul>\n");
+    for l in rk.recommendation.text.lines().skip(1) {
+        let t = l.trim_start();
+        if let Some(cmd) = t.strip_prefix("replay: ") {
+            let _ = writeln!(
+                evidence,
+                "<li class=\"replay\">replay: <code>{}</code></li>",
+                esc(cmd)
+            );
+        } else if !t.is_empty() {
+            let _ = writeln!(evidence, "<li>{}</li>", esc(t.trim_start_matches("- ")));
+        }
+    }
+    let _ = writeln!(
+        evidence,
+        "</ul>\n<p>Reproduce: <code>nh3d select --config {}{}</code>; data: <a href=\"ranking.json\">ranking.json</a>, <a href=\"table.md\">table.md</a>.</p>",
+        esc(&config.display().to_string()),
+        if search_gains { " --search-gains" } else { "" }
+    );
+    let mut table = String::from("<table><tr>");
+    for h in HEAD {
+        let _ = write!(table, "<th>{}</th>", esc(h));
+    }
+    table.push_str("</tr>\n");
+    for r in rows(rk) {
+        table.push_str("<tr>");
+        for c in r {
+            let _ = write!(table, "<td>{}</td>", esc(&c));
+        }
+        table.push_str("</tr>\n");
+    }
+    table.push_str(
+        "</table>\n<p>* = Pareto-optimal in worst settle time vs peak input usage.</p>\n<ul>\n",
+    );
+    for r in &rk.candidates {
+        let _ = writeln!(
+            table,
+            "<li><b>{}</b>: {} (c = {})</li>",
+            esc(&r.name),
+            esc(&r.description),
+            nh3d_report::num(r.rate_c)
+        );
+    }
+    table.push_str("</ul>\n");
+    let mut setup = format!("<p>{}</p>\n", esc(&limits_line(rk)).replace('\n', "<br>"));
+    if let Some(s) = search {
+        let _ = writeln!(setup, "<p>{}</p>", esc(&search_text(s)));
+    }
+    Report {
+        title: "nh3d select".into(),
+        heading: "nh3d select: which controller to fly".into(),
+        verdict,
+        verdict_ok: rk.recommendation.winner.is_some(),
+        lead_html: String::new(),
+        key_figures: vec![Figure::new(
+            "pareto.svg",
+            "peak input against worst settle time per candidate",
+            "Peak input / limit against worst settle time: look for green markers at or below the limit line (1) and left of the settle-time line; filled markers are Pareto-optimal, the number is the rank.",
+        )],
+        evidence: vec![Section::new(
+            "evidence",
+            "Why: requirements met and failed",
+            evidence,
+        )],
+        details: vec![
+            Section::new("ranking", "Ranked table", table),
+            Section::new("setup", "Limits, requirements, evaluation", setup),
+        ],
+    }
+    .render()
 }
 
 /// Pixel offsets tried, in order, for a point's label (from the marker
@@ -699,7 +802,7 @@ fn place_labels(at: &[(i32, i32)], sizes: &[(i32, i32)], marker_r: i32) -> Vec<(
 /// # Errors
 /// [`SelectError::Plot`].
 pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
-    use nh3d_report::{log_tick, num};
+    use nh3d_report::log_tick;
     nh3d_report::register_fonts();
     let perr = |e: &dyn core::fmt::Display| SelectError::Plot(e.to_string());
     let pts: Vec<(f64, f64, &CandidateResult)> = rk

@@ -8,7 +8,7 @@ use std::error::Error;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use nh3d_report::{color, register_fonts, OutputSet, FONT};
+use nh3d_report::{color, log_tick, register_fonts, OutputSet, FONT};
 
 type Res = Result<(), Box<dyn Error>>;
 
@@ -91,8 +91,8 @@ where
                 .configure_mesh()
                 .x_desc(&fig.x_desc)
                 .y_desc(&fig.y_desc)
-                .x_label_formatter(&|v| format!("{v:.0e}"))
-                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .x_label_formatter(&|v| log_tick(*v))
+                .y_label_formatter(&|v| log_tick(*v))
                 .label_style((FONT, 13))
                 .axis_desc_style((FONT, 14))
                 .light_line_style(RGBColor(235, 235, 235))
@@ -108,7 +108,7 @@ where
                 .build_cartesian_2d(x0..x1, (y0..y1).log_scale())?;
             let mut mesh = chart.configure_mesh();
             mesh.y_desc(&fig.y_desc)
-                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .y_label_formatter(&|v| log_tick(*v))
                 .label_style((FONT, 13))
                 .axis_desc_style((FONT, 14))
                 .light_line_style(RGBColor(235, 235, 235));

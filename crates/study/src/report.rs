@@ -8,8 +8,14 @@ use nh3d_report::{html_escape as esc, OutputSet};
 use crate::plot::{self, Figure, Series};
 use crate::{Config, Group, Outcome, RunResult, ARRIVE_TOL, GAINS, PAPER_ICS};
 
+/// CSV: full precision (shortest round-trip form), `never` for none.
+fn csv_opt(x: Option<f64>) -> String {
+    x.map_or_else(|| "never".into(), |t| t.to_string())
+}
+
+/// Prose: [`nh3d_report::num`], `never` for none.
 fn opt(x: Option<f64>) -> String {
-    x.map_or_else(|| "never".into(), |t| format!("{t:.3}"))
+    x.map_or_else(|| "never".into(), nh3d_report::num)
 }
 
 fn rate_str(r: &RunResult) -> String {
@@ -27,7 +33,7 @@ pub fn runs_csv(runs: &[RunResult]) -> String {
         let m = &r.metrics;
         let _ = writeln!(
             s,
-            "{},{},{},{:e},{:e},{},{},{},{:.3},{:e},{:e},{},{},{:e},{:e},{:e},{:e}",
+            "{},{},{},{:e},{:e},{},{},{},{},{:e},{:e},{},{},{:e},{:e},{:e},{:e}",
             r.spec.group.name(),
             r.spec.ic + 1,
             rate_str(r),
@@ -39,8 +45,8 @@ pub fn runs_csv(runs: &[RunResult]) -> String {
             m.t_last,
             m.final_p,
             m.final_v,
-            opt(m.t_reach),
-            opt(m.t_settle),
+            csv_opt(m.t_reach),
+            csv_opt(m.t_settle),
             m.tail_p_max,
             m.peak_v,
             m.peak_q,
@@ -193,7 +199,7 @@ pub fn summary_csv(cs: &[Condition]) -> String {
             c.max_final_p,
             c.max_final_v,
             c.never_reached,
-            opt(c.max_t_reach),
+            csv_opt(c.max_t_reach),
             c.settled,
             c.max_tail_p,
             c.max_peak_q,
@@ -295,7 +301,7 @@ pub fn figures(cfg: &Config, runs: &[RunResult]) -> Vec<Figure> {
 
 fn g(x: f64) -> String {
     if x.is_finite() {
-        format!("{x:.2e}")
+        nh3d_report::num(x)
     } else {
         "n/a".into()
     }
@@ -380,35 +386,63 @@ fn table(cs: &[Condition]) -> String {
     s
 }
 
-/// The self-contained HTML report (figures inlined as SVG).
+/// What to look for in each figure (by file stem).
+fn caption(name: &str, title: &str) -> String {
+    let look = match name {
+        "zoh_lyapunov" => "look for the sample rate at which the sampled-data V(t) leaves the continuous-time curve",
+        "noise_final_error" => "look for the final error following the |p| = sigma line: the error scales with the noise, it does not grow without bound",
+        "delay_lyapunov" => "look for the delay at which V(t) stops decreasing",
+        _ => "",
+    };
+    if look.is_empty() {
+        format!("{title}.")
+    } else {
+        format!("{title}: {look}.")
+    }
+}
+
+/// The report page (figures by reference: `<name>.svg`, written beside
+/// it), in the one report layout (`nh3d_report::Report`).
 pub fn html(
     cfg: &Config,
     cs: &[Condition],
     findings: &[String],
-    svgs: &[(String, String)],
+    figs: &[(String, String)],
 ) -> Result<String, String> {
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "<h2>Set-up</h2><p>Plant: the Cartesian model eq:cart_3d_sys with psi' = r_tilde (r = r_tilde cos theta). Controller: the generated law (nh3d_generated::law) fed through nh3d_law::Tracker from measured Cartesian samples, target at the origin, gains (k1..k5) = {GAINS:?}, initial conditions Theta_i(0) = {PAPER_ICS:.4?} (spherical, converted with spherical_to_cartesian), {} s. Sampled-data loop: nh3d_sim::simulate_zoh (Dormand-Prince 5(4), rtol 1e-9, atol 1e-12), the input held between control instants. Continuous reference: the spherical closed loop, nh3d_sim::solve. Noise: independent Gaussian (rand_distr::Normal, ChaCha8 seeds {:?}) added to the measured x, y, z (sigma_pos) and psi, theta (sigma_ang); V is always evaluated on the true state. Delay: the command computed at t_k is applied at t_(k+d); before the first command arrives the actuators hold zero. A run stops when the tracker or the law returns a typed error (reported below). These are findings, not pass/fail criteria.</p>",
-        cfg.t_end, cfg.seeds
+    let setup = format!(
+        "<p>Plant: the Cartesian model eq:cart_3d_sys with psi' = r_tilde (r = r_tilde cos theta). Controller: the generated law (nh3d_generated::law) fed through nh3d_law::Tracker from measured Cartesian samples, target at the origin, gains (k1..k5) = {GAINS:?}, initial conditions Theta_i(0) = {PAPER_ICS:.4?} (spherical, converted with spherical_to_cartesian), {} s. Sampled-data loop: nh3d_sim::simulate_zoh (Dormand-Prince 5(4), rtol 1e-9, atol 1e-12), the input held between control instants. Continuous reference: the spherical closed loop, nh3d_sim::solve. Noise: independent Gaussian (rand_distr::Normal, ChaCha8 seeds {:?}) added to the measured x, y, z (sigma_pos) and psi, theta (sigma_ang); V is always evaluated on the true state. Delay: the command computed at t_k is applied at t_(k+d); before the first command arrives the actuators hold zero. A run stops when the tracker or the law returns a typed error (reported below). These are findings, not pass/fail criteria.</p>",
+        nh3d_report::num(cfg.t_end), cfg.seeds
     );
-    s.push_str("<h2>Findings</h2><ul>\n");
+    let mut ev = String::from("<ul>\n");
     for f in findings {
-        let _ = writeln!(s, "<li>{}</li>", esc(f));
+        let _ = writeln!(ev, "<li>{}</li>", esc(f));
     }
-    s.push_str("</ul>\n<h2>Summary table</h2>\n");
-    s.push_str(&table(cs));
-    s.push_str("<p>Per-run metrics: <code>runs.csv</code>; this table: <code>summary.csv</code>.</p>\n<h2>Figures</h2>\n");
-    for (name, svg) in svgs {
-        let body = svg.find("<svg").map_or(svg.as_str(), |k| &svg[k..]);
-        let _ = writeln!(s, "<h3>{}</h3>\n<div>{body}</div>", esc(name));
+    ev.push_str("</ul>\n<p>Reproduce: <code>cargo run --release -p nh3d-study --bin nh3d-robustness</code>; data: <a href=\"runs.csv\">runs.csv</a> (per run), <a href=\"summary.csv\">summary.csv</a> (this table).</p>\n");
+    let completed: usize = cs.iter().map(|c| c.completed).sum();
+    let total: usize = cs.iter().map(|c| c.n).sum();
+    let key_figures = figs
+        .iter()
+        .map(|(name, title)| {
+            nh3d_report::Figure::new(&format!("{name}.svg"), title, &caption(name, title))
+        })
+        .collect();
+    nh3d_report::Report {
+        title: "nh3d robustness study".into(),
+        heading: "Robustness study of the nominal law".into(),
+        verdict: format!(
+            "{completed} of {total} runs complete over {} conditions (sampled-data rates, measurement noise, input delay); findings, not pass/fail criteria",
+            cs.len()
+        ),
+        verdict_ok: true,
+        lead_html: String::new(),
+        key_figures,
+        evidence: vec![nh3d_report::Section::new("findings", "Findings", ev)],
+        details: vec![
+            nh3d_report::Section::new("summary", "Summary table", table(cs)),
+            nh3d_report::Section::new("setup", "Set-up", setup),
+        ],
     }
-    nh3d_report::page(
-        "nh3d robustness study",
-        "Robustness study of the nominal law",
-        &s,
-    )
+    .render()
     .map_err(|e| e.to_string())
 }
 
@@ -425,13 +459,13 @@ pub fn write_all(dir: &Path, cfg: &Config, runs: &[RunResult]) -> Result<Vec<Str
         .map_err(|e| e.to_string())?;
     set.write("summary.csv", summary_csv(&cs).as_bytes())
         .map_err(|e| e.to_string())?;
-    let mut svgs = Vec::new();
+    let mut figs = Vec::new();
     for fig in figures(cfg, runs) {
-        let svg = plot::render(&mut set, &fig)?;
-        svgs.push((fig.title.clone(), svg));
+        plot::render(&mut set, &fig)?;
+        figs.push((fig.name.clone(), fig.title.clone()));
     }
     let fs_ = findings(cfg, &cs);
-    set.write("report.html", html(cfg, &cs, &fs_, &svgs)?.as_bytes())
+    set.write("report.html", html(cfg, &cs, &fs_, &figs)?.as_bytes())
         .map_err(|e| e.to_string())?;
     set.commit().map_err(|e| e.to_string())?;
     Ok(fs_)

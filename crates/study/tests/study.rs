@@ -56,6 +56,14 @@ fn reduced_study_runs_and_500hz_matches_continuous() {
         assert!(dir.join(f).is_file(), "{f}");
     }
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
-    assert!(html.contains("<svg") && html.contains("Findings"));
+    assert!(html.contains("src=\"zoh_lyapunov.svg\"") && html.contains("Findings"));
+    // Every image and link of the page exists, every figure has a caption.
+    assert_eq!(
+        nh3d_report::page_problems(&html, &dir),
+        Vec::<String>::new()
+    );
+    let at = |x: &str| html.find(x).unwrap_or_else(|| panic!("{x} missing"));
+    assert!(at("class=\"verdict") < at("id=\"key-figures\""));
+    assert!(at("id=\"findings\"") < at("id=\"details\""));
     let _ = std::fs::remove_dir_all(&dir);
 }
