@@ -10,6 +10,8 @@
 //! * [`cheader`]: the C header of `crates/ffi`, rendered by cbindgen;
 //! * [`test_cmd`]: `cargo xtask test`, the project's single test command;
 //! * [`licenses`], [`msrv`]: the licence and `rust-version` checks of the lock file;
+//! * [`screenshots`]: `cargo xtask screenshots`, the report pages as PNG
+//!   (headless Chromium; not part of `cargo xtask test`);
 //! * [`interp`]: an f64 interpreter of the IR (same evaluation order as the
 //!   printed code).
 
@@ -23,6 +25,7 @@ pub mod msrv;
 pub mod printer;
 pub mod python;
 pub mod render;
+pub mod screenshots;
 pub mod test_cmd;
 mod util;
 

@@ -38,6 +38,21 @@ enum Cmd {
         #[arg(long)]
         skip_derive: bool,
     },
+    /// Render each report page (certify, bounded, select, robustness) to PNG
+    /// with headless Chromium, 1300x1500 px (installs Debian's chromium when
+    /// missing). Not part of `test`.
+    Screenshots {
+        /// Root of the command outputs (out/certify/report.html, ...).
+        #[arg(long, default_value = "out")]
+        pages: PathBuf,
+        /// Where the PNGs go.
+        #[arg(long, default_value = "out/screenshots")]
+        out: PathBuf,
+        /// Write the pages first with quick runs (nh3d report --samples 200,
+        /// nh3d select on examples/select/park_auv.toml, nh3d-robustness --quick).
+        #[arg(long)]
+        generate: bool,
+    },
     /// The project's single test command (all steps, with a summary).
     Test {
         /// `cargo test --workspace --release` instead of a debug build.
@@ -71,6 +86,19 @@ fn main() -> ExitCode {
         Cmd::Codegen { check, skip_derive } => {
             codegen::codegen(&root, CodegenOptions { check, skip_derive }).map(|()| 0)
         }
+        Cmd::Screenshots {
+            pages,
+            out,
+            generate,
+        } => xtask::screenshots::run(
+            &root,
+            &xtask::screenshots::Options {
+                pages,
+                out,
+                generate,
+            },
+        )
+        .map(|_| 0),
         Cmd::Test {
             release,
             keep_going,
