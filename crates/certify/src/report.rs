@@ -107,6 +107,15 @@ fn hist_svg(s: &Summary) -> Result<String, CertifyError> {
             .x_desc("V(t_f) / (V(0) exp(-2c t_f)), log axis (1 = on the bound of eq. Vdot_bound)")
             .y_desc("samples")
             .x_label_formatter(&|v| log_tick(10f64.powf(*v)))
+            // Counts: integer ticks only.
+            .y_label_formatter(&|v| {
+                if (v - v.round()).abs() < 1e-9 {
+                    num(v.round())
+                } else {
+                    String::new()
+                }
+            })
+            .light_line_style(RGBColor(238, 238, 238))
             .draw()
             .map_err(|x| e(x.to_string()))?;
         ch.draw_series(counts.iter().enumerate().map(|(k, &c)| {
@@ -168,6 +177,7 @@ fn scatter_svg(s: &Summary) -> Result<String, CertifyError> {
             .x_desc("|tan zeta0|")
             .y_desc("settle time [s]")
             .x_label_formatter(&|v| log_tick(*v))
+            .light_line_style(RGBColor(238, 238, 238))
             .draw()
             .map_err(|x| e(x.to_string()))?;
         for (st, _) in crate::sampling::STRATA {
@@ -216,6 +226,7 @@ fn envelope_svg(s: &Summary) -> Result<String, CertifyError> {
             .x_desc("t [s]")
             .y_desc("V(t)/V(0)")
             .y_label_formatter(&|v| log_tick(*v))
+            .light_line_style(RGBColor(238, 238, 238))
             .draw()
             .map_err(|x| e(x.to_string()))?;
         for env in &s.envelopes {
@@ -399,7 +410,7 @@ fn evidence_html(s: &Summary, ob: Option<&Obligations>) -> String {
                             esc(&str_of(f.get("id"))),
                             esc(oid),
                             esc(&str_of(f.get("equation"))),
-                            esc(&str_of(f.get("corrected")))
+                            esc(&first_sentence(&str_of(f.get("corrected"))))
                         )
                     })
                     .collect();
@@ -424,20 +435,41 @@ fn evidence_html(s: &Summary, ob: Option<&Obligations>) -> String {
     h
 }
 
-/// The `nh3d certify` command that reruns this certification (full
-/// precision: `{}` is the shortest form that reads back exactly).
+/// The first sentence of `text` (at most 160 characters, then an
+/// ellipsis): the evidence index names a finding, the details table states it.
+fn first_sentence(text: &str) -> String {
+    let end = text.find(". ").map_or(text.len(), |k| k + 1);
+    let s = &text[..end];
+    match s.char_indices().nth(160) {
+        Some((k, _)) => format!("{}\u{2026}", &s[..k]),
+        None => s.to_owned(),
+    }
+}
+
+/// The `nh3d certify` command that reruns this certification (exact
+/// numbers in their shortest form, `nh3d_report::exact`).
 fn reproduce(s: &Summary) -> String {
     let c = &s.config;
     let [a, b, cc, d, e] = c.gains;
+    let x = nh3d_report::exact;
     let mut cmd = format!(
-        "nh3d certify --samples {} --seed {} --gains {a},{b},{cc},{d},{e} --t-end {} --rtol {} --max-steps {}",
-        c.samples, c.seed, c.t_end, c.rtol, c.max_steps
+        "nh3d certify --samples {} --seed {} --gains {},{},{},{},{} --t-end {} --rtol {} --max-steps {}",
+        c.samples,
+        c.seed,
+        x(a),
+        x(b),
+        x(cc),
+        x(d),
+        x(e),
+        x(c.t_end),
+        x(c.rtol),
+        c.max_steps
     );
     if s.variant.name != "nominal" {
         let _ = write!(cmd, " --variant {}", s.variant.name);
         match c.control_rate {
             Some(hz) => {
-                let _ = write!(cmd, " --control-rate {hz}");
+                let _ = write!(cmd, " --control-rate {}", x(hz));
             }
             None => cmd.push_str(" --control-rate continuous"),
         }

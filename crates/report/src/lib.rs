@@ -40,7 +40,7 @@ mod polyline;
 
 pub use check::page_problems;
 pub use layout::{Figure, Report, Section};
-pub use num::{linear_tick, log_tick, num, num_opt, sig};
+pub use num::{exact, linear_tick, log_tick, num, num_opt, sig};
 pub use polyline::{thin_for_pixels, MIN_SEGMENT_PX};
 
 /// What went wrong writing output.

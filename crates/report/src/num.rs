@@ -83,6 +83,19 @@ pub fn linear_tick(x: f64, span: f64) -> String {
     }
 }
 
+/// `x` exactly, for commands and machine-readable text: the shorter of
+/// Rust's `{}` and `{:e}` forms, both of which read back to the same `f64`
+/// (`1e-9`, not `0.000000001`; `0.6`, not `6e-1`).
+#[must_use]
+pub fn exact(x: f64) -> String {
+    let (plain, sci) = (format!("{x}"), format!("{x:e}"));
+    if sci.len() < plain.len() {
+        sci
+    } else {
+        plain
+    }
+}
+
 fn trim_zeros(s: &str) -> String {
     if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.').to_owned()
@@ -151,6 +164,18 @@ mod tests {
         assert_eq!(log_tick(100.0), "100");
         assert_eq!(log_tick(1000.0), "1e3");
         assert_eq!(log_tick(2e8), "2e8");
+    }
+
+    #[test]
+    fn exact_is_short_and_reads_back() {
+        for x in [1e-9, 0.6, 100_000.0, 1e300, 0.1 + 0.2, -2.5e-7, 60.0] {
+            let s = exact(x);
+            assert_eq!(s.parse::<f64>().unwrap().to_bits(), x.to_bits(), "{s}");
+        }
+        assert_eq!(exact(1e-9), "1e-9");
+        assert_eq!(exact(0.6), "0.6");
+        assert_eq!(exact(60.0), "60");
+        assert_eq!(exact(1e20), "1e20");
     }
 
     #[test]

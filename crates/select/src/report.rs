@@ -669,13 +669,14 @@ pub fn render_html(
     search_gains: bool,
 ) -> Result<String, nh3d_report::OutputError> {
     use nh3d_report::{html_escape as esc, Figure, Report, Section};
-    let verdict = rk
-        .recommendation
-        .text
-        .lines()
-        .next()
-        .unwrap_or("")
-        .to_owned();
+    let verdict = rk.recommendation.winner.as_ref().map_or_else(
+        || "No candidate qualifies".to_owned(),
+        |w| format!("Recommended: {w}"),
+    );
+    let lead = format!(
+        "<p>{}</p>",
+        esc(rk.recommendation.text.lines().next().unwrap_or(""))
+    );
     let mut evidence = String::from("<ul>\n");
     for l in rk.recommendation.text.lines().skip(1) {
         let t = l.trim_start();
@@ -729,7 +730,7 @@ pub fn render_html(
         heading: "nh3d select: which controller to fly".into(),
         verdict,
         verdict_ok: rk.recommendation.winner.is_some(),
-        lead_html: String::new(),
+        lead_html: lead,
         key_figures: vec![Figure::new(
             "pareto.svg",
             "peak input against worst settle time per candidate",
