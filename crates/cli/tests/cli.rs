@@ -433,7 +433,8 @@ fn certify_small_run_writes_the_report() {
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(html.contains("0 bound violations, 0 barrier violations"));
     // The method section (the rescaled-time paragraph went with the rescaling).
-    assert!(html.contains("<h2>Method: integration</h2>"));
+    assert!(html.contains("<section id=\"method\"><h2>Method and checks</h2>"));
+    assert!(html.contains("<h3>Integration</h3>"));
     assert!(html.contains("switching to the L-stable Rosenbrock method Rodas4"));
     for f in [
         "summary.json",
