@@ -253,7 +253,7 @@ fn bounded_horizon_grows_with_range_and_sampled_data_caps_r_tilde() {
 /// (Jacobians, LU factorisations) only where the stiffness switch fired.
 #[test]
 fn integration_counters_per_stratum() {
-    let s = run(&small(140), &|_| {}).unwrap();
+    let s = run(&small(140), &|_| {}).unwrap().summary;
     let mut total = 0;
     for st in &s.strata {
         let rs: Vec<_> = s

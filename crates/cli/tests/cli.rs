@@ -443,7 +443,8 @@ fn certify_small_run_writes_the_report() {
     assert!(html.contains("0 bound violations, 0 barrier violations"));
     assert!(html.contains("Estimate of K in eq. ges_bound"));
     // The method section (the rescaled-time paragraph went with the rescaling).
-    assert!(html.contains("<h2>Method: integration</h2>"));
+    assert!(html.contains("<section id=\"method\"><h2>Method and checks</h2>"));
+    assert!(html.contains("<h3>Integration</h3>"));
     assert!(html.contains("switching to the L-stable Rosenbrock method Rodas4"));
     for f in [
         "summary.json",
@@ -712,7 +713,7 @@ fn report_has_the_bounded_redesign_section() {
         assert!(svg.contains(v), "legend {v} missing");
     }
     let html = std::fs::read_to_string(dir.join("certify/report.html")).unwrap();
-    assert!(html.contains("id=\"bounded-redesign\">Bounded redesign</h2>"));
+    assert!(html.contains("id=\"bounded-redesign\"><h2>Bounded redesign</h2>"));
     assert!(html.contains("Side-by-side certification"));
     assert!(html.contains("Findings"));
     for href in ["../bounded/inputs.svg", "../bounded/lyapunov.svg"] {

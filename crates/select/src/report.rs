@@ -10,6 +10,7 @@ use crate::config::{Candidate, Limits, Requirements, SelectConfig};
 use crate::eval::{bounds_arg, Requirement, Trajectory};
 use crate::search::SearchResult;
 use crate::SelectError;
+use nh3d_report::num;
 
 /// The worst start for one failed requirement.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -268,27 +269,31 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
                 w.settle,
                 match w.settle {
                     Some(t) => format!(
-                        "V <= {} reached at t = {t:.3} s > {} s",
-                        cfg.requirements.eps, cfg.requirements.settle_time
+                        "V <= {} reached at t = {} s > {} s",
+                        cfg.requirements.eps,
+                        nh3d_report::num(t),
+                        cfg.requirements.settle_time
                     ),
                     None => format!(
-                        "V <= {} not reached (V(0) = {:.3e}, stopped at t = {:.3} s)",
-                        cfg.requirements.eps, w.v0, w.t_final
+                        "V <= {} not reached (V(0) = {}, stopped at t = {} s)",
+                        cfg.requirements.eps,
+                        nh3d_report::num(w.v0),
+                        nh3d_report::num(w.t_final)
                     ),
                 },
             ),
             Requirement::InputLimits => (
                 finite(w.max_excess),
                 format!(
-                    "v in [{:.3}, {:.3}], peak |q| {:.3}, peak |r| {:.3} against v in [{}, {}], q {}, r {} ({} step ends outside)",
-                    w.v_range[0], w.v_range[1], w.peak_q, w.peak_r, l.v_min, l.v_max, l.q_max, l.r_max, w.bound_violations
+                    "v in [{}, {}], peak |q| {}, peak |r| {} against v in [{}, {}], q {}, r {} ({} step ends outside)",
+                    nh3d_report::num(w.v_range[0]), nh3d_report::num(w.v_range[1]), nh3d_report::num(w.peak_q), nh3d_report::num(w.peak_r), l.v_min, l.v_max, l.q_max, l.r_max, w.bound_violations
                 ),
             ),
             Requirement::SingularMargin => (
                 Some(w.singular_margin),
                 format!(
-                    "pi/2 - max|zeta| = {:.3e} rad < {} rad",
-                    w.singular_margin,
+                    "pi/2 - max|zeta| = {} rad < {} rad",
+                    nh3d_report::num(w.singular_margin),
                     cfg.requirements.min_singular_margin.unwrap_or(0.0)
                 ),
             ),
@@ -377,7 +382,10 @@ pub fn rank(results: &mut [CandidateResult]) {
 }
 
 fn fmt_opt(x: Option<f64>) -> String {
-    x.map_or_else(|| "not reached".to_owned(), |t| format!("{t:.2} s"))
+    x.map_or_else(
+        || "not reached".to_owned(),
+        |t| format!("{} s", nh3d_report::num(t)),
+    )
 }
 
 /// The recommendation: the best-ranked qualifying candidate, why it won,
@@ -392,9 +400,9 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
         Some(w) => {
             let _ = writeln!(
                 text,
-                "Recommended: {} ({}). It meets every requirement on {}/{} starts (required fraction {}): V <= {} by {} s (worst {}, median {}), inputs within the limits (peak usage {:.3} of the limits), worst relative V increase {:.2e}, closest approach to the singular set {:.3e} rad.",
+                "Recommended: {} ({}). It meets every requirement on {}/{} starts (required fraction {}): V <= {} by {} s (worst {}, median {}), inputs within the limits (peak usage {} of the limits), worst relative V increase {}, closest approach to the singular set {} rad.",
                 w.name, w.description, w.passed, w.total, q.min_fraction, q.eps, q.settle_time,
-                fmt_opt(w.worst_settle), fmt_opt(w.median_settle), w.peak_usage, w.worst_v_increase, w.min_singular_margin
+                fmt_opt(w.worst_settle), fmt_opt(w.median_settle), nh3d_report::num(w.peak_usage), nh3d_report::num(w.worst_v_increase), nh3d_report::num(w.min_singular_margin)
             );
             let others_q: Vec<&CandidateResult> =
                 results[1..].iter().filter(|r| r.qualifies).collect();
@@ -406,12 +414,12 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
                 for o in others_q {
                     let _ = writeln!(
                         text,
-                        "- {}: {}/{} pass, worst settle {}, peak usage {:.3}, median settle {}",
+                        "- {}: {}/{} pass, worst settle {}, peak usage {}, median settle {}",
                         o.name,
                         o.passed,
                         o.total,
                         fmt_opt(o.worst_settle),
-                        o.peak_usage,
+                        nh3d_report::num(o.peak_usage),
                         fmt_opt(o.median_settle)
                     );
                 }
@@ -491,18 +499,18 @@ fn rows(rk: &Ranking) -> Vec<[String; 14]> {
                 if r.qualifies { "yes" } else { "no" }.to_owned(),
                 format!("{}/{}", r.passed, r.total),
                 r.worst_settle.map_or_else(
-                    || format!("> {:.1} ({} unsettled)", rk.t_end, r.total - r.settled),
-                    |t| format!("{t:.2}"),
+                    || format!("> {} ({} unsettled)", num(rk.t_end), r.total - r.settled),
+                    num,
                 ),
                 r.median_settle
-                    .map_or_else(|| "not reached".to_owned(), |t| format!("{t:.2}")),
-                format!("[{:.3}, {:.3}]", r.v_range[0], r.v_range[1]),
-                format!("{:.3}", r.peak_q),
-                format!("{:.3}", r.peak_r),
-                format!("{:.3}", r.peak_usage),
+                    .map_or_else(|| "not reached".to_owned(), num),
+                format!("[{}, {}]", num(r.v_range[0]), num(r.v_range[1])),
+                num(r.peak_q),
+                num(r.peak_r),
+                num(r.peak_usage),
                 format!("{}", r.starts_with_violations),
-                format!("{:.1e}", r.worst_v_increase),
-                format!("{:.2e}", r.min_singular_margin),
+                nh3d_report::sig(r.worst_v_increase, 2),
+                num(r.min_singular_margin),
             ]
         })
         .collect()
@@ -544,9 +552,9 @@ fn search_text(s: &SearchResult) -> String {
         Some(b) => {
             let _ = writeln!(
                 t,
-                "Gain search: best k = ({}, {}, {}, {}, {}), c = {:.4}, input margin {:.3} (min over starts of the relative slack to the limits); paper gains: c = {:.4}, margin {:.3}.",
-                b.gains[0], b.gains[1], b.gains[2], b.gains[3], b.gains[4], b.c, b.margin,
-                s.paper.c, s.paper.margin
+                "Gain search: best k = ({}, {}, {}, {}, {}), c = {}, input margin {} (min over starts of the relative slack to the limits); paper gains: c = {}, margin {}.",
+                b.gains[0], b.gains[1], b.gains[2], b.gains[3], b.gains[4], num(b.c), num(b.margin),
+                num(s.paper.c), num(s.paper.margin)
             );
         }
         None => {
@@ -622,8 +630,10 @@ pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
     for r in &rk.candidates {
         let _ = writeln!(
             out,
-            "- **{}**: {} (c = {:.4})",
-            r.name, r.description, r.rate_c
+            "- **{}**: {} (c = {})",
+            r.name,
+            r.description,
+            num(r.rate_c)
         );
     }
     if let Some(s) = search {
@@ -645,11 +655,155 @@ pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
     out
 }
 
+/// `report.html`: the verdict (the recommendation), the Pareto plot, the
+/// evidence index (why each candidate won or lost, with replays; the
+/// command to reproduce), then the ranked table and the set-up, in the one
+/// report layout (`nh3d_report::Report`).
+///
+/// # Errors
+/// [`nh3d_report::OutputError::Template`] (only if the template were broken).
+pub fn render_html(
+    rk: &Ranking,
+    search: Option<&SearchResult>,
+    config: &std::path::Path,
+    search_gains: bool,
+) -> Result<String, nh3d_report::OutputError> {
+    use nh3d_report::{html_escape as esc, Figure, Report, Section};
+    let verdict = rk.recommendation.winner.as_ref().map_or_else(
+        || "No candidate qualifies".to_owned(),
+        |w| format!("Recommended: {w}"),
+    );
+    let lead = format!(
+        "<p>{}</p>",
+        esc(rk.recommendation.text.lines().next().unwrap_or(""))
+    );
+    let mut evidence = String::from("<ul>\n");
+    for l in rk.recommendation.text.lines().skip(1) {
+        let t = l.trim_start();
+        if let Some(cmd) = t.strip_prefix("replay: ") {
+            let _ = writeln!(
+                evidence,
+                "<li class=\"replay\">replay: <code>{}</code></li>",
+                esc(cmd)
+            );
+        } else if !t.is_empty() {
+            let _ = writeln!(evidence, "<li>{}</li>", esc(t.trim_start_matches("- ")));
+        }
+    }
+    let _ = writeln!(
+        evidence,
+        "</ul>\n<p>Reproduce: <code>nh3d select --config {}{}</code>; data: <a href=\"ranking.json\">ranking.json</a>, <a href=\"table.md\">table.md</a>.</p>",
+        esc(&config.display().to_string()),
+        if search_gains { " --search-gains" } else { "" }
+    );
+    let mut table = String::from("<table><tr>");
+    for h in HEAD {
+        let _ = write!(table, "<th>{}</th>", esc(h));
+    }
+    table.push_str("</tr>\n");
+    for r in rows(rk) {
+        table.push_str("<tr>");
+        for c in r {
+            let _ = write!(table, "<td>{}</td>", esc(&c));
+        }
+        table.push_str("</tr>\n");
+    }
+    table.push_str(
+        "</table>\n<p>* = Pareto-optimal in worst settle time vs peak input usage.</p>\n<ul>\n",
+    );
+    for r in &rk.candidates {
+        let _ = writeln!(
+            table,
+            "<li><b>{}</b>: {} (c = {})</li>",
+            esc(&r.name),
+            esc(&r.description),
+            nh3d_report::num(r.rate_c)
+        );
+    }
+    table.push_str("</ul>\n");
+    let mut setup = format!("<p>{}</p>\n", esc(&limits_line(rk)).replace('\n', "<br>"));
+    if let Some(s) = search {
+        let _ = writeln!(setup, "<p>{}</p>", esc(&search_text(s)));
+    }
+    Report {
+        title: "nh3d select".into(),
+        heading: "nh3d select: which controller to fly".into(),
+        verdict,
+        verdict_ok: rk.recommendation.winner.is_some(),
+        lead_html: lead,
+        key_figures: vec![Figure::new(
+            "pareto.svg",
+            "peak input against worst settle time per candidate",
+            "Peak input / limit against worst settle time: look for green markers at or below the limit line (1) and left of the settle-time line; filled markers are Pareto-optimal, the number is the rank.",
+        )],
+        evidence: vec![Section::new(
+            "evidence",
+            "Why: requirements met and failed",
+            evidence,
+        )],
+        details: vec![
+            Section::new("ranking", "Ranked table", table),
+            Section::new("setup", "Limits, requirements, evaluation", setup),
+        ],
+    }
+    .render()
+}
+
+/// Pixel offsets tried, in order, for a point's label (from the marker
+/// centre to the label's top-left corner): right, right above, right below,
+/// left, then stacked further above and below. The first that overlaps no
+/// marker and no label already placed wins.
+fn label_offsets(width: i32) -> Vec<(i32, i32)> {
+    let mut v = vec![(10, -8), (10, -24), (10, 8), (-width - 10, -8)];
+    for k in 2..12 {
+        v.push((12, -8 - 16 * k));
+        v.push((12, -8 + 16 * k));
+    }
+    v
+}
+
+/// An axis-aligned pixel box `(x0, y0, x1, y1)`.
+type PxBox = (i32, i32, i32, i32);
+
+fn overlaps(a: PxBox, b: PxBox) -> bool {
+    a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
+}
+
+/// Places one label per marker (pixel centres `at`, label sizes `sizes`)
+/// so that no two labels and no label and marker overlap, when any offset
+/// of [`label_offsets`] allows; returns each label's top-left corner.
+fn place_labels(at: &[(i32, i32)], sizes: &[(i32, i32)], marker_r: i32) -> Vec<(i32, i32)> {
+    let mut taken: Vec<PxBox> = at
+        .iter()
+        .map(|&(x, y)| (x - marker_r, y - marker_r, x + marker_r, y + marker_r))
+        .collect();
+    let mut out = Vec::with_capacity(at.len());
+    for (&(x, y), &(w, h)) in at.iter().zip(sizes) {
+        let offsets = label_offsets(w);
+        let pick = offsets
+            .iter()
+            .map(|&(dx, dy)| (x + dx, y + dy))
+            .find(|&(lx, ly)| {
+                let b = (lx - 1, ly - 1, lx + w + 1, ly + h + 1);
+                !taken.iter().any(|&t| overlaps(t, b))
+            })
+            .unwrap_or((x + offsets[0].0, y + offsets[0].1));
+        taken.push((pick.0, pick.1, pick.0 + w, pick.1 + h));
+        out.push(pick);
+    }
+    out
+}
+
 /// The Pareto plot (peak input usage against worst settle time) as SVG text.
+///
+/// Labels are placed clear of each other and of the markers
+/// ([`place_labels`]); a label moved away from its marker gets a leader
+/// line. The y axis is logarithmic with power-of-ten ticks.
 ///
 /// # Errors
 /// [`SelectError::Plot`].
 pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
+    use nh3d_report::log_tick;
     nh3d_report::register_fonts();
     let perr = |e: &dyn core::fmt::Display| SelectError::Plot(e.to_string());
     let pts: Vec<(f64, f64, &CandidateResult)> = rk
@@ -668,6 +822,8 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
     let ymin = pts.iter().map(|p| p.1).fold(1.0_f64, f64::min) / 2.0;
     let ymax = pts.iter().map(|p| p.1).fold(1.0_f64, f64::max) * 3.0;
     let xmax = rk.t_end.max(rk.requirements.settle_time) * 1.08;
+    let font = (nh3d_report::FONT, 13);
+    let marker_r = 6;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (900, 600)).into_drawing_area();
@@ -675,9 +831,10 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
         let mut chart = ChartBuilder::on(&root)
             .caption(
                 "nh3d select: peak input vs worst settle time",
-                ("sans-serif", 20),
+                (nh3d_report::FONT, 20),
             )
             .margin(15)
+            .margin_right(40)
             .x_label_area_size(45)
             .y_label_area_size(70)
             .build_cartesian_2d(0.0..xmax, (ymin..ymax).log_scale())
@@ -686,22 +843,45 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
             .configure_mesh()
             .x_desc("worst settle time [s] (not settled: plotted at the horizon)")
             .y_desc("peak input / limit")
+            .y_label_formatter(&|v| log_tick(*v))
+            .light_line_style(RGBColor(238, 238, 238))
+            .x_label_formatter(&|v| nh3d_report::linear_tick(*v, xmax))
             .draw()
             .map_err(|e| perr(&e))?;
         let red = RGBColor(200, 30, 30);
         let green = RGBColor(20, 140, 40);
+        let grey = BLACK.mix(0.4);
+        let blue = BLUE.mix(0.4);
         chart
-            .draw_series(LineSeries::new(
-                vec![(0.0, 1.0), (xmax, 1.0)],
-                BLACK.mix(0.4),
-            ))
+            .draw_series(LineSeries::new(vec![(0.0, 1.0), (xmax, 1.0)], grey))
             .map_err(|e| perr(&e))?
-            .label("limit");
+            .label("input limit (peak input = limit)")
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], grey.stroke_width(2)));
         let st = rk.requirements.settle_time;
         chart
-            .draw_series(LineSeries::new(vec![(st, ymin), (st, ymax)], BLUE.mix(0.4)))
+            .draw_series(LineSeries::new(vec![(st, ymin), (st, ymax)], blue))
             .map_err(|e| perr(&e))?
-            .label("settle-time requirement");
+            .label(format!("settle-time requirement ({} s)", num(st)))
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], blue.stroke_width(2)));
+        // Marker legend: colour = qualifies, fill = Pareto-optimal.
+        for (text, col, filled) in [
+            ("qualifies (filled: Pareto-optimal)", green, true),
+            ("does not qualify (filled: Pareto-optimal)", red, true),
+            ("ring: dominated", BLACK, false),
+        ] {
+            chart
+                .draw_series(std::iter::empty::<Circle<(f64, f64), i32>>())
+                .map_err(|e| perr(&e))?
+                .label(text)
+                .legend(move |(x, y)| {
+                    let style = if filled {
+                        col.filled()
+                    } else {
+                        col.stroke_width(2)
+                    };
+                    Circle::new((x + 10, y), 5, style)
+                });
+        }
         for (x, y, r) in &pts {
             let c = if r.qualifies { green } else { red };
             let style = if r.pareto {
@@ -710,23 +890,97 @@ pub fn write_pareto_svg(rk: &Ranking) -> Result<String, SelectError> {
                 c.stroke_width(2)
             };
             chart
-                .draw_series(std::iter::once(Circle::new((*x, *y), 6, style)))
+                .draw_series(std::iter::once(Circle::new((*x, *y), marker_r, style)))
                 .map_err(|e| perr(&e))?;
-            chart
-                .draw_series(std::iter::once(Text::new(
-                    format!("{} ({})", r.name, r.rank),
-                    (*x, *y),
-                    ("sans-serif", 13).into_font().color(&BLACK),
-                )))
+        }
+        // Labels in pixel space, clear of each other and of the markers.
+        let texts: Vec<String> = pts
+            .iter()
+            .map(|(_, _, r)| format!("{} ({})", r.name, r.rank))
+            .collect();
+        let at: Vec<(i32, i32)> = pts
+            .iter()
+            .map(|(x, y, _)| chart.backend_coord(&(*x, *y)))
+            .collect();
+        let mut sizes = Vec::with_capacity(texts.len());
+        for t in &texts {
+            let (w, h) = root
+                .estimate_text_size(t, &font.into_text_style(&root))
                 .map_err(|e| perr(&e))?;
+            sizes.push((
+                i32::try_from(w).unwrap_or(i32::MAX),
+                i32::try_from(h).unwrap_or(i32::MAX),
+            ));
+        }
+        let corners = place_labels(&at, &sizes, marker_r);
+        for ((t, &(lx, ly)), (&(mx, my), &(w, h))) in
+            texts.iter().zip(&corners).zip(at.iter().zip(&sizes))
+        {
+            let (dx, dy) = (lx - mx, ly - my);
+            if (dx, dy) != (10, -8) {
+                // Leader from the marker to the label's nearer side.
+                let tx = if dx < 0 { lx + w } else { lx };
+                root.draw(&PathElement::new(
+                    [(mx, my), (tx, ly + h / 2)],
+                    BLACK.mix(0.5).stroke_width(1),
+                ))
+                .map_err(|e| perr(&e))?;
+            }
+            root.draw(&Text::new(
+                t.clone(),
+                (lx, ly),
+                font.into_font().color(&BLACK),
+            ))
+            .map_err(|e| perr(&e))?;
         }
         chart
             .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
             .border_style(BLACK)
+            .label_font(font)
             .draw()
             .map_err(|e| perr(&e))?;
         root.present().map_err(|e| perr(&e))?;
     }
     Ok(svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_never_overlap_even_for_coincident_points() {
+        // Five markers on one spot and two close by.
+        let at = [
+            (100, 100),
+            (100, 100),
+            (100, 100),
+            (100, 100),
+            (100, 100),
+            (104, 102),
+            (300, 300),
+        ];
+        let sizes = [(120, 14); 7];
+        let corners = place_labels(&at, &sizes, 6);
+        let boxes: Vec<PxBox> = corners
+            .iter()
+            .zip(&sizes)
+            .map(|(&(x, y), &(w, h))| (x, y, x + w, y + h))
+            .collect();
+        for i in 0..boxes.len() {
+            for j in 0..i {
+                assert!(!overlaps(boxes[i], boxes[j]), "{i} and {j}: {boxes:?}");
+            }
+            for &(mx, my) in &at {
+                assert!(
+                    !overlaps(boxes[i], (mx - 6, my - 6, mx + 6, my + 6)),
+                    "label {i} covers a marker"
+                );
+            }
+        }
+        // A lone point keeps the default place right of its marker.
+        assert_eq!(corners[6], (310, 292));
+    }
 }
