@@ -17,7 +17,9 @@ mod zoh;
 
 pub use error::{InvalidInput, SimError};
 pub use events::{brent, Direction, Event, EventHit, EVENT_T_TOL};
-pub use field::{fallible, infallible, InfallibleField, VectorField};
+pub use field::{
+    fallible, infallible, with_jacobian, InfallibleField, Jacobian, VectorField, WithJacobian,
+};
 pub use grid::{Grid, MAX_GRID_POINTS};
 pub use integrator::Integrator;
 pub use options::{Method, Options};

@@ -22,9 +22,10 @@ pub enum Method {
     /// The L-stable, stiffly accurate Rosenbrock method RODAS of order 4(3)
     /// (Hairer & Wanner, *Solving ODEs II*, §IV.7; Hairer's `rodas.f`):
     /// 6 stages, 5 field evaluations per trial step plus `f(t_new, y_new)`
-    /// on acceptance, one finite-difference Jacobian per accepted step
-    /// (`N + 1` field evaluations, `df/dy` and `df/dt`; reused across
-    /// rejected trials) and one LU factorisation of `I / (h gamma) - J`
+    /// on acceptance, one Jacobian per accepted step (`df/dy` and `df/dt`,
+    /// reused across rejected trials): the field's analytic one if it has
+    /// one ([`VectorField::jacobian`](crate::VectorField::jacobian)), else
+    /// finite differences, `N + 1` field evaluations) and one LU factorisation of `I / (h gamma) - J`
     /// per trial step. Error estimate from the embedded 3rd-order solution,
     /// `rodas.f`'s step-size control (`h_new / h` in `[0.2, 6]`, exponent
     /// 1/4, Gustafsson's predictive controller), 3rd-order continuous

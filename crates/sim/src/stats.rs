@@ -18,10 +18,16 @@ pub struct Stats {
     pub controller_evals: u64,
     /// Evaluations of event functions (including root-finding iterations).
     pub event_evals: u64,
-    /// Finite-difference Jacobians (`df/dy` and `df/dt`, `N + 1` field
-    /// evaluations each, counted in `field_evals` too); 0 for the explicit
-    /// methods.
+    /// Jacobians (`df/dy` and `df/dt`) of the implicit steps, of either kind:
+    /// the analytic ones ([`VectorField::jacobian`](crate::VectorField::jacobian),
+    /// counted in [`Stats::analytic_jacobian_evals`] too, no field
+    /// evaluation) and the finite-difference ones (`N + 1` field evaluations
+    /// each, counted in `field_evals` too); 0 for the explicit methods.
     pub jacobian_evals: u64,
+    /// Of [`Stats::jacobian_evals`], those given by the field in closed form
+    /// (the rest, `jacobian_evals - analytic_jacobian_evals`, are finite
+    /// differences).
+    pub analytic_jacobian_evals: u64,
     /// LU factorisations of `I / (h gamma) - J` (one per Rosenbrock trial
     /// step); 0 for the explicit methods.
     pub lu_decompositions: u64,
@@ -44,6 +50,7 @@ impl Stats {
         self.rejected_steps = s.rejected_steps;
         self.field_evals = s.field_evals;
         self.jacobian_evals = s.jacobian_evals;
+        self.analytic_jacobian_evals = s.analytic_jacobian_evals;
         self.lu_decompositions = s.lu_decompositions;
         self.stiff_switch_t = s.stiff_switch_t;
     }

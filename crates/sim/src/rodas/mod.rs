@@ -1,5 +1,6 @@
 //! The Rosenbrock stepper ([`Method::Rodas4`]): the method of `rodas.f`
-//! (coefficients in [`tableau`]) with a forward-difference Jacobian and
+//! (coefficients in [`tableau`]) with the field's analytic Jacobian if it
+//! has one ([`VectorField::jacobian`]), else a forward-difference one, and
 //! nalgebra's LU (partial pivoting) of `I / (h gamma) - J`, `rodas.f`'s
 //! step-size control with Gustafsson's predictive controller, and its
 //! 3rd-order continuous extension.
@@ -62,16 +63,25 @@ impl<const N: usize> Rodas4<N> {
         }
     }
 
-    /// Forward-difference `df/dy` (column `j` with increment
-    /// `sqrt(eps) * max(|y_j|, atol / rtol)`) and `df/dt` (increment
-    /// `sqrt(eps) * max(|t|, 1e-5 * time_scale)`) at `(t, y)` from
-    /// `f(t, y)`; `N + 1` field evaluations.
+    /// `df/dy` and `df/dt` at `(t, y)`: the field's analytic Jacobian if it
+    /// has one ([`VectorField::jacobian`]), else forward differences (column
+    /// `j` with increment `sqrt(eps) * max(|y_j|, atol / rtol)`, `df/dt`
+    /// with increment `sqrt(eps) * max(|t|, 1e-5 * time_scale)`) from
+    /// `f(t, y)`, `N + 1` field evaluations.
     fn jacobian<F: VectorField<N>>(
         &mut self,
         state: &mut State<N>,
         field: &mut F,
     ) -> Result<(), SimError<F::Error>> {
         let (t, y, f0) = (state.t, state.y, state.f);
+        if let Some(analytic) = field.jacobian(t, &y) {
+            let j = analytic.map_err(|source| SimError::Field { t, source })?;
+            self.jac = SMatrix::from_fn(|r, c| j.dy[r][c]);
+            self.dfdt = j.dt;
+            state.stats.jacobian_evals += 1;
+            state.stats.analytic_jacobian_evals += 1;
+            return self.check_jacobian(t);
+        }
         let floor = Self::jac_floor(state);
         for j in 0..N {
             let mut yp = y;
@@ -89,6 +99,11 @@ impl<const N: usize> Rodas4<N> {
             self.dfdt[i] = (ft[i] - f0[i]) / dt;
         }
         state.stats.jacobian_evals += 1;
+        self.check_jacobian(t)
+    }
+
+    /// A non-finite Jacobian stops the run (no NaN passed into the LU).
+    fn check_jacobian<E>(&mut self, t: f64) -> Result<(), SimError<E>> {
         if !(self.jac.iter().all(|v| v.is_finite()) && all_finite(&self.dfdt)) {
             return Err(SimError::NonFiniteState { t });
         }
