@@ -44,6 +44,9 @@ R_N = 1 + W_ATOM**2
 R_B = 1 + ETA_ATOM**2
 
 sinc = sp.Function("sinc")  # stable primitive sin(x)/x, 1 at 0 (IR op `sinc`)
+# d/dx sinc(x) = (x cos x - sin x)/x^2, 0 at 0 (IR op `dsinc`): the closed-loop
+# Jacobian needs it where the law has sinc(e/2) (ir.closed_loop_jacobian_exprs).
+dsinc = sp.Function("dsinc")
 
 # Order matters: each relation eliminates the square of its leading atom and
 # introduces only atoms later in the list.
@@ -134,6 +137,10 @@ def _atomize(e: sp.Expr) -> sp.Expr:
         a = _atomize(e.args[0])
         s, _ = _sin_cos_of_linear(a)
         return s / a
+    if isinstance(e, dsinc):
+        a = _atomize(e.args[0])
+        s, c = _sin_cos_of_linear(a)
+        return (a * c - s) / a**2
     raise AtomizeError(f"cannot atomize {e.func}: {e}")
 
 

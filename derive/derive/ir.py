@@ -48,6 +48,41 @@ class FunctionSpec:
     tan_as_quotient: bool = False
 
 
+def derivative(e: sp.Expr, s: sp.Symbol) -> sp.Expr:
+    """de/ds, with the derivative of the IR primitive sinc written as the IR
+    primitive dsinc (sympy leaves the derivative of an undefined function
+    unevaluated: Derivative(sinc(x), x), or Subs(...) of one at a compound
+    argument)."""
+    d = sp.diff(e, s)
+
+    def is_sinc_derivative(x) -> bool:
+        return (
+            isinstance(x, sp.Derivative)
+            and isinstance(x.expr, atoms.sinc)
+            and len(x.variable_count) == 1
+            and x.variable_count[0][1] == 1
+        )
+
+    # Inner nodes first: Derivative(sinc(xi), xi) -> dsinc(xi), then the
+    # Subs(dsinc(xi), xi, arg) around it -> dsinc(arg).
+    d = d.replace(is_sinc_derivative, lambda x: atoms.dsinc(x.expr.args[0]))
+    d = d.replace(lambda x: isinstance(x, sp.Subs), lambda x: x.doit())
+    if d.has(sp.Derivative) or d.has(sp.Subs):
+        raise IrError(f"d/d{s}: an unevaluated derivative is left: {d.atoms(sp.Derivative)}")
+    return d
+
+
+def closed_loop_jacobian_exprs(closed: list[sp.Expr]) -> list[tuple[str, sp.Expr]]:
+    """The Jacobian of the closed-loop field, row-major: output
+    d_<x>_dot_d_<y> is d(x_dot)/dy (gains symbolic). The field is autonomous
+    (no t in it), so df/dt = 0 and this is all an implicit integrator needs."""
+    return [
+        (f"d_{n}_dot_d_{c}", derivative(f, s))
+        for n, f in zip(STATE_NAMES, closed)
+        for c, s in zip(STATE_NAMES, m.STATE)
+    ]
+
+
 def _state_inputs():
     return list(zip(STATE_NAMES, m.STATE)) + list(zip(GAIN_NAMES, m.GAINS))
 
@@ -201,6 +236,19 @@ def function_specs() -> list[FunctionSpec]:
             list(zip(dot_names, closed)),
         ),
         FunctionSpec(
+            "closed_loop_jacobian",
+            "Jacobian of closed_loop_field with respect to the state, row-major (25 entries).",
+            [
+                "d_<x>_dot_d_<y> = d(x_dot)/dy, differentiated symbolically from closed_loop_field's",
+                "expressions (gains symbolic) and CSE'd. The field is autonomous: df/dt = 0, so an",
+                "implicit (Rosenbrock) integrator needs nothing else. The derivative of sinc is the",
+                "primitive dsinc, exact at 0 (no 0/0). Smooth at rho = 0, like the field.",
+            ],
+            ["eq:spheric_3d_sys", "eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl"],
+            _state_inputs(),
+            closed_loop_jacobian_exprs(closed),
+        ),
+        FunctionSpec(
             "cartesian_to_spherical",
             "Cartesian state to spherical coordinates relative to a general target.",
             [
@@ -301,6 +349,8 @@ def to_ir(e: sp.Expr, names: dict):
         return ["atan2", to_ir(e.args[0], names), to_ir(e.args[1], names)]
     if isinstance(e, atoms.sinc):
         return ["sinc", to_ir(e.args[0], names)]
+    if isinstance(e, atoms.dsinc):
+        return ["dsinc", to_ir(e.args[0], names)]
     if e.is_Symbol:
         raise IrError(f"unbound symbol {e}")
     raise IrError(f"operation {e.func} is not in the IR's primitive set")
@@ -336,6 +386,8 @@ def _apply(op: str, a: list, raw=None):
         return sp.atan2(a[0], a[1])
     if op == "sinc":
         return atoms.sinc(a[0])
+    if op == "dsinc":
+        return atoms.dsinc(a[0])
     if op == "sinc_of":
         # sinc(x) given s = sin(x): valid only if s really is sin(x).
         if a[1] != sp.sin(a[0]):

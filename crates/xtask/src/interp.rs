@@ -31,6 +31,7 @@ pub fn eval_expr(e: &Expr, env: &BTreeMap<&str, f64>) -> Result<f64, Error> {
                 Func1::Tan => libm::tan(x),
                 Func1::Atan => libm::atan(x),
                 Func1::Sinc => primitives::sinc(x),
+                Func1::Dsinc => primitives::dsinc(x),
             }
         }
         Expr::Atan2(y, x) => libm::atan2(eval_expr(y, env)?, eval_expr(x, env)?),
@@ -112,6 +113,50 @@ mod tests {
         .unwrap();
         assert_eq!(eval_function(&g, &[0.0]).unwrap(), vec![1.0]);
         assert!(eval_function(&g, &[0.0, 1.0]).is_err());
+    }
+
+    #[test]
+    fn dsinc_accuracy() {
+        // Against the series sum_{n>=1} (-1)^n 2n x^(2n-1) / (2n+1)! summed
+        // to 20 terms (converges fast for |x| <= 4), term by term.
+        let series = |x: f64| {
+            let mut term = x; // x^(2n-1)
+            let mut fact = 6.0; // (2n+1)! for n = 1
+            let mut sum = 0.0;
+            for n in 1..=20 {
+                let nn = f64::from(n);
+                let sign = if n % 2 == 1 { -1.0 } else { 1.0 };
+                sum += sign * 2.0 * nn * term / fact;
+                term *= x * x;
+                fact *= (2.0 * nn + 2.0) * (2.0 * nn + 3.0);
+            }
+            sum
+        };
+        let mut x = 1e-300;
+        while x < 4.0 {
+            for s in [x, -x] {
+                let got = primitives::dsinc(s);
+                let want = series(s);
+                // 1e-14 relative: the quotient branch (|x| >= 1/2) cancels by
+                // up to a factor of 12 at |x| = 1/2.
+                assert!(
+                    (got - want).abs() <= 1e-14 * want.abs(),
+                    "x = {s}: {got} vs {want}"
+                );
+            }
+            x *= 1.37;
+        }
+        assert_eq!(primitives::dsinc(0.0), 0.0);
+        assert!(primitives::dsinc(f64::INFINITY).is_nan());
+        assert!(primitives::dsinc(f64::NAN).is_nan());
+        // dsinc is the derivative: a central difference of sinc agrees.
+        for x in [0.3, 0.5, 1.7, -2.2] {
+            let h = 1e-6;
+            let fd = (primitives::sinc(x + h) - primitives::sinc(x - h)) / (2.0 * h);
+            assert!((primitives::dsinc(x) - fd).abs() < 1e-8, "x = {x}");
+            // and the companion: it is not sinc itself
+            assert!((primitives::sinc(x) - fd).abs() > 1e-3, "x = {x}");
+        }
     }
 
     #[test]

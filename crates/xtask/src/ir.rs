@@ -70,6 +70,8 @@ pub enum Func1 {
     Atan,
     /// `primitives::sinc`: `sin(x)/x`, `1` at `0`.
     Sinc,
+    /// `primitives::dsinc`: the derivative of `sinc`, `0` at `0`.
+    Dsinc,
 }
 
 impl Func1 {
@@ -82,6 +84,7 @@ impl Func1 {
             Func1::Tan => "tan",
             Func1::Atan => "atan",
             Func1::Sinc => "sinc",
+            Func1::Dsinc => "dsinc",
         }
     }
 
@@ -93,6 +96,7 @@ impl Func1 {
             "tan" => Func1::Tan,
             "atan" => Func1::Atan,
             "sinc" => Func1::Sinc,
+            "dsinc" => Func1::Dsinc,
             _ => return None,
         })
     }
@@ -599,6 +603,7 @@ pub const CONTRACT: &[(&str, &[&str], &[&str])] = &[
         FIELD,
     ),
     ("closed_loop_field", STATE_GAINS, FIELD),
+    ("closed_loop_jacobian", STATE_GAINS, JACOBIAN),
     (
         "cartesian_to_spherical",
         &[
@@ -621,6 +626,34 @@ const STATE_GAINS: &[&str] = &[
 /// `V` is `V_lyap` here: `V` and the law's `v` would both be the field `v`.
 const FILTER_TERMS: &[&str] = &["V_lyap", "a_v", "a_q", "a_r_tilde", "cos_theta"];
 const FIELD: &[&str] = &["rho_dot", "delta_dot", "gamma_dot", "zeta_dot", "theta_dot"];
+/// `d_<x>_dot_d_<y>` = d(x_dot)/dy of `closed_loop_field`, row-major.
+const JACOBIAN: &[&str] = &[
+    "d_rho_dot_d_rho",
+    "d_rho_dot_d_delta",
+    "d_rho_dot_d_gamma",
+    "d_rho_dot_d_zeta",
+    "d_rho_dot_d_theta",
+    "d_delta_dot_d_rho",
+    "d_delta_dot_d_delta",
+    "d_delta_dot_d_gamma",
+    "d_delta_dot_d_zeta",
+    "d_delta_dot_d_theta",
+    "d_gamma_dot_d_rho",
+    "d_gamma_dot_d_delta",
+    "d_gamma_dot_d_gamma",
+    "d_gamma_dot_d_zeta",
+    "d_gamma_dot_d_theta",
+    "d_zeta_dot_d_rho",
+    "d_zeta_dot_d_delta",
+    "d_zeta_dot_d_gamma",
+    "d_zeta_dot_d_zeta",
+    "d_zeta_dot_d_theta",
+    "d_theta_dot_d_rho",
+    "d_theta_dot_d_delta",
+    "d_theta_dot_d_gamma",
+    "d_theta_dot_d_zeta",
+    "d_theta_dot_d_theta",
+];
 
 /// Check that the IR provides every contract function with exactly the
 /// contract signature (extra functions are allowed and rendered into `raw`).

@@ -92,6 +92,39 @@ pub fn sinc_of(x: f64, s: f64) -> f64 {
 /// Below this `|x|`, [`sinc`] uses its Taylor polynomial (`2^-13`).
 pub const SINC_SERIES_BELOW: f64 = 1.0 / 8192.0;
 
+/// The derivative of [`sinc`]: `(x cos(x) - sin(x)) / x^2`, with `dsinc(0) == 0`
+/// (the closed-loop Jacobian's IR op `dsinc`).
+///
+/// The quotient cancels near 0 (numerator about `-x^3/3`), so for
+/// `|x| < 1/2` it evaluates the Taylor series
+/// `sum_{n>=1} (-1)^n 2n x^(2n-1) / (2n+1)!` to `x^13`, whose truncation
+/// error (the `x^15` term) is below `2e-17` relative there; elsewhere the
+/// quotient, where the cancellation costs at most a factor of 12 (at
+/// `|x| = 1/2`). Non-finite `x` gives NaN.
+#[inline]
+#[must_use]
+pub fn dsinc(x: f64) -> f64 {
+    if (if x < 0.0 { -x } else { x }) < DSINC_SERIES_BELOW {
+        let x2 = x * x;
+        // Horner form of -x/3 + x^3/30 - x^5/840 + x^7/45360 - x^9/3991680
+        // + x^11/518918400 - x^13/93405312000.
+        let p = -1.0 / 93_405_312_000.0;
+        let p = p * x2 + 1.0 / 518_918_400.0;
+        let p = p * x2 - 1.0 / 3_991_680.0;
+        let p = p * x2 + 1.0 / 45_360.0;
+        let p = p * x2 - 1.0 / 840.0;
+        let p = p * x2 + 1.0 / 30.0;
+        let p = p * x2 - 1.0 / 3.0;
+        p * x
+    } else {
+        let (s, c) = sin_cos(x);
+        (x * c - s) / (x * x)
+    }
+}
+
+/// Below this `|x|`, [`dsinc`] uses its Taylor series (`1/2`).
+pub const DSINC_SERIES_BELOW: f64 = 0.5;
+
 /// `x^n` by repeated multiplication, left to right: `((x * x) * x) ...`,
 /// exactly the IR's `powi`. `n` is at least 2 in the IR; `powi(x, 0) == 1`
 /// and `powi(x, 1) == x`.
