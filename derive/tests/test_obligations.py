@@ -126,7 +126,7 @@ def test_p8_fails_when_a_function_is_missing(ir_text):
 
 def test_ir_is_deterministic_and_uses_only_primitive_ops(ir_text):
     assert ir.dumps(ir.build_ir("test")) == ir_text
-    allowed = {"num", "add", "mul", "neg", "div", "powi", "sqrt", "sin", "cos", "tan", "atan", "atan2", "sinc",
+    allowed = {"num", "add", "mul", "neg", "div", "powi", "sqrt", "sin", "cos", "tan", "atan", "atan2", "sinc", "dsinc",
                "sinc_of"}
     seen = set()
 

@@ -22,6 +22,15 @@ path, e.g. ``PYTHONPATH=derive .venv/bin/python crates/bench/python/traj_referen
     hand-transcribed law of ``derive.casadi_check`` plus its spherical
     dynamics (``field_check_vs_casadi_check``).
 
+``stiff [--repeats N]``
+    Times CasADi CVODES (same integrator and SX field as ``bench``) from the
+    near-singular starts of ``crates/bench/examples/near_singular.rs``,
+    (1, 0.7, -0.4, atan(T), 0.3) with tan zeta0 = T = 100 and 1000, over
+    30 s at rtol 1e-9, atol 1e-12, and prints per start the median wall
+    time and CVODES's counters (field evaluations, Jacobians (by AD), linear
+    solver setups, i.e. LU factorisations, steps) as JSON. Run by
+    ``stiff_bench`` in the same process tree as its Rust timings.
+
 ``golden --out DIR``
     Writes ``DIR/golden_traj_theta{1,2,3}.csv`` for the paper's three initial
     conditions: scipy DOP853 at rtol 1e-12, atol 1e-14, sampled every 0.5 s
@@ -209,6 +218,54 @@ def bench(repeats: int, t_end: float) -> dict:
     }
 
 
+STIFF_TANS = (100.0, 1000.0)
+STIFF_T_END = 30.0
+
+
+def stiff_start(tan_zeta0: float) -> list[float]:
+    """The near_singular example's start with tan zeta0 given."""
+    return [1.0, 0.7, -0.4, math.atan(tan_zeta0), 0.3]
+
+
+def stiff(repeats: int) -> dict:
+    import casadi as ca
+
+    x, p, ode = casadi_field()
+    V = math_lyapunov()
+    out = {"t_end": STIFF_T_END, "rtol": BENCH_RTOL, "atol": BENCH_ATOL, "repeats": repeats, "starts": []}
+    for tan_z in STIFF_TANS:
+        F = ca.integrator(
+            "F",
+            "cvodes",
+            {"x": x, "p": p, "ode": ode},
+            0.0,
+            STIFF_T_END,
+            {"abstol": BENCH_ATOL, "reltol": BENCH_RTOL},
+        )
+        y0 = stiff_start(tan_z)
+        res = F(x0=y0, p=GAINS)  # warm-up
+        ms = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            res = F(x0=y0, p=GAINS)
+            ms.append((time.perf_counter() - t0) * 1e3)
+        st = F.stats()
+        y = np.array(res["xf"]).ravel()
+        out["starts"].append(
+            {
+                "tan_zeta0": tan_z,
+                "median_ms": statistics.median(ms),
+                "nfev": int(st["nfevals"]),
+                "njev": int(st["n_call_jacF"]),
+                "nlu": int(st["nlinsetups"]),
+                "steps": int(st["nsteps"]),
+                "final_V_ratio": float(V(y) / V(y0)),
+            }
+        )
+    out["casadi"] = ca.__version__
+    return out
+
+
 def golden(out: str, command: str) -> list[str]:
     f = math_field()
     V = math_lyapunov()
@@ -247,11 +304,15 @@ def main(argv: list[str]) -> int:
     b = sub.add_parser("bench", help="time scipy DOP853 and CasADi CVODES; JSON on stdout")
     b.add_argument("--repeats", type=int, default=21)
     b.add_argument("--t-end", type=float, default=BENCH_T_END)
+    st = sub.add_parser("stiff", help="time CVODES from the tan zeta0 = 100, 1000 starts; JSON on stdout")
+    st.add_argument("--repeats", type=int, default=11)
     g = sub.add_parser("golden", help="write tests/data/golden_traj_*.csv")
     g.add_argument("--out", required=True)
     args = ap.parse_args(argv)
     if args.cmd == "bench":
         print(json.dumps(bench(args.repeats, args.t_end), indent=2))
+    elif args.cmd == "stiff":
+        print(json.dumps(stiff(args.repeats)))
     else:
         command = "PYTHONPATH=derive .venv/bin/python crates/bench/python/traj_reference.py " + " ".join(
             argv

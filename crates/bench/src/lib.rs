@@ -25,6 +25,20 @@ use rand_chacha::ChaCha8Rng;
 /// The paper's gains `k1..k5 = 0.6, 0.5, 0.25, 1.0, 0.5`.
 pub const PAPER_GAINS: [f64; 5] = [0.6, 0.5, 0.25, 1.0, 0.5];
 
+/// The median of `xs` (the mean of the middle two for an even count; NaN
+/// for an empty slice).
+#[must_use]
+pub fn median(xs: &[f64]) -> f64 {
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => f64::NAN,
+        _ if n % 2 == 1 => v[n / 2],
+        _ => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
 /// Number of states in a benchmark pass.
 pub const N_STATES: usize = 1024;
 

@@ -23,6 +23,6 @@ pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,
 };
 pub use variant::{
-    ControlError, Controller, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
+    ControlError, Controller, NominalField, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
     DEFAULT_RANGE_RATE, INPUT_TOL,
 };

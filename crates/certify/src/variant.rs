@@ -4,10 +4,13 @@
 
 use core::fmt;
 
-use nh3d_generated::{closed_loop_field, law, open_loop_field, Gains, LawError, Spherical};
+use nh3d_generated::{
+    closed_loop_field, closed_loop_jacobian, law, open_loop_field, Gains, LawError, Spherical,
+};
 use nh3d_saturate::{
     clipped, Bounds, FilterConfig, FilterError, FilterPath, HoldAction, SafetyFilter, Solver,
 };
+use nh3d_sim::{Jacobian, VectorField};
 use serde::{Deserialize, Serialize};
 
 /// `beta` of the hard row `a.u <= -kappa min(d*, beta V)` used by
@@ -28,6 +31,37 @@ pub const DEFAULT_RANGE_RATE: f64 = 10.0;
 /// Absolute tolerance of the input-bound check (`u` may exceed a bound by at
 /// most this much).
 pub const INPUT_TOL: f64 = 1e-9;
+
+/// The nominal closed loop (`closed_loop_field`) as an `nh3d_sim` field
+/// that carries the generated analytic Jacobian (`closed_loop_jacobian`;
+/// the field is autonomous, `df/dt = 0`): RODAS (`Method::Rodas4`, and the
+/// stiff part of `Method::Auto`) then uses it instead of `N + 1 = 6`
+/// finite-difference field evaluations per step. The one home of this
+/// field for every closed-loop run: `solve(NominalField::new(gains), ...)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NominalField {
+    /// The law's gains.
+    pub gains: Gains,
+}
+
+impl NominalField {
+    /// The nominal closed loop with `gains`.
+    pub fn new(gains: Gains) -> Self {
+        Self { gains }
+    }
+}
+
+impl VectorField<5> for NominalField {
+    type Error = LawError;
+    fn eval(&mut self, _t: f64, y: &[f64; 5]) -> Result<[f64; 5], LawError> {
+        closed_loop_field(&Spherical::from_array(*y), &self.gains)
+    }
+    fn jacobian(&mut self, _t: f64, y: &[f64; 5]) -> Option<Result<Jacobian<5>, LawError>> {
+        Some(
+            closed_loop_jacobian(&Spherical::from_array(*y), &self.gains).map(Jacobian::autonomous),
+        )
+    }
+}
 
 /// A controller variant: how `u = (v, q, r~)` is computed from the spherical state.
 ///
@@ -442,5 +476,53 @@ impl Controller {
         }
         let u = self.input(state, g)?;
         Ok(open_loop_field(state, u)?)
+    }
+}
+
+#[cfg(test)]
+mod nominal_field_tests {
+    use super::*;
+    use nh3d_sim::{fallible, solve, Grid, Method, Options};
+
+    #[test]
+    fn nominal_field_is_the_generated_field_and_jacobian() {
+        let g = Gains::PAPER;
+        let y = [1.0, 0.7, -0.4, 100f64.atan(), 0.3];
+        let s = Spherical::from_array(y);
+        let mut f = NominalField::new(g);
+        assert_eq!(f.eval(0.0, &y).unwrap(), closed_loop_field(&s, &g).unwrap());
+        let j = f.jacobian(3.0, &y).unwrap().unwrap();
+        assert_eq!(j.dy, closed_loop_jacobian(&s, &g).unwrap());
+        assert_eq!(j.dt, [0.0; 5]);
+        let bad = [1.0, 0.7, -0.4, 1.6, 0.3];
+        assert!(matches!(
+            f.jacobian(0.0, &bad),
+            Some(Err(LawError::OutsideDomain { .. }))
+        ));
+    }
+
+    #[test]
+    fn nominal_field_same_trajectory_as_finite_differences_with_fewer_evaluations() {
+        let g = Gains::PAPER;
+        let y0 = [1.0, 0.7, -0.4, 100f64.atan(), 0.3];
+        let opts = Options {
+            method: Method::Auto,
+            max_steps: 200_000,
+            ..Options::with_tolerances(1e-9, 1e-12)
+        };
+        let grid = Grid::new(0.0, 5.0, 5.0).unwrap();
+        let fd = fallible(|_t, y: &[f64; 5]| closed_loop_field(&Spherical::from_array(*y), &g));
+        let a = solve(fd, y0, grid, &opts, &mut []).unwrap();
+        let b = solve(NominalField::new(g), y0, grid, &opts, &mut []).unwrap();
+        let (ya, yb) = (a.last().1, b.last().1);
+        for i in 0..5 {
+            assert!(
+                (ya[i] - yb[i]).abs() <= 1e-7 * (1.0 + ya[i].abs()),
+                "{ya:?} vs {yb:?}"
+            );
+        }
+        assert_eq!(a.stats.analytic_jacobian_evals, 0);
+        assert!(b.stats.analytic_jacobian_evals > 0);
+        assert!(b.stats.field_evals < a.stats.field_evals);
     }
 }

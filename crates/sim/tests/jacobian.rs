@@ -5,8 +5,8 @@
 //! stops the run with a typed error.
 
 use nh3d_sim::{
-    fallible, infallible, solve, with_jacobian, Grid, Jacobian, Method, Options, SimError, Solution,
-    VectorField,
+    fallible, infallible, solve, with_jacobian, Grid, Jacobian, Method, Options, SimError,
+    Solution, VectorField,
 };
 use std::convert::Infallible;
 
@@ -109,9 +109,10 @@ fn a_wrong_analytic_jacobian_changes_the_run() {
 
 #[test]
 fn explicit_methods_never_ask_for_the_jacobian() {
-    let f = with_jacobian(infallible(|_t, y: &[f64; 1]| [-y[0]]), |_t, _y: &[f64; 1]| {
-        panic!("an explicit method asked for a Jacobian")
-    });
+    let f = with_jacobian(
+        infallible(|_t, y: &[f64; 1]| [-y[0]]),
+        |_t, _y: &[f64; 1]| panic!("an explicit method asked for a Jacobian"),
+    );
     let sol = solve(
         f,
         [1.0],
