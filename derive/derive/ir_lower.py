@@ -83,6 +83,8 @@ def to_ir(e: sp.Expr, names: dict):
         return ["atan2", to_ir(e.args[0], names), to_ir(e.args[1], names)]
     if isinstance(e, atoms.sinc):
         return ["sinc", to_ir(e.args[0], names)]
+    if isinstance(e, atoms.dsinc):
+        return ["dsinc", to_ir(e.args[0], names)]
     if e.is_Symbol:
         raise IrError(f"unbound symbol {e}")
     raise IrError(f"operation {e.func} is not in the IR's primitive set")
@@ -118,6 +120,8 @@ def _apply(op: str, a: list, raw=None):
         return sp.atan2(a[0], a[1])
     if op == "sinc":
         return atoms.sinc(a[0])
+    if op == "dsinc":
+        return atoms.dsinc(a[0])
     if op == "sinc_of":
         # sinc(x) given s = sin(x): valid only if s really is sin(x).
         if a[1] != sp.sin(a[0]):

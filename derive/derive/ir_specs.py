@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from . import fast_forms
+from . import atoms, fast_forms
 from . import model as m
 
 STATE_NAMES = ["rho", "delta", "gamma", "zeta", "theta"]
@@ -39,6 +39,41 @@ class FunctionSpec:
     # parts of the fused functions: their sin(zeta), cos(zeta) are computed
     # anyway, a tangent call is not.
     tan_as_quotient: bool = False
+
+
+def derivative(e: sp.Expr, s: sp.Symbol) -> sp.Expr:
+    """de/ds, with the derivative of the IR primitive sinc written as the IR
+    primitive dsinc (sympy leaves the derivative of an undefined function
+    unevaluated: Derivative(sinc(x), x), or Subs(...) of one at a compound
+    argument)."""
+    d = sp.diff(e, s)
+
+    def is_sinc_derivative(x) -> bool:
+        return (
+            isinstance(x, sp.Derivative)
+            and isinstance(x.expr, atoms.sinc)
+            and len(x.variable_count) == 1
+            and x.variable_count[0][1] == 1
+        )
+
+    # Inner nodes first: Derivative(sinc(xi), xi) -> dsinc(xi), then the
+    # Subs(dsinc(xi), xi, arg) around it -> dsinc(arg).
+    d = d.replace(is_sinc_derivative, lambda x: atoms.dsinc(x.expr.args[0]))
+    d = d.replace(lambda x: isinstance(x, sp.Subs), lambda x: x.doit())
+    if d.has(sp.Derivative) or d.has(sp.Subs):
+        raise ValueError(f"d/d{s}: an unevaluated derivative is left: {d.atoms(sp.Derivative)}")
+    return d
+
+
+def closed_loop_jacobian_exprs(closed: list[sp.Expr]) -> list[tuple[str, sp.Expr]]:
+    """The Jacobian of the closed-loop field, row-major: output
+    d_<x>_dot_d_<y> is d(x_dot)/dy (gains symbolic). The field is autonomous
+    (no t in it), so df/dt = 0 and this is all an implicit integrator needs."""
+    return [
+        (f"d_{n}_dot_d_{c}", derivative(f, s))
+        for n, f in zip(STATE_NAMES, closed, strict=True)
+        for c, s in zip(STATE_NAMES, m.STATE, strict=True)
+    ]
 
 
 def _state_inputs():
@@ -193,6 +228,19 @@ def function_specs() -> list[FunctionSpec]:
             ["eq:spheric_3d_sys", "eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl"],
             _state_inputs(),
             list(zip(dot_names, closed, strict=True)),
+        ),
+        FunctionSpec(
+            "closed_loop_jacobian",
+            "Jacobian of closed_loop_field with respect to the state, row-major (25 entries).",
+            [
+                "d_<x>_dot_d_<y> = d(x_dot)/dy, differentiated symbolically from closed_loop_field's",
+                "expressions (gains symbolic) and CSE'd. The field is autonomous: df/dt = 0, so an",
+                "implicit (Rosenbrock) integrator needs nothing else. The derivative of sinc is the",
+                "primitive dsinc, exact at 0 (no 0/0). Smooth at rho = 0, like the field.",
+            ],
+            ["eq:spheric_3d_sys", "eq:v_ctrl", "eq:pitch_ctrl", "eq:yaw_ctrl"],
+            _state_inputs(),
+            closed_loop_jacobian_exprs(closed),
         ),
         FunctionSpec(
             "cartesian_to_spherical",

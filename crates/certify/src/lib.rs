@@ -27,6 +27,6 @@ pub use sampling::{
 };
 pub use shard::{Shard, ShardError};
 pub use variant::{
-    ControlError, Controller, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
+    ControlError, Controller, NominalField, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
     DEFAULT_RANGE_RATE, INPUT_TOL,
 };

@@ -21,12 +21,12 @@ use core::cell::{Cell, RefCell};
 use core::fmt;
 
 use nh3d_generated::{
-    closed_loop_field, law, lyapunov, open_loop_field, spherical_to_cartesian, Gains, LawError,
-    Spherical, Target,
+    closed_loop_field, closed_loop_jacobian, law, lyapunov, open_loop_field,
+    spherical_to_cartesian, Gains, LawError, Spherical, Target,
 };
 use nh3d_sim::{
-    simulate_zoh_keep_partial, solve_keep_partial, Direction, Event, EventHit, Grid, InvalidInput,
-    Method, Options, SimError, Stats,
+    simulate_zoh_keep_partial, solve_keep_partial, with_jacobian, Direction, Event, EventHit, Grid,
+    InvalidInput, Jacobian, Method, Options, SimError, Stats,
 };
 
 /// The Cartesian model eq:cart_3d_sys with `psi' = r_tilde`
@@ -89,6 +89,18 @@ pub trait Control {
     /// Whether `error` at a trial stage is an overshoot out of D that the
     /// integrator should reject ([`STAGE_REJECT`]) rather than stop on.
     fn rejects_stage(error: &Self::Error) -> bool;
+
+    /// The Jacobian `d field / d state` of the spherical closed loop
+    /// (row-major), where the controller has an analytic one (the nominal
+    /// law: the generated `closed_loop_jacobian`); `None` (the default)
+    /// lets the stiff integrator difference the field instead.
+    fn jacobian(
+        &mut self,
+        _state: &Spherical,
+        _gains: &Gains,
+    ) -> Option<Result<[[f64; 5]; 5], Self::Error>> {
+        None
+    }
 }
 
 /// The nominal law of Theorem 1 (`nh3d_generated::law`,
@@ -117,6 +129,14 @@ impl Control for NominalLaw {
             error,
             LawError::OutsideDomain { .. } | LawError::NegativeRange { .. }
         )
+    }
+
+    fn jacobian(
+        &mut self,
+        state: &Spherical,
+        gains: &Gains,
+    ) -> Option<Result<[[f64; 5]; 5], LawError>> {
+        Some(closed_loop_jacobian(state, gains))
     }
 }
 
@@ -648,8 +668,31 @@ pub fn run<C: Control>(
                 }
             };
             // The one place where the closed-loop field meets the
-            // integrator: an analytic Jacobian of the field goes here.
-            let (sol, error) = match solve_keep_partial(field, x0, grid, &opts, &mut events) {
+            // integrator: with the analytic Jacobian of the controller (the
+            // nominal law's generated `closed_loop_jacobian`) on the
+            // spherical plant, finite differences otherwise. Probed once at
+            // the start so that a controller without one takes the plain path.
+            let analytic = plant == Plant::Spherical
+                && ctl
+                    .borrow_mut()
+                    .jacobian(&Spherical::from_array(x0), &g)
+                    .is_some();
+            let result = if analytic {
+                let jacobian = |_t: f64, x: &[f64; 5]| -> Result<Jacobian<5>, C::Error> {
+                    match ctl.borrow_mut().jacobian(&Spherical::from_array(*x), &g) {
+                        Some(j) => j.map(Jacobian::autonomous),
+                        // Whether a controller has a Jacobian does not change
+                        // between calls; were it to, the run stops typed.
+                        None => Err(C::Error::from(LawError::NonFiniteOutput {
+                            output: "closed_loop_jacobian",
+                        })),
+                    }
+                };
+                solve_keep_partial(with_jacobian(field, jacobian), x0, grid, &opts, &mut events)
+            } else {
+                solve_keep_partial(field, x0, grid, &opts, &mut events)
+            };
+            let (sol, error) = match result {
                 Ok(sol) => (sol, None),
                 Err(failed) => (*failed.partial, Some(failed.error)),
             };
