@@ -21,6 +21,7 @@ extern crate std;
 
 pub mod primitives;
 pub mod raw;
+pub mod single;
 
 use core::f64::consts::FRAC_PI_2;
 use core::fmt;
@@ -87,13 +88,26 @@ pub enum LawError {
         /// Name of the output (`"v"`, `"a_v"`, ...).
         output: &'static str,
     },
+    /// The single-precision law ([`single::law`]) was asked for a state in D
+    /// but outside its validated accuracy region [`single::REGION`], where
+    /// an `f32` evaluation is not within [`single::ERROR_BOUND`] of the law.
+    /// Only [`single`] returns it.
+    OutsideF32Region {
+        /// The quantity whose bound fails (`"zeta"`, `"rho"`, `"k1"`, ...).
+        quantity: &'static str,
+        /// Its value.
+        value: f64,
+        /// The bound it violates (`|value| <= limit`, for a gain's lower
+        /// bound `value >= limit`).
+        limit: f64,
+    },
 }
 
 impl LawError {
     /// A stable kebab-case name of the variant, for logs and tests:
     /// `"non-finite"`, `"invalid-gain"`, `"negative-range"`,
     /// `"outside-domain"`, `"singular-axis"`, `"pitched-target"`,
-    /// `"non-finite-output"`.
+    /// `"non-finite-output"`, `"outside-f32-region"`.
     #[must_use]
     pub fn kind(&self) -> &'static str {
         match self {
@@ -104,6 +118,7 @@ impl LawError {
             LawError::OnSingularAxis { .. } => "singular-axis",
             LawError::PitchedTarget { .. } => "pitched-target",
             LawError::NonFiniteOutput { .. } => "non-finite-output",
+            LawError::OutsideF32Region { .. } => "outside-f32-region",
         }
     }
 }
@@ -131,6 +146,14 @@ impl fmt::Display for LawError {
             LawError::NonFiniteOutput { output } => {
                 write!(f, "output `{output}` is not finite (overflow or a singular point)")
             }
+            LawError::OutsideF32Region {
+                quantity,
+                value,
+                limit,
+            } => write!(
+                f,
+                "{quantity} = {value} is outside the accuracy region of the f32 law (limit {limit}); use the f64 law"
+            ),
         }
     }
 }

@@ -58,17 +58,73 @@ pub fn rational_literal(p: i128, q: i128) -> Result<String, Error> {
     Ok(if p < 0 { format!("-{mag}") } else { mag })
 }
 
+/// Print an f32 literal for the exact rational `p/q` (`q > 0`): the nearest
+/// f32, shortest round-trip form. Errors if `p` or `q` is not exactly
+/// representable as an f32 (then `p / q` in f32 would not be correctly
+/// rounded). Printing the f64 literal into f32 code instead would round twice
+/// (p/q -> f64 -> f32), which is not always the nearest f32.
+pub fn rational_literal_f32(p: i128, q: i128) -> Result<String, Error> {
+    if q <= 0 {
+        return Err(Error::msg(format!(
+            "rational {p}/{q}: denominator must be positive"
+        )));
+    }
+    let exact = |n: i128| n.unsigned_abs() <= (1u128 << 100) && (n as f32) as i128 == n;
+    if !exact(p) || !exact(q) {
+        return Err(Error::msg(format!(
+            "rational {p}/{q}: numerator or denominator is not exactly representable as f32, \
+             so p as f32 / q as f32 would not be the correctly rounded value"
+        )));
+    }
+    let v = p as f32 / q as f32;
+    if !v.is_finite() {
+        return Err(Error::msg(format!("rational {p}/{q} overflows f32")));
+    }
+    let mag = format!("{:?}", v.abs());
+    Ok(if p < 0 { format!("-{mag}") } else { mag })
+}
+
+/// The floating-point type the printed code computes in (it decides how
+/// literals are printed; everything else is the same text).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Float {
+    /// `f64`, the generated crate's main API.
+    F64,
+    /// `f32`, the single-precision module `nh3d_generated::single`.
+    F32,
+}
+
+impl Float {
+    /// The Rust type name.
+    pub fn rust_type(self) -> &'static str {
+        match self {
+            Float::F64 => "f64",
+            Float::F32 => "f32",
+        }
+    }
+}
+
 /// Print an IR expression as a Rust expression. Variables are printed through
 /// `ident` (IR name -> Rust identifier).
 pub fn print_expr(
     e: &Expr,
     ident: &dyn Fn(&str) -> Result<String, Error>,
 ) -> Result<String, Error> {
-    Ok(Printer { ident }.print(e)?.0)
+    print_expr_as(e, ident, Float::F64)
+}
+
+/// [`print_expr`] for code computing in `float`.
+pub fn print_expr_as(
+    e: &Expr,
+    ident: &dyn Fn(&str) -> Result<String, Error>,
+    float: Float,
+) -> Result<String, Error> {
+    Ok(Printer { ident, float }.print(e)?.0)
 }
 
 struct Printer<'a> {
     ident: &'a dyn Fn(&str) -> Result<String, Error>,
+    float: Float,
 }
 
 /// If `e` is "negative at the front" (`-x`, a negative constant, a product or
@@ -112,7 +168,10 @@ impl Printer<'_> {
         match e {
             Expr::Var(v) => Ok(((self.ident)(v)?, Level::Atom)),
             Expr::Num { p, q } => {
-                let s = rational_literal(*p, *q)?;
+                let s = match self.float {
+                    Float::F64 => rational_literal(*p, *q)?,
+                    Float::F32 => rational_literal_f32(*p, *q)?,
+                };
                 let level = if *p < 0 { Level::Unary } else { Level::Atom };
                 Ok((s, level))
             }

@@ -23,7 +23,7 @@ pub const IR_PATH: &str = "generated/ir.json";
 /// workspace by its users). Semver on the listed public API
 /// (`generated/public-api.txt`) is enforced by [`crate::api::check_version`]:
 /// change the API, bump this.
-pub const GENERATED_VERSION: &str = "0.2.0";
+pub const GENERATED_VERSION: &str = "0.3.0";
 
 /// The `rust-version` of `nh3d-generated`, below the workspace's, and checked
 /// by a build: `cargo xtask test` builds and tests a standalone copy with
@@ -38,6 +38,11 @@ pub const GENERATED_RUST_VERSION: &str = "1.85";
 pub const API_PATH: &str = "generated/public-api.txt";
 
 const TEMPLATES: &[(&str, &str)] = &[
+    ("single.rs.tera", include_str!("../templates/single.rs.tera")),
+    (
+        "primitives_f32.rs.tera",
+        include_str!("../templates/primitives_f32.rs.tera"),
+    ),
     (
         "Cargo.toml.tera",
         include_str!("../templates/Cargo.toml.tera"),
@@ -64,9 +69,26 @@ const PRIMITIVES_CORE: &str = include_str!("../templates/primitives_core.rs");
 /// every formula lives in `raw`, printed from the IR.
 const LIB_CORE: &str = include_str!("../templates/lib_core.rs");
 
+/// The single-precision checked API (`nh3d_generated::single`), plain Rust
+/// like [`LIB_CORE`]: the f32 law's validation and its accuracy region.
+const SINGLE_CORE: &str = include_str!("../templates/single_core.rs");
+
+/// The f32 primitives (`nh3d_generated::single::primitives`), plain Rust.
+const PRIMITIVES_F32_CORE: &str = include_str!("../templates/primitives_f32_core.rs");
+
+/// The IR functions rendered in single precision too (`single::raw`): the
+/// law only, the one function whose f32 accuracy region is measured
+/// (docs/f32.md).
+pub const SINGLE_FUNCTIONS: &[&str] = &["law"];
+
 /// The plain-Rust files under `crates/xtask/templates/` (checked by the fmt
 /// step of `cargo xtask test`, since no crate root reaches them).
-pub const RUST_TEMPLATE_SOURCES: &[&str] = &["lib_core.rs", "primitives_core.rs"];
+pub const RUST_TEMPLATE_SOURCES: &[&str] = &[
+    "lib_core.rs",
+    "primitives_core.rs",
+    "single_core.rs",
+    "primitives_f32_core.rs",
+];
 
 /// One rendered file.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -206,7 +228,7 @@ fn doc_text(s: &str, ctx: &str) -> Result<String, Error> {
     Ok(s.trim().to_owned())
 }
 
-fn function_view(f: &Function) -> Result<FunctionView, Error> {
+fn function_view(f: &Function, float: printer::Float) -> Result<FunctionView, Error> {
     let ctx = format!("function `{}`", f.name);
     let ident = |name: &str| ir::rust_ident(name);
     let inputs = f
@@ -261,7 +283,7 @@ fn function_view(f: &Function) -> Result<FunctionView, Error> {
             });
             continue;
         }
-        let code = printer::print_expr(e, &ident)
+        let code = printer::print_expr_as(e, &ident, float)
             .map_err(|err| Error::msg(format!("{ctx}, binding `{name}`: {err}")))?;
         lets.push(LetView {
             name: ident(name)?,
@@ -272,7 +294,7 @@ fn function_view(f: &Function) -> Result<FunctionView, Error> {
         .results
         .iter()
         .map(|(name, e)| {
-            let code = printer::print_expr(e, &ident)
+            let code = printer::print_expr_as(e, &ident, float)
                 .map_err(|err| Error::msg(format!("{ctx}, result `{name}`: {err}")))?;
             let field = ident(name)?;
             Ok(ResultView {
@@ -318,8 +340,14 @@ fn function_view(f: &Function) -> Result<FunctionView, Error> {
         "Operation count (as counted by the derivation): {op_counts}."
     ));
     doc_lines.push(String::new());
-    doc_lines
-        .push("Unchecked: no validation of the inputs or outputs; see the crate root.".to_owned());
+    doc_lines.push(match float {
+        printer::Float::F64 => {
+            "Unchecked: no validation of the inputs or outputs; see the crate root.".to_owned()
+        }
+        printer::Float::F32 => "Unchecked: no validation of the inputs or outputs, and no check \
+             of the accuracy region; see [`crate::single`]."
+            .to_owned(),
+    });
     let doc_lines = doc_lines
         .into_iter()
         .map(|l| if l.is_empty() { l } else { format!(" {l}") })
@@ -441,7 +469,16 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
     let functions = ir
         .functions
         .iter()
-        .map(function_view)
+        .map(|f| function_view(f, printer::Float::F64))
+        .collect::<Result<Vec<_>, _>>()?;
+    let single_functions = SINGLE_FUNCTIONS
+        .iter()
+        .map(|name| {
+            let f = ir.functions.iter().find(|f| f.name == *name).ok_or_else(|| {
+                Error::msg(format!("{IR_PATH}: no function `{name}` to render in f32"))
+            })?;
+            function_view(f, printer::Float::F32)
+        })
         .collect::<Result<Vec<_>, _>>()?;
     let mut ctx = tera::Context::new();
     ctx.insert("functions", &functions);
@@ -453,8 +490,10 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
     ctx.insert("lib_core", LIB_CORE);
     ctx.insert("crate_version", GENERATED_VERSION);
     ctx.insert("crate_rust_version", GENERATED_RUST_VERSION);
+    ctx.insert("single_core", SINGLE_CORE);
+    ctx.insert("primitives_f32_core", PRIMITIVES_F32_CORE);
 
-    let plan: [(&'static str, &str, CommentStyle); 5] = [
+    let plan: [(&'static str, &str, CommentStyle); 8] = [
         (
             "generated/Cargo.toml",
             "Cargo.toml.tera",
@@ -472,10 +511,34 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
             CommentStyle::Rust,
         ),
         ("generated/src/raw.rs", "raw.rs.tera", CommentStyle::Rust),
+        (
+            "generated/src/single/mod.rs",
+            "single.rs.tera",
+            CommentStyle::Rust,
+        ),
+        (
+            "generated/src/single/primitives.rs",
+            "primitives_f32.rs.tera",
+            CommentStyle::Rust,
+        ),
+        (
+            "generated/src/single/raw.rs",
+            "raw.rs.tera",
+            CommentStyle::Rust,
+        ),
     ];
     let mut files = Vec::new();
     for (path, template, style) in plan {
         ctx.insert("banner", &banner(template, &ir_sha, &ir, style));
+        // `raw.rs.tera` renders both precisions: f64 at the crate root, f32
+        // (the law only) in `single`.
+        let single = path.starts_with("generated/src/single/");
+        ctx.insert("float", if single { "f32" } else { "f64" });
+        if single {
+            ctx.insert("raw_functions", &single_functions);
+        } else {
+            ctx.insert("raw_functions", &functions);
+        }
         let text = tera.render(template, &ctx).map_err(|e| {
             Error::msg(format!(
                 "rendering template `{template}`: {}",
@@ -499,6 +562,9 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
         ("", source("generated/src/lib.rs")),
         ("raw::", source("generated/src/raw.rs")),
         ("primitives::", source("generated/src/primitives.rs")),
+        ("single::", source("generated/src/single/mod.rs")),
+        ("single::raw::", source("generated/src/single/raw.rs")),
+        ("single::primitives::", source("generated/src/single/primitives.rs")),
     ])?;
     let version = crate::api::Version::parse(GENERATED_VERSION).map_err(Error::msg)?;
     files.push(GeneratedFile {
