@@ -6,6 +6,8 @@
 //! with the other and with 50-digit reference vectors made by the derivation
 //! (`tests/data/golden_law.csv`, `python -m derive golden`).
 
+pub mod single;
+
 use approx::{AbsDiffEq, RelativeEq};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;

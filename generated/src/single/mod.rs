@@ -25,10 +25,36 @@ pub mod raw;
 
 use crate::LawError;
 
-/// The normwise relative error of `(v, q, r_tilde)` that [`law`] stays
-/// within inside [`REGION`]: `max |u32 - u| / max |u|` over the three
-/// components, `u` the exact law at the same (`f32`) inputs.
-pub const ERROR_BOUND: f64 = 1e-4;
+/// The error of `(v, q, r_tilde)` that [`law`] stays within inside
+/// [`REGION`]: `max |u32 - u| / max(max |u|, ERROR_FLOOR * accuracy_scale)`
+/// over the three components, `u` the exact law at the same (`f32`)
+/// inputs. That is a normwise relative error wherever the inputs are not
+/// tiny compared with [`accuracy_scale`], and an absolute error of at most
+/// `ERROR_BOUND * ERROR_FLOOR * accuracy_scale` close to the equilibrium,
+/// where every input tends to zero and no relative bound can hold (`e1`,
+/// `e2` are differences of angles stored with an absolute precision of
+/// `f32::EPSILON` times their size).
+pub const ERROR_BOUND: f64 = 1e-3;
+
+/// The fraction of [`accuracy_scale`] below which [`ERROR_BOUND`] bounds
+/// the absolute rather than the relative error.
+pub const ERROR_FLOOR: f64 = 1e-3;
+
+/// The size against which the error near the equilibrium is measured:
+/// `k_max * (1 + |delta| + |gamma| + |theta|)`, the largest gain times the
+/// size of the angles (in rad/s, like `q` and `r_tilde`; the absolute error
+/// of the angle differences `e1`, `e2` in `f32` grows with the angles).
+#[must_use]
+pub fn accuracy_scale(state: &Spherical, gains: &Gains) -> f64 {
+    let k_max = gains
+        .k1
+        .max(gains.k2)
+        .max(gains.k3)
+        .max(gains.k4)
+        .max(gains.k5);
+    let angles = libm::fabsf(state.delta) + libm::fabsf(state.gamma) + libm::fabsf(state.theta);
+    f64::from(k_max) * (1.0 + f64::from(angles))
+}
 
 /// The accuracy region of the `f32` law: simple inequalities on the state
 /// and gains, each one comparison, checked by [`law`] before it computes.
@@ -48,14 +74,20 @@ pub struct F32Region {
     pub gain_max: f32,
 }
 
-/// The validated region (docs/f32.md says how it was measured).
+/// The validated region: `|tan zeta| <= 150` (as `|zeta| <= 1.5641297`,
+/// `atan(150)` rounded down to `f32`), `rho <= 1e4`, `|delta|`, `|gamma|`,
+/// `|theta| <= 100`, every gain in `[1e-3, 1e3]`. Measured over the golden
+/// vectors, the conformance sample and a dense sweep toward the barrier
+/// (docs/f32.md; `cargo run --release -p nh3d-bench --bin f32_map` prints
+/// the numbers): the worst error inside is a few times below
+/// [`ERROR_BOUND`], and at `|tan zeta| = 300` it already exceeds it.
 pub const REGION: F32Region = F32Region {
-    zeta_max: 1.4711277,
-    rho_max: 1.0e3,
+    zeta_max: 1.564_129_7,
+    rho_max: 1.0e4,
     delta_max: 100.0,
     angle_max: 100.0,
-    gain_min: 0.01,
-    gain_max: 100.0,
+    gain_min: 1.0e-3,
+    gain_max: 1.0e3,
 };
 
 impl F32Region {
