@@ -122,6 +122,42 @@ int main(void) {
         }
     }
 
+    /* The single-precision law, for flight computers with an f32 FPU only:
+     * the same states in float, plus one near the singular set (tan zeta
+     * about 900), outside the f32 accuracy region (its own status code). */
+    {
+        const Nh3dGainsF32 gains32 = {0.6f, 0.5f, 0.25f, 1.0f, 0.5f};
+        for (i = 0; i <= n; i++) {
+            Nh3dSphericalF32 s32;
+            Nh3dInputsF32 u32;
+            Nh3dStatus status;
+            if (i < n) {
+                s32.rho = (float)states[i].rho;
+                s32.delta = (float)states[i].delta;
+                s32.gamma = (float)states[i].gamma;
+                s32.zeta = (float)states[i].zeta;
+                s32.theta = (float)states[i].theta;
+            } else {
+                s32.rho = 1.0f;
+                s32.delta = 0.3f;
+                s32.gamma = -0.2f;
+                s32.zeta = 1.5697f;
+                s32.theta = 0.1f;
+            }
+            status = nh3d_law_f32(&s32, &gains32, &u32);
+            printf("law_f32 %.9g %.9g %.9g %.9g %.9g", s32.rho, s32.delta,
+                   s32.gamma, s32.zeta, s32.theta);
+            print_status(status);
+            if (status == NH3D_OK) {
+                printf(" %.9g %.9g %.9g %.9g", u32.v, u32.q, u32.r_tilde, u32.r);
+            }
+            printf("\n");
+            if (i == n && status != NH3D_OUTSIDE_F32_REGION) {
+                failures++;
+            }
+        }
+    }
+
     /* NULL pointers are a status, not a crash. */
     {
         Nh3dInputs u;

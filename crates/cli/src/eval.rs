@@ -25,6 +25,12 @@ pub enum Impl {
     Generated,
     /// The hand-written reference `nh3d-law`.
     Reference,
+    /// The single-precision law of the generated crate
+    /// (`nh3d_generated::single`): the state (after the Cartesian map, in
+    /// f64) is rounded to f32, `v, q, r_tilde, r` come from the f32 law,
+    /// `V, e1, e2` from the f64 law at the same rounded state. Outside the
+    /// f32 accuracy region the row's status is `outside-f32-region`.
+    GeneratedF32,
 }
 
 /// Options of `nh3d eval`.
@@ -110,7 +116,58 @@ fn evaluate(
     match imp {
         Impl::Generated => eval_with!(nh3d_generated, row, frame, target, gains),
         Impl::Reference => eval_with!(nh3d_law, row, frame, target, gains),
+        Impl::GeneratedF32 => evaluate_f32(row, frame, target, gains),
     }
+}
+
+/// `--impl generated-f32`: see [`Impl::GeneratedF32`].
+fn evaluate_f32(
+    row: [f64; 5],
+    frame: Frame,
+    target: [f64; 5],
+    gains: [f64; 5],
+) -> Result<Outputs, &'static str> {
+    use nh3d_generated::single;
+    let state = match frame {
+        Frame::Spherical => row,
+        Frame::Cartesian => {
+            let [x, y, z, psi, theta] = row;
+            let [tx, ty, tz, tpsi, ttheta] = target;
+            nh3d_generated::cartesian_to_spherical(
+                &nh3d_generated::Cartesian { x, y, z, psi, theta },
+                &nh3d_generated::Target {
+                    x: tx,
+                    y: ty,
+                    z: tz,
+                    psi: tpsi,
+                    theta: ttheta,
+                },
+            )
+            .map_err(|e| e.kind())?
+            .to_array()
+        }
+    };
+    // Rounding to f32 is what the f32 law is for (a non-finite or huge value
+    // stays non-finite, and the law names it).
+    #[allow(clippy::cast_possible_truncation)]
+    let (s32, g32) = (state.map(|x| x as f32), gains.map(|x| x as f32));
+    let [k1, k2, k3, k4, k5] = g32;
+    let gains32 = single::Gains { k1, k2, k3, k4, k5 };
+    let u = single::law(&single::Spherical::from_array(s32), &gains32).map_err(|e| e.kind())?;
+    let s64 = nh3d_generated::Spherical::from_array(s32.map(f64::from));
+    let [k1, k2, k3, k4, k5] = g32.map(f64::from);
+    let g64 = nh3d_generated::Gains { k1, k2, k3, k4, k5 };
+    let v = nh3d_generated::lyapunov(&s64, &g64).map_err(|e| e.kind())?;
+    let e = nh3d_generated::errors(&s64, &g64).map_err(|e| e.kind())?;
+    Ok([
+        f64::from(u.v),
+        f64::from(u.q),
+        f64::from(u.r_tilde),
+        f64::from(u.r),
+        v,
+        e.e1,
+        e.e2,
+    ])
 }
 
 /// Formats a number with 17 significant digits (round-trips exactly).
@@ -294,7 +351,7 @@ mod tests {
             chomp(&mut line);
             if let Ok(row) = parse_row(&line, &SPH_HEADER) {
                 let frame = if frame_cart { Frame::Cartesian } else { Frame::Spherical };
-                for imp in [Impl::Generated, Impl::Reference] {
+                for imp in [Impl::Generated, Impl::Reference, Impl::GeneratedF32] {
                     if let Ok(out) = evaluate(imp, row, frame, [0.0; 5], [0.6, 0.5, 0.25, 1.0, 0.5]) {
                         proptest::prop_assert!(out.iter().all(|x| x.is_finite()));
                     }
@@ -315,6 +372,28 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// `generated-f32` answers with the f32 law inside its region (close to
+    /// the f64 law) and with the typed status outside it.
+    #[test]
+    fn generated_f32_is_the_f32_law_with_its_region() {
+        let g = [0.6, 0.5, 0.25, 1.0, 0.5];
+        let row = [2.0, 0.3, -0.2, 0.4, 0.1];
+        let a = evaluate(Impl::GeneratedF32, row, Frame::Spherical, [0.0; 5], g).unwrap();
+        let b = evaluate(Impl::Generated, row, Frame::Spherical, [0.0; 5], g).unwrap();
+        for (x, y) in a.iter().zip(&b).take(4) {
+            assert!((x - y).abs() <= 1e-5 * y.abs().max(1.0), "{a:?} vs {b:?}");
+        }
+        assert_ne!(a[..4], b[..4], "f32 results are rounded, not the f64 law");
+        let near_barrier = [1.0, 0.3, -0.2, 1.5697, 0.1];
+        assert_eq!(
+            evaluate(Impl::GeneratedF32, near_barrier, Frame::Spherical, [0.0; 5], g),
+            Err("outside-f32-region")
+        );
+        assert!(evaluate(Impl::Generated, near_barrier, Frame::Spherical, [0.0; 5], g).is_ok());
+        let cart = [1.0, 2.0, 3.0, 0.1, 0.2];
+        assert!(evaluate(Impl::GeneratedF32, cart, Frame::Cartesian, [0.0; 5], g).is_ok());
     }
 
     #[test]

@@ -71,6 +71,27 @@ fn main() {
         sum += i64::from(nh3d_spherical_to_cartesian(&s, &t, black_box(&mut cp)));
         sum += i64::from(nh3d_check_gains(&g));
         sum += i64::from(nh3d_law(black_box(core::ptr::null()), &g, &mut u));
+        let s32 = black_box(Nh3dSphericalF32 {
+            rho: 1.0,
+            delta: 0.2,
+            gamma: 0.3,
+            zeta: 0.4,
+            theta: 0.5,
+        });
+        let g32 = black_box(Nh3dGainsF32 {
+            k1: 0.6,
+            k2: 0.5,
+            k3: 0.25,
+            k4: 1.0,
+            k5: 0.5,
+        });
+        let mut u32 = Nh3dInputsF32 {
+            v: 0.0,
+            q: 0.0,
+            r_tilde: 0.0,
+            r: 0.0,
+        };
+        sum += i64::from(nh3d_law_f32(&s32, &g32, black_box(&mut u32)));
         let bounds = black_box(Nh3dBounds {
             v_min: 0.0,
             v_max: 1.0,

@@ -35,6 +35,11 @@ pub const NH3D_NULL_POINTER: Nh3dStatus = 7;
 /// the spherical dynamics (finding F1 of docs/certificate.md), so the
 /// coordinate maps refuse it.
 pub const NH3D_PITCHED_TARGET: Nh3dStatus = 8;
+/// The single-precision law (`nh3d_law_f32`) was asked for a state in D but
+/// outside its validated accuracy region (`|tan zeta| <= 150`, `rho <= 1e4`,
+/// `|delta|`, `|gamma|`, `|theta| <= 100`, gains in `[1e-3, 1e3]`); use
+/// `nh3d_law` there.
+pub const NH3D_OUTSIDE_F32_REGION: Nh3dStatus = 9;
 
 /// The five gains `k1 .. k5` of Theorem 1; each must be finite and `> 0`.
 #[repr(C)]
@@ -249,6 +254,7 @@ pub fn status_of(e: &LawError) -> Nh3dStatus {
         LawError::OnSingularAxis { .. } => NH3D_SINGULAR_AXIS,
         LawError::PitchedTarget { .. } => NH3D_PITCHED_TARGET,
         LawError::NonFiniteOutput { .. } => NH3D_NON_FINITE_OUTPUT,
+        LawError::OutsideF32Region { .. } => NH3D_OUTSIDE_F32_REGION,
     }
 }
 
@@ -272,7 +278,8 @@ unsafe fn call2<A: Copy, B: Copy, O>(
     }
     // SAFETY: `a` and `b` are non-null and, by this function's contract,
     // valid for reads of one `A` / `B`; `read_unaligned` needs no alignment.
-    // `A`, `B` are `Copy` structs of `f64`s, so every bit pattern is valid.
+    // `A`, `B` are `Copy` structs of `f64`s or `f32`s, so every bit pattern
+    // is valid.
     let (a, b) = unsafe { (a.read_unaligned(), b.read_unaligned()) };
     match f(a, b) {
         Ok(o) => {
@@ -309,6 +316,101 @@ pub unsafe extern "C" fn nh3d_law(
     unsafe {
         call2(state, gains, out, |s, g| {
             law::law(&s.into(), &g.into()).map(Nh3dInputs::from)
+        })
+    }
+}
+
+/// The five gains in single precision, for `nh3d_law_f32`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dGainsF32 {
+    /// Gain `k1`.
+    pub k1: f32,
+    /// Gain `k2`.
+    pub k2: f32,
+    /// Gain `k3`.
+    pub k3: f32,
+    /// Gain `k4`.
+    pub k4: f32,
+    /// Gain `k5`.
+    pub k5: f32,
+}
+
+/// Spherical state in single precision, for `nh3d_law_f32`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dSphericalF32 {
+    /// Range `rho >= 0` to the target.
+    pub rho: f32,
+    /// Angle `delta`.
+    pub delta: f32,
+    /// Angle `gamma`.
+    pub gamma: f32,
+    /// Angle `zeta`.
+    pub zeta: f32,
+    /// Angle `theta`.
+    pub theta: f32,
+}
+
+/// Inputs of the single-precision law.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Nh3dInputsF32 {
+    /// Surge velocity `v`.
+    pub v: f32,
+    /// Pitch rate `q`.
+    pub q: f32,
+    /// Virtual yaw-rate input `r_tilde`.
+    pub r_tilde: f32,
+    /// Actual yaw rate `r`.
+    pub r: f32,
+}
+
+/// The feedback law in single precision (`nh3d_generated::single::law`), for
+/// flight computers with an f32 FPU only. Inside its accuracy region its
+/// error is within 1e-3 of the law (normwise, with an absolute floor near the
+/// equilibrium; docs/f32.md); outside it the status is
+/// `NH3D_OUTSIDE_F32_REGION` and nothing is written.
+///
+/// Returns `NH3D_OK`, `NH3D_NULL_POINTER`, `NH3D_NON_FINITE`,
+/// `NH3D_NEGATIVE_RANGE`, `NH3D_OUTSIDE_DOMAIN`, `NH3D_INVALID_GAIN`,
+/// `NH3D_OUTSIDE_F32_REGION` or `NH3D_NON_FINITE_OUTPUT`; `*out` is written
+/// only on `NH3D_OK`.
+///
+/// # Safety
+///
+/// As `nh3d_law`.
+#[allow(unsafe_code)]
+#[no_mangle]
+#[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+pub unsafe extern "C" fn nh3d_law_f32(
+    state: *const Nh3dSphericalF32,
+    gains: *const Nh3dGainsF32,
+    out: *mut Nh3dInputsF32,
+) -> Nh3dStatus {
+    // SAFETY: forwarded contract of this function.
+    unsafe {
+        call2(state, gains, out, |s, g| {
+            let s = law::single::Spherical {
+                rho: s.rho,
+                delta: s.delta,
+                gamma: s.gamma,
+                zeta: s.zeta,
+                theta: s.theta,
+            };
+            let g = law::single::Gains {
+                k1: g.k1,
+                k2: g.k2,
+                k3: g.k3,
+                k4: g.k4,
+                k5: g.k5,
+            };
+            law::single::law(&s, &g).map(|u| Nh3dInputsF32 {
+                v: u.v,
+                q: u.q,
+                r_tilde: u.r_tilde,
+                r: u.r,
+            })
         })
     }
 }
@@ -521,8 +623,8 @@ pub extern "C" fn nh3d_gains_paper() -> Nh3dGains {
 
 /// A static, NUL-terminated name of a status code: `"ok"`, `"non-finite"`,
 /// `"invalid-gain"`, `"negative-range"`, `"outside-domain"`,
-/// `"singular-axis"`, `"pitched-target"`, `"non-finite-output"` (the Rust
-/// `LawError::kind()` names), `"null-pointer"`, `"invalid-bounds"`,
+/// `"singular-axis"`, `"pitched-target"`, `"non-finite-output"`,
+/// `"outside-f32-region"` (the Rust `LawError::kind()` names), `"null-pointer"`, `"invalid-bounds"`,
 /// `"invalid-filter-config"`, or `"unknown"` for any other value. Never NULL;
 /// never free it.
 #[no_mangle]
@@ -539,6 +641,7 @@ pub extern "C" fn nh3d_status_name(status: Nh3dStatus) -> *const c_char {
         NH3D_NON_FINITE_OUTPUT => c"non-finite-output",
         NH3D_NULL_POINTER => c"null-pointer",
         NH3D_PITCHED_TARGET => c"pitched-target",
+        NH3D_OUTSIDE_F32_REGION => c"outside-f32-region",
         other => bounded_status_name(other).unwrap_or(c"unknown"),
     };
     name.as_ptr()

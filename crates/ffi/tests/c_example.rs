@@ -133,6 +133,8 @@ fn c_example_matches_the_rust_law() {
     let mut seen = std::collections::BTreeMap::<String, usize>::new();
     let mut law_ok = 0;
     let mut outside_domain = 0;
+    let mut law_f32_ok = 0;
+    let mut outside_f32_region = 0;
     for line in stdout.lines() {
         let t: Vec<&str> = line.split(' ').collect();
         let key = match t[0] {
@@ -151,6 +153,39 @@ fn c_example_matches_the_rust_law() {
                     outside_domain += 1;
                 }
                 check_result(line, &t[6..], want);
+            }
+            "law_f32" => {
+                // `%.9g` round-trips an f32 exactly.
+                let f = |x: &str| -> f32 { x.parse().expect("f32") };
+                let s = law::single::Spherical::from_array([
+                    f(t[1]),
+                    f(t[2]),
+                    f(t[3]),
+                    f(t[4]),
+                    f(t[5]),
+                ]);
+                let want = law::single::law(&s, &law::single::Gains::PAPER)
+                    .map(|u| [u.v, u.q, u.r_tilde, u.r].map(f64::from).to_vec());
+                law_f32_ok += usize::from(want.is_ok());
+                if let Err(law::LawError::OutsideF32Region { quantity, .. }) = want {
+                    assert_eq!(quantity, "zeta", "{line}");
+                    outside_f32_region += 1;
+                }
+                // The C values are f32 printed with `%.9g`: read them back as
+                // f32 (exactly) before comparing with the Rust f32 results.
+                let widened: Vec<String> = t[6..]
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| {
+                        if i < 2 {
+                            (*x).to_owned()
+                        } else {
+                            format!("{:e}", f64::from(f(x)))
+                        }
+                    })
+                    .collect();
+                let widened: Vec<&str> = widened.iter().map(String::as_str).collect();
+                check_result(line, &widened, want);
             }
             "lyapunov" => {
                 let s = state(&t[1..6]);
@@ -191,8 +226,11 @@ fn c_example_matches_the_rust_law() {
     }
     assert!(law_ok >= 5, "expected >= 5 successful law lines:\n{stdout}");
     assert_eq!(outside_domain, 1, "the zeta = 2 case:\n{stdout}");
+    assert!(law_f32_ok >= 5, "expected >= 5 successful f32 law lines:\n{stdout}");
+    assert_eq!(outside_f32_region, 1, "the tan zeta = 900 case:\n{stdout}");
     for key in [
         "version",
+        "law_f32",
         "c2s",
         "null law_out",
         "untouched law",

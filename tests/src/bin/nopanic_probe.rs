@@ -39,5 +39,15 @@ fn main() {
     n += usize::from(nh3d_generated::input_row(&s, &g).is_ok());
     n += usize::from(nh3d_generated::filter_terms(&s, &g).is_ok());
     n += usize::from(nh3d_generated::law_and_filter_terms(&s, &g).is_ok());
+    let s32 = black_box(nh3d_generated::single::Spherical::from_array([
+        1.0, 0.2, 0.3, 0.4, 0.5,
+    ]));
+    let g32 = black_box(nh3d_generated::single::Gains::PAPER);
+    n += usize::from(nh3d_generated::single::law(&s32, &g32).is_ok());
+    n += usize::from(
+        nh3d_generated::single::REGION
+            .check(&s32, &g32)
+            .is_ok(),
+    );
     println!("no-panic probe: {n} checked calls linked");
 }
