@@ -18,7 +18,7 @@ use nh3d_generated::single;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::{GainVec, State, E_SPECIAL, PAPER_GAINS};
+use crate::{golden, sample, GainVec, State, E_SPECIAL, PAPER_GAINS};
 
 /// How far below `single::ERROR_BOUND` the `f64` reference's own error (against
 /// the 50-digit vectors, inside the region) must be.
@@ -218,3 +218,91 @@ pub fn dense_sweep(n: usize, seed: u64) -> Vec<(SweepKind, State, GainVec)> {
         })
         .collect()
 }
+
+/// One test set: a name and its points (f64; rounded to f32 where measured).
+pub type TestSet = (&'static str, Vec<(State, GainVec)>);
+
+/// The test sets of the f32 accuracy claim: the golden vectors, a
+/// conformance sample of 200,000 states, and the dense sweep (600,000
+/// points) split by kind. `tests/tests/single.rs` and the `f32_map` bench
+/// measure the same sets.
+#[must_use]
+pub fn test_sets() -> Vec<TestSet> {
+    let golden_points = golden().into_iter().map(|r| (r.state, r.gains)).collect();
+    let conformance = sample(200_000, 0x5eed_0f32)
+        .into_iter()
+        .map(|(_, s, g)| (s, g))
+        .collect();
+    let mut sets: Vec<TestSet> = vec![
+        ("golden vectors", golden_points),
+        ("conformance sample", conformance),
+    ];
+    let sweep = dense_sweep(600_000, 0x5eed_5f32);
+    for kind in [
+        SweepKind::TowardBarrier,
+        SweepKind::TinyErrors,
+        SweepKind::RangeDecades,
+        SweepKind::NearEquilibrium,
+        SweepKind::LargeAngles,
+        SweepKind::RandomGains,
+    ] {
+        let name = match kind {
+            SweepKind::TowardBarrier => "sweep: toward the barrier",
+            SweepKind::TinyErrors => "sweep: tiny e1, e2",
+            SweepKind::RangeDecades => "sweep: rho decades",
+            SweepKind::NearEquilibrium => "sweep: near the equilibrium",
+            SweepKind::LargeAngles => "sweep: large angles",
+            SweepKind::RandomGains => "sweep: random gains",
+        };
+        let points = sweep
+            .iter()
+            .filter(|(k, _, _)| *k == kind)
+            .map(|(_, s, g)| (*s, *g))
+            .collect();
+        sets.push((name, points));
+    }
+    sets
+}
+
+
+/// What a law answered over a test set.
+#[derive(Debug, Default)]
+pub struct Tally {
+    /// `Ok` answers (each measured).
+    pub ok: usize,
+    /// `outside-f32-region` refusals.
+    pub outside_region: usize,
+    /// Other refusals (outside D, non-finite output, ...).
+    pub other_errors: usize,
+    /// The worst [`error`] of an `Ok` answer.
+    pub worst: f64,
+    /// Where (the `f32` state and gains).
+    pub worst_at: Option<([f32; 5], [f32; 5])>,
+}
+
+/// Runs `law` over a test set: every `Ok` is measured against the `f64`
+/// reference at the same `f32` inputs.
+#[must_use]
+pub fn tally(
+    points: &[(State, GainVec)],
+    law: impl Fn([f32; 5], [f32; 5]) -> Result<[f64; 3], &'static str>,
+) -> Tally {
+    let mut t = Tally::default();
+    for &(s, g) in points {
+        let (s, g) = to_f32(s, g);
+        match law(s, g) {
+            Ok(u) => {
+                t.ok += 1;
+                let e = error(u, reference(s, g), floor(s, g));
+                if e > t.worst || e.is_nan() {
+                    t.worst = e;
+                    t.worst_at = Some((s, g));
+                }
+            }
+            Err("outside-f32-region") => t.outside_region += 1,
+            Err(_) => t.other_errors += 1,
+        }
+    }
+    t
+}
+

@@ -4,85 +4,11 @@
 //! and outside the region the answer is the typed error.
 
 use nh3d_conformance::single::{
-    checked, checked_in, dense_sweep, error, floor, reference, to_f32, SweepKind,
+    checked, checked_in, dense_sweep, error, floor, tally, test_sets, to_f32, SweepKind,
     REFERENCE_MARGIN,
 };
-use nh3d_conformance::{golden, sample, GainVec, State};
+use nh3d_conformance::{golden, GainVec, State};
 use nh3d_generated::single::{self, F32Region, ERROR_BOUND, REGION};
-
-/// One test set: a name and its points (f64, rounded to f32 by the harness).
-type TestSet = (&'static str, Vec<(State, GainVec)>);
-
-fn test_sets() -> Vec<TestSet> {
-    let golden_points = golden().into_iter().map(|r| (r.state, r.gains)).collect();
-    let conformance = sample(200_000, 0x5eed_0f32)
-        .into_iter()
-        .map(|(_, s, g)| (s, g))
-        .collect();
-    let mut sets: Vec<TestSet> = vec![
-        ("golden vectors", golden_points),
-        ("conformance sample", conformance),
-    ];
-    let sweep = dense_sweep(600_000, 0x5eed_5f32);
-    for kind in [
-        SweepKind::TowardBarrier,
-        SweepKind::TinyErrors,
-        SweepKind::RangeDecades,
-        SweepKind::NearEquilibrium,
-        SweepKind::LargeAngles,
-        SweepKind::RandomGains,
-    ] {
-        let name = match kind {
-            SweepKind::TowardBarrier => "sweep: toward the barrier",
-            SweepKind::TinyErrors => "sweep: tiny e1, e2",
-            SweepKind::RangeDecades => "sweep: rho decades",
-            SweepKind::NearEquilibrium => "sweep: near the equilibrium",
-            SweepKind::LargeAngles => "sweep: large angles",
-            SweepKind::RandomGains => "sweep: random gains",
-        };
-        let points = sweep
-            .iter()
-            .filter(|(k, _, _)| *k == kind)
-            .map(|(_, s, g)| (*s, *g))
-            .collect();
-        sets.push((name, points));
-    }
-    sets
-}
-
-#[derive(Debug, Default)]
-struct Tally {
-    ok: usize,
-    outside_region: usize,
-    other_errors: usize,
-    worst: f64,
-    worst_at: Option<([f32; 5], [f32; 5])>,
-}
-
-/// Runs `law` over a test set: every `Ok` is measured against the `f64`
-/// reference at the same `f32` inputs.
-fn tally(
-    points: &[(State, GainVec)],
-    law: impl Fn([f32; 5], [f32; 5]) -> Result<[f64; 3], &'static str>,
-) -> Tally {
-    let mut t = Tally::default();
-    for &(s, g) in points {
-        let (s, g) = to_f32(s, g);
-        match law(s, g) {
-            Ok(u) => {
-                t.ok += 1;
-                let e = error(u, reference(s, g), floor(s, g));
-                if e > t.worst || e.is_nan() {
-                    t.worst = e;
-                    t.worst_at = Some((s, g));
-                }
-            }
-            Err("outside-f32-region") => t.outside_region += 1,
-            Err(_) => t.other_errors += 1,
-        }
-    }
-    t
-}
 
 #[test]
 fn no_f32_answer_in_the_test_sets_exceeds_the_bound() {
@@ -191,8 +117,8 @@ fn outside_the_region_the_answer_is_the_typed_error() {
         ("zeta", single::Spherical { zeta: -1.566, ..inside }, g),
         ("rho", single::Spherical { rho: 2e4, ..inside }, g),
         ("delta", single::Spherical { delta: -101.0, ..inside }, g),
-        ("gamma", single::Spherical { gamma: 101.0, ..inside }, g),
-        ("theta", single::Spherical { theta: 101.0, ..inside }, g),
+        ("gamma", single::Spherical { gamma: 51.0, ..inside }, g),
+        ("theta", single::Spherical { theta: -51.0, ..inside }, g),
         ("k3", inside, single::Gains { k3: 2e3, ..g }),
         ("k5", inside, single::Gains { k5: 1e-4, ..g }),
     ];

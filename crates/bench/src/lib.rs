@@ -67,6 +67,23 @@ pub fn generated_law(state: [f64; 5], gains: [f64; 5]) -> [f64; 3] {
     }
 }
 
+/// The generated single-precision law `nh3d_generated::single::law` (checked,
+/// with its accuracy region), on the state and gains rounded to f32 (ten
+/// conversions, part of the timed call); `[NaN; 3]` on error.
+#[inline]
+#[must_use]
+pub fn generated_law_f32(state: [f64; 5], gains: [f64; 5]) -> [f64; 3] {
+    #[allow(clippy::cast_possible_truncation)] // rounding to f32 is the point
+    let (state, gains) = (state.map(|x| x as f32), gains.map(|x| x as f32));
+    let s = nh3d_generated::single::Spherical::from_array(state);
+    let [k1, k2, k3, k4, k5] = gains;
+    let g = nh3d_generated::single::Gains { k1, k2, k3, k4, k5 };
+    match nh3d_generated::single::law(&s, &g) {
+        Ok(u) => [u.v, u.q, u.r_tilde].map(f64::from),
+        Err(_) => [f64::NAN; 3],
+    }
+}
+
 /// The generated, unchecked core `nh3d_generated::raw::law`.
 #[inline]
 #[must_use]

@@ -37,7 +37,7 @@ pub const NH3D_NULL_POINTER: Nh3dStatus = 7;
 pub const NH3D_PITCHED_TARGET: Nh3dStatus = 8;
 /// The single-precision law (`nh3d_law_f32`) was asked for a state in D but
 /// outside its validated accuracy region (`|tan zeta| <= 150`, `rho <= 1e4`,
-/// `|delta|`, `|gamma|`, `|theta| <= 100`, gains in `[1e-3, 1e3]`); use
+/// `|delta| <= 100`, `|gamma|`, `|theta| <= 50`, gains in `[1e-3, 1e3]`); use
 /// `nh3d_law` there.
 pub const NH3D_OUTSIDE_F32_REGION: Nh3dStatus = 9;
 

@@ -490,6 +490,7 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
     ctx.insert("lib_core", LIB_CORE);
     ctx.insert("crate_version", GENERATED_VERSION);
     ctx.insert("crate_rust_version", GENERATED_RUST_VERSION);
+    ctx.insert("single_functions", &single_functions);
     ctx.insert("single_core", SINGLE_CORE);
     ctx.insert("primitives_f32_core", PRIMITIVES_F32_CORE);
 

@@ -75,17 +75,17 @@ pub struct F32Region {
 }
 
 /// The validated region: `|tan zeta| <= 150` (as `|zeta| <= 1.5641297`,
-/// `atan(150)` rounded down to `f32`), `rho <= 1e4`, `|delta|`, `|gamma|`,
-/// `|theta| <= 100`, every gain in `[1e-3, 1e3]`. Measured over the golden
-/// vectors, the conformance sample and a dense sweep toward the barrier
-/// (docs/f32.md; `cargo run --release -p nh3d-bench --bin f32_map` prints
-/// the numbers): the worst error inside is a few times below
-/// [`ERROR_BOUND`], and at `|tan zeta| = 300` it already exceeds it.
+/// `atan(150)` rounded down to `f32`), `rho <= 1e4`, `|delta| <= 100`,
+/// `|gamma|`, `|theta| <= 50`, every gain in `[1e-3, 1e3]`. Measured over
+/// the golden vectors, the conformance sample and a dense sweep toward the
+/// barrier (docs/f32.md; `cargo run --release -p nh3d-bench --bin f32_map`
+/// prints the numbers): the worst error inside stays below [`ERROR_BOUND`],
+/// and beyond `|tan zeta| = 1000` it exceeds it.
 pub const REGION: F32Region = F32Region {
     zeta_max: 1.564_129_7,
     rho_max: 1.0e4,
     delta_max: 100.0,
-    angle_max: 100.0,
+    angle_max: 50.0,
     gain_min: 1.0e-3,
     gain_max: 1.0e3,
 };

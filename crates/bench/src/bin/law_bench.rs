@@ -16,8 +16,8 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use nh3d_bench::{
-    casadi_law, generated_law, generated_raw, pass, random_states, reference_law, LawFn, N_STATES,
-    PAPER_GAINS, SEED,
+    casadi_law, generated_law, generated_law_f32, generated_raw, pass, random_states,
+    reference_law, LawFn, N_STATES, PAPER_GAINS, SEED,
 };
 
 fn median(xs: &[f64]) -> f64 {
@@ -54,6 +54,7 @@ timed_pass!(pass_generated, generated_law);
 timed_pass!(pass_raw, generated_raw);
 timed_pass!(pass_reference, reference_law);
 timed_pass!(pass_casadi, casadi_law);
+timed_pass!(pass_generated_f32, generated_law_f32);
 
 type PassFn<T = [f64; 3]> = fn(&[[f64; 5]], &mut [T]) -> f64;
 
@@ -231,6 +232,15 @@ fn main() {
             let n = (g[0].powi(2) + g[1].powi(2) + g[2].powi(2)).sqrt();
             assert!(d <= 1e-12 * n, "{name} disagrees at {s:?}");
         }
+        // The f32 law: every bench state is inside its accuracy region, and
+        // its answer is within its error bound of the f64 law's.
+        let o = generated_law_f32(*s, PAPER_GAINS);
+        let d = (0..3).fold(0.0f64, |m, i| m.max((o[i] - g[i]).abs()));
+        let n = g.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(
+            d <= nh3d_generated::single::ERROR_BOUND * n,
+            "f32 law disagrees at {s:?}"
+        );
     }
 
     println!(
@@ -245,8 +255,15 @@ fn main() {
         "generated raw::law",
         "reference nh3d_law::law",
         "CasADi C",
+        "generated single::law (f32)",
     ];
-    let impls: [PassFn; 4] = [pass_generated, pass_raw, pass_reference, pass_casadi];
+    let impls: [PassFn; 5] = [
+        pass_generated,
+        pass_raw,
+        pass_reference,
+        pass_casadi,
+        pass_generated_f32,
+    ];
     let ns = run_rounds(&impls, &states, rounds);
     let med: Vec<f64> = ns.iter().map(|v| median(v)).collect();
 
@@ -447,4 +464,8 @@ fn main() {
     println!("goal (issue): generated_vs_casadi_c <= 0.5");
     println!("generated_vs_reference: {:.3}", med[0] / med[2]);
     println!("generated_vs_casadi_c: {:.3}", med[0] / med[3]);
+    // On x86-64 both precisions run in hardware; on a Cortex-M4F/M7 with an
+    // f32-only FPU the f64 law is emulated in software, so there the
+    // operation counts of docs/f32.md decide, not this ratio.
+    println!("f32_vs_f64_checked_law: {:.3}", med[4] / med[0]);
 }
