@@ -149,4 +149,28 @@ mod tests {
         assert_eq!(primitives::powi(-2.0, 2), 4.0);
         assert_eq!(primitives::powi(3.0, 0), 1.0);
     }
+
+    /// The f32 `sinc_of` against the f64 one: within 2 f32 ulp from 1e-30 to
+    /// 0.5 (series branch and quotient branch), exact at 0.
+    #[test]
+    fn f32_sinc_and_powi() {
+        use crate::primitives_f32 as p32;
+        let mut x = 1e-30f32;
+        while x < 0.5 {
+            for s in [x, -x] {
+                let got = p32::sinc_of(s, p32::sin(s));
+                let want = primitives::sinc(f64::from(s));
+                assert!(
+                    (f64::from(got) - want).abs() <= 2.0 * f64::from(f32::EPSILON) * want.abs(),
+                    "x = {s}: {got} vs {want}"
+                );
+            }
+            x *= 1.37;
+        }
+        assert_eq!(p32::sinc_of(0.0, 0.0), 1.0);
+        assert_eq!(p32::powi(1.5, 3), 1.5 * 1.5 * 1.5);
+        assert_eq!(p32::powi(3.0, 0), 1.0);
+        let (s, c) = p32::sin_cos(0.5);
+        assert!((s - p32::sin(0.5)).abs() <= f32::EPSILON && (c - p32::cos(0.5)).abs() <= f32::EPSILON);
+    }
 }

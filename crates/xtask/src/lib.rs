@@ -34,6 +34,12 @@ pub mod primitives {
     include!("../templates/primitives_core.rs");
 }
 
+/// The f32 primitives of `nh3d_generated::single`, compiled from the very
+/// file the renderer copies into `generated/src/single/primitives.rs`.
+pub mod primitives_f32 {
+    include!("../templates/primitives_f32_core.rs");
+}
+
 /// The workspace root (two levels above this crate's manifest).
 pub fn project_root() -> std::path::PathBuf {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));

@@ -381,6 +381,23 @@ mod tests {
         assert_eq!(crate::ir::parse_rational("3/-4").unwrap(), (-3, 4));
     }
 
+    /// f32 literals: the nearest f32 of p/q, shortest form; the f64 literal
+    /// printed into f32 code would round twice. Refused when p or q is not
+    /// an exact f32.
+    #[test]
+    fn f32_literals() {
+        assert_eq!(rational_literal_f32(1, 2).unwrap(), "0.5");
+        assert_eq!(rational_literal_f32(-3, 1).unwrap(), "-3.0");
+        assert_eq!(rational_literal_f32(1, 3).unwrap(), "0.33333334");
+        assert_eq!(rational_literal_f32(1, 3).unwrap().parse::<f32>().unwrap(), 1.0 / 3.0);
+        assert!(rational_literal_f32((1 << 24) + 1, 1).is_err());
+        assert!(rational_literal_f32(1, 0).is_err());
+        let e = parse_expr(&json!(["add", "a", ["num", "1/3"]])).expect("parse");
+        let ident = |s: &str| Ok(s.to_owned());
+        assert_eq!(print_expr_as(&e, &ident, Float::F32).unwrap(), "a + 0.33333334");
+        assert_eq!(print_expr(&e, &ident).unwrap(), "a + 0.3333333333333333");
+    }
+
     #[test]
     fn negative_constants() {
         assert_eq!(p(json!(["num", "-1/2"])), "-0.5");

@@ -45,6 +45,9 @@ fn render_has_banner_signature_and_is_deterministic() {
             "generated/src/lib.rs",
             "generated/src/primitives.rs",
             "generated/src/raw.rs",
+            "generated/src/single/mod.rs",
+            "generated/src/single/primitives.rs",
+            "generated/src/single/raw.rs",
             "generated/public-api.txt"
         ]
     );

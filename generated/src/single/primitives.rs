@@ -72,6 +72,13 @@ pub fn sin_cos(x: f32) -> (f32, f32) {
     }
 }
 
+/// `sin(x) / x` with `sinc(0) == 1` (as [`crate::primitives::sinc`]).
+#[inline]
+#[must_use]
+pub fn sinc(x: f32) -> f32 {
+    sinc_of(x, sin(x))
+}
+
 /// `sin(x) / x` with `sinc(0) == 1`, given `s = sin(x)` (the IR's
 /// `sinc_of`), as [`crate::primitives::sinc_of`]: below `|x| < 2^-13` the
 /// Taylor polynomial `1 - x^2/6 + x^4/120` (truncation `x^6/5040`, below
