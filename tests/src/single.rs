@@ -177,7 +177,9 @@ pub fn dense_sweep(n: usize, seed: u64) -> Vec<(SweepKind, State, GainVec)> {
             let kind = SWEEP_KINDS[i % SWEEP_KINDS.len()];
             let sign = |rng: &mut ChaCha8Rng| if rng.random_bool(0.5) { 1.0 } else { -1.0 };
             let gains: GainVec = match kind {
-                SweepKind::RandomGains => core::array::from_fn(|_| log_uniform(&mut rng, 1e-3, 1e3)),
+                SweepKind::RandomGains => {
+                    core::array::from_fn(|_| log_uniform(&mut rng, 1e-3, 1e3))
+                }
                 _ if rng.random_bool(0.5) => {
                     core::array::from_fn(|_| log_uniform(&mut rng, 0.1, 10.0))
                 }
@@ -264,7 +266,6 @@ pub fn test_sets() -> Vec<TestSet> {
     sets
 }
 
-
 /// What a law answered over a test set.
 #[derive(Debug, Default)]
 pub struct Tally {
@@ -305,4 +306,3 @@ pub fn tally(
     }
     t
 }
-

@@ -31,7 +31,12 @@ fn no_f32_answer_in_the_test_sets_exceeds_the_bound() {
             t.worst_at
         );
         // The test must not pass by refusing: each set has answers inside.
-        assert!(t.ok * 10 >= points.len(), "{name}: only {} of {} inside", t.ok, points.len());
+        assert!(
+            t.ok * 10 >= points.len(),
+            "{name}: only {} of {} inside",
+            t.ok,
+            points.len()
+        );
         total_ok += t.ok;
     }
     assert!(total_ok > 500_000, "{total_ok} answers measured");
@@ -52,7 +57,10 @@ fn a_region_set_too_wide_is_caught() {
         .map(|(_, s, g)| (s, g))
         .collect();
     let t = tally(&sweep, |s, g| checked_in(&wide, s, g));
-    println!("|tan zeta| <= 1e4: worst {:.3e} at {:?}", t.worst, t.worst_at);
+    println!(
+        "|tan zeta| <= 1e4: worst {:.3e} at {:?}",
+        t.worst, t.worst_at
+    );
     assert!(t.worst > ERROR_BOUND, "worst {:.3e}", t.worst);
     // And `checked_in` with the shipped region answers exactly where the
     // checked law does, with the same numbers (it skips only the checks
@@ -113,12 +121,47 @@ fn outside_the_region_the_answer_is_the_typed_error() {
     let g = single::Gains::PAPER;
     assert!(single::law(&inside, &g).is_ok());
     let cases = [
-        ("zeta", single::Spherical { zeta: 1.566, ..inside }, g),
-        ("zeta", single::Spherical { zeta: -1.566, ..inside }, g),
+        (
+            "zeta",
+            single::Spherical {
+                zeta: 1.566,
+                ..inside
+            },
+            g,
+        ),
+        (
+            "zeta",
+            single::Spherical {
+                zeta: -1.566,
+                ..inside
+            },
+            g,
+        ),
         ("rho", single::Spherical { rho: 2e4, ..inside }, g),
-        ("delta", single::Spherical { delta: -101.0, ..inside }, g),
-        ("gamma", single::Spherical { gamma: 51.0, ..inside }, g),
-        ("theta", single::Spherical { theta: -51.0, ..inside }, g),
+        (
+            "delta",
+            single::Spherical {
+                delta: -101.0,
+                ..inside
+            },
+            g,
+        ),
+        (
+            "gamma",
+            single::Spherical {
+                gamma: 51.0,
+                ..inside
+            },
+            g,
+        ),
+        (
+            "theta",
+            single::Spherical {
+                theta: -51.0,
+                ..inside
+            },
+            g,
+        ),
         ("k3", inside, single::Gains { k3: 2e3, ..g }),
         ("k5", inside, single::Gains { k5: 1e-4, ..g }),
     ];
@@ -131,11 +174,45 @@ fn outside_the_region_the_answer_is_the_typed_error() {
         }
     }
     let kind = |s: single::Spherical, g: single::Gains| single::law(&s, &g).unwrap_err().kind();
-    assert_eq!(kind(single::Spherical { zeta: 1.6, ..inside }, g), "outside-domain");
-    assert_eq!(kind(single::Spherical { rho: -1.0, ..inside }, g), "negative-range");
-    assert_eq!(kind(single::Spherical { theta: f32::NAN, ..inside }, g), "non-finite");
+    assert_eq!(
+        kind(
+            single::Spherical {
+                zeta: 1.6,
+                ..inside
+            },
+            g
+        ),
+        "outside-domain"
+    );
+    assert_eq!(
+        kind(
+            single::Spherical {
+                rho: -1.0,
+                ..inside
+            },
+            g
+        ),
+        "negative-range"
+    );
+    assert_eq!(
+        kind(
+            single::Spherical {
+                theta: f32::NAN,
+                ..inside
+            },
+            g
+        ),
+        "non-finite"
+    );
     assert_eq!(kind(inside, single::Gains { k1: 0.0, ..g }), "invalid-gain");
-    let e = single::law(&single::Spherical { zeta: 1.566, ..inside }, &g).unwrap_err();
+    let e = single::law(
+        &single::Spherical {
+            zeta: 1.566,
+            ..inside
+        },
+        &g,
+    )
+    .unwrap_err();
     assert_eq!(e.kind(), "outside-f32-region");
     assert!(e.to_string().contains("f32"), "{e}");
 }

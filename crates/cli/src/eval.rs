@@ -134,7 +134,13 @@ fn evaluate_f32(
             let [x, y, z, psi, theta] = row;
             let [tx, ty, tz, tpsi, ttheta] = target;
             nh3d_generated::cartesian_to_spherical(
-                &nh3d_generated::Cartesian { x, y, z, psi, theta },
+                &nh3d_generated::Cartesian {
+                    x,
+                    y,
+                    z,
+                    psi,
+                    theta,
+                },
                 &nh3d_generated::Target {
                     x: tx,
                     y: ty,
@@ -388,7 +394,13 @@ mod tests {
         assert_ne!(a[..4], b[..4], "f32 results are rounded, not the f64 law");
         let near_barrier = [1.0, 0.3, -0.2, 1.5697, 0.1];
         assert_eq!(
-            evaluate(Impl::GeneratedF32, near_barrier, Frame::Spherical, [0.0; 5], g),
+            evaluate(
+                Impl::GeneratedF32,
+                near_barrier,
+                Frame::Spherical,
+                [0.0; 5],
+                g
+            ),
             Err("outside-f32-region")
         );
         assert!(evaluate(Impl::Generated, near_barrier, Frame::Spherical, [0.0; 5], g).is_ok());

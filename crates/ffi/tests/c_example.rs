@@ -226,7 +226,10 @@ fn c_example_matches_the_rust_law() {
     }
     assert!(law_ok >= 5, "expected >= 5 successful law lines:\n{stdout}");
     assert_eq!(outside_domain, 1, "the zeta = 2 case:\n{stdout}");
-    assert!(law_f32_ok >= 5, "expected >= 5 successful f32 law lines:\n{stdout}");
+    assert!(
+        law_f32_ok >= 5,
+        "expected >= 5 successful f32 law lines:\n{stdout}"
+    );
     assert_eq!(outside_f32_region, 1, "the tan zeta = 900 case:\n{stdout}");
     for key in [
         "version",

@@ -171,6 +171,8 @@ mod tests {
         assert_eq!(p32::powi(1.5, 3), 1.5 * 1.5 * 1.5);
         assert_eq!(p32::powi(3.0, 0), 1.0);
         let (s, c) = p32::sin_cos(0.5);
-        assert!((s - p32::sin(0.5)).abs() <= f32::EPSILON && (c - p32::cos(0.5)).abs() <= f32::EPSILON);
+        assert!(
+            (s - p32::sin(0.5)).abs() <= f32::EPSILON && (c - p32::cos(0.5)).abs() <= f32::EPSILON
+        );
     }
 }

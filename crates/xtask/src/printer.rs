@@ -389,12 +389,18 @@ mod tests {
         assert_eq!(rational_literal_f32(1, 2).unwrap(), "0.5");
         assert_eq!(rational_literal_f32(-3, 1).unwrap(), "-3.0");
         assert_eq!(rational_literal_f32(1, 3).unwrap(), "0.33333334");
-        assert_eq!(rational_literal_f32(1, 3).unwrap().parse::<f32>().unwrap(), 1.0 / 3.0);
+        assert_eq!(
+            rational_literal_f32(1, 3).unwrap().parse::<f32>().unwrap(),
+            1.0 / 3.0
+        );
         assert!(rational_literal_f32((1 << 24) + 1, 1).is_err());
         assert!(rational_literal_f32(1, 0).is_err());
         let e = parse_expr(&json!(["add", "a", ["num", "1/3"]])).expect("parse");
         let ident = |s: &str| Ok(s.to_owned());
-        assert_eq!(print_expr_as(&e, &ident, Float::F32).unwrap(), "a + 0.33333334");
+        assert_eq!(
+            print_expr_as(&e, &ident, Float::F32).unwrap(),
+            "a + 0.33333334"
+        );
         assert_eq!(print_expr(&e, &ident).unwrap(), "a + 0.3333333333333333");
     }
 

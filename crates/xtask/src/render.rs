@@ -38,7 +38,10 @@ pub const GENERATED_RUST_VERSION: &str = "1.85";
 pub const API_PATH: &str = "generated/public-api.txt";
 
 const TEMPLATES: &[(&str, &str)] = &[
-    ("single.rs.tera", include_str!("../templates/single.rs.tera")),
+    (
+        "single.rs.tera",
+        include_str!("../templates/single.rs.tera"),
+    ),
     (
         "primitives_f32.rs.tera",
         include_str!("../templates/primitives_f32.rs.tera"),
@@ -474,9 +477,13 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
     let single_functions = SINGLE_FUNCTIONS
         .iter()
         .map(|name| {
-            let f = ir.functions.iter().find(|f| f.name == *name).ok_or_else(|| {
-                Error::msg(format!("{IR_PATH}: no function `{name}` to render in f32"))
-            })?;
+            let f = ir
+                .functions
+                .iter()
+                .find(|f| f.name == *name)
+                .ok_or_else(|| {
+                    Error::msg(format!("{IR_PATH}: no function `{name}` to render in f32"))
+                })?;
             function_view(f, printer::Float::F32)
         })
         .collect::<Result<Vec<_>, _>>()?;
@@ -565,7 +572,10 @@ pub fn render(ir_text: &str, cwd: &Path) -> Result<Vec<GeneratedFile>, Error> {
         ("primitives::", source("generated/src/primitives.rs")),
         ("single::", source("generated/src/single/mod.rs")),
         ("single::raw::", source("generated/src/single/raw.rs")),
-        ("single::primitives::", source("generated/src/single/primitives.rs")),
+        (
+            "single::primitives::",
+            source("generated/src/single/primitives.rs"),
+        ),
     ])?;
     let version = crate::api::Version::parse(GENERATED_VERSION).map_err(Error::msg)?;
     files.push(GeneratedFile {

@@ -44,10 +44,6 @@ fn main() {
     ]));
     let g32 = black_box(nh3d_generated::single::Gains::PAPER);
     n += usize::from(nh3d_generated::single::law(&s32, &g32).is_ok());
-    n += usize::from(
-        nh3d_generated::single::REGION
-            .check(&s32, &g32)
-            .is_ok(),
-    );
+    n += usize::from(nh3d_generated::single::REGION.check(&s32, &g32).is_ok());
     println!("no-panic probe: {n} checked calls linked");
 }

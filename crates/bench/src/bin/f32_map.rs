@@ -29,7 +29,7 @@ use rand_chacha::ChaCha8Rng;
 fn inside_but_zeta(s: [f64; 5], g: [f64; 5]) -> bool {
     let (s32, g32) = to_f32(s, g);
     let wide = single::F32Region {
-        zeta_max: 1.570_796,
+        zeta_max: core::f32::consts::FRAC_PI_2,
         ..REGION
     };
     let [k1, k2, k3, k4, k5] = g32;
@@ -118,7 +118,7 @@ const POINTS_PER_CELL: usize = 200;
 /// Worst error of the unchecked f32 core in each cell; the other variables
 /// random (angles uniform in [-20, 20], gains paper or log-uniform in [0.1, 10]).
 fn error_map() -> Vec<Vec<f64>> {
-    let mut rng = ChaCha8Rng::seed_from_u64(0x5eed_f1);
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5eed_00f1);
     let mut map = vec![vec![0.0f64; CELLS.1]; CELLS.0];
     for (i, row) in map.iter_mut().enumerate() {
         for (j, cell) in row.iter_mut().enumerate() {
@@ -300,9 +300,10 @@ fn main() {
     certification_fraction();
     if let Some(path) = svg {
         let map = error_map();
-        match figure(&map).map_err(|e| e.to_string()).and_then(|text| {
-            write_atomic(&path, text.as_bytes()).map_err(|e| e.to_string())
-        }) {
+        match figure(&map)
+            .map_err(|e| e.to_string())
+            .and_then(|text| write_atomic(&path, text.as_bytes()).map_err(|e| e.to_string()))
+        {
             Ok(()) => println!("\nwrote {}", path.display()),
             Err(e) => {
                 eprintln!("f32_map: could not write {}: {e}", path.display());
