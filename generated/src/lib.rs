@@ -166,10 +166,10 @@ impl fmt::Display for LawError {
                 f,
                 "`{field}` = {value:?} exceeds {STATE_MAX:e} in magnitude, where outputs could overflow"
             ),
-            LawError::NegativeRange { rho } => write!(f, "range rho = {rho} is negative"),
+            LawError::NegativeRange { rho } => write!(f, "range rho = {rho:?} is negative"),
             LawError::OutsideDomain { zeta } => write!(
                 f,
-                "zeta = {zeta} is outside the domain D (need |zeta| < pi/2 and cos(zeta) > {COS_ZETA_MIN:e})"
+                "zeta = {zeta:?} is outside the domain D (need |zeta| < pi/2 and cos(zeta) > {COS_ZETA_MIN:e})"
             ),
             LawError::OnSingularAxis { horizontal_range } => write!(
                 f,
@@ -177,7 +177,7 @@ impl fmt::Display for LawError {
             ),
             LawError::PitchedTarget { theta } => write!(
                 f,
-                "target pitch theta* = {theta} is not 0: Theorem 1 is not claimed for a pitched target (finding F1: the relative pitch theta - theta* does not obey eq:spheric_3d_sys)"
+                "target pitch theta* = {theta:?} is not 0: Theorem 1 is not claimed for a pitched target (finding F1: the relative pitch theta - theta* does not obey eq:spheric_3d_sys)"
             ),
             LawError::NonFiniteOutput { output } => {
                 write!(f, "output `{output}` is not finite (overflow or a singular point)")

@@ -318,7 +318,11 @@ fn report_into(
     };
     // The GES bound's numbers only where it applies (the nominal law).
     let ges = match (summary.k_estimate, summary.max_bound_ratio) {
-        (Some(k), Some(ratio)) => format!("; K estimate {k:.4}, max bound ratio {ratio:.9}"),
+        (Some(k), Some(ratio)) => format!(
+            "; K estimate {}, max bound ratio {}",
+            nh3d_report::sig(k, 5),
+            nh3d_report::sig(ratio, 10)
+        ),
         _ => String::new(),
     };
     println!("nh3d certify: {} ({took}{ges})", verdict(&summary));

@@ -97,7 +97,7 @@ const PROGRESS_STEPS: u64 = 1000;
 pub use crate::traj::{Ic, Outcome, Row, Trajectory};
 
 fn law_msg(e: &LawError) -> String {
-    format!("{} ({e:?})", e.kind())
+    e.to_string()
 }
 
 /// Parses one `--ic`.
@@ -138,15 +138,19 @@ pub fn parse_ic(text: &str) -> Result<Ic, String> {
             "expected sph:rho,delta,gamma,zeta,theta or cart:x,y,z,psi,theta".into(),
         ));
     };
-    if sph.zeta.abs() >= FRAC_PI_2 || sph.zeta.cos() <= COS_ZETA_STOP {
+    // The domain is the law's own (nh3d_generated's checks, the same as
+    // eval's and the C ABI's): finite, rho >= 0, |zeta| < pi/2 with
+    // cos(zeta) > COS_ZETA_MIN, magnitudes within STATE_MAX.
+    law::spherical_to_cartesian(&sph, &Target::ORIGIN).map_err(|e| bad(law_msg(&e)))?;
+    // Inside D but inside simulate's barrier stop margin: the run would stop
+    // at its first step, so say so instead of simulating nothing.
+    if sph.zeta.cos() <= COS_ZETA_STOP {
         return Err(bad(format!(
-            "zeta = {} is outside the domain |zeta| < pi/2 (the vehicle is on the z-axis \
-             through the target)",
-            sph.zeta
+            "zeta = {:?} is in the domain D, but cos(zeta) = {:e} is within simulate's barrier \
+             stop margin cos(zeta) <= {COS_ZETA_STOP:e}: the run would end at once",
+            sph.zeta,
+            sph.zeta.cos()
         )));
-    }
-    if sph.rho < 0.0 {
-        return Err(bad(format!("rho = {} is negative", sph.rho)));
     }
     Ok(Ic {
         label: text.to_string(),
@@ -447,9 +451,19 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
     if let Some(rate) = a.rate {
         if !(rate.is_finite() && rate > 0.0 && 1.0 / rate <= a.t_end) {
             return Err(usage(format!(
-                "--rate {rate} must be finite, > 0 and at least 1 / --t-end"
+                "--rate {} must be finite, > 0 and at least 1 / --t-end",
+                nh3d_report::exact(rate)
             )));
         }
+        // The control instants form a grid like the output's: refuse one that
+        // cannot be built here, not in every run.
+        Grid::new(0.0, a.t_end, 1.0 / rate).map_err(|e| {
+            usage(format!(
+                "--rate {} with --t-end {}: {e}",
+                nh3d_report::exact(rate),
+                nh3d_report::exact(a.t_end)
+            ))
+        })?;
     }
     Grid::new(0.0, a.t_end, a.dt_out).map_err(|e| usage(format!("--t-end/--dt-out: {e}")))?;
     if a.max_evals == 0 {
@@ -586,11 +600,13 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
                 .bounds()
                 .copied()
                 .unwrap_or(nh3d_certify::Bounds::DEFAULT);
+            // No rows (a run that failed at once): no maximum, not -inf.
             let excess = tr
                 .rows
                 .iter()
                 .map(|r| b.excess(r.input(), r.sph[4].cos()))
-                .fold(f64::NEG_INFINITY, f64::max);
+                .reduce(f64::max)
+                .map_or_else(|| "none (no rows)".to_owned(), nh3d_report::num);
             let increases = tr
                 .rows
                 .windows(2)
@@ -598,7 +614,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
                 .count();
             let _ = writeln!(
                 report,
-                "  bounded: max input excess over the box at the rows {excess:.3e} (<= 0: inside); \
+                "  bounded: max input excess over the box at the rows {excess} (<= 0: inside); \
                  V increased at {increases} output rows; paths: passthrough {}, QP {}, fallback {}, clipped {}",
                 tr.paths.passthrough, tr.paths.qp, tr.paths.fallback, tr.paths.clipped
             );

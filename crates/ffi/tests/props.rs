@@ -222,7 +222,10 @@ proptest! {
         prop_assert!(!p.is_null());
         // SAFETY: nh3d_status_name returns a static NUL-terminated string.
         let name = unsafe { core::ffi::CStr::from_ptr(p) }.to_str().unwrap();
-        if (0..=8).contains(&status) {
+        let known = (0..=10).contains(&status)
+            || status == NH3D_INVALID_BOUNDS
+            || status == NH3D_INVALID_FILTER_CONFIG;
+        if known {
             prop_assert_ne!(name, "unknown");
         } else {
             prop_assert_eq!(name, "unknown");
@@ -369,4 +372,25 @@ fn pitched_target_is_refused_with_its_own_status() {
         unsafe { nh3d_spherical_to_cartesian(&state, &level, &mut c) },
         NH3D_OK
     );
+}
+
+/// Every documented status has its own name, and only those do (the
+/// proptest above rarely draws the small codes themselves).
+#[test]
+fn every_documented_status_has_a_name() {
+    let name = |s: Nh3dStatus| {
+        // SAFETY: nh3d_status_name returns a static NUL-terminated string.
+        unsafe { core::ffi::CStr::from_ptr(nh3d_status_name(s)) }
+            .to_str()
+            .unwrap()
+            .to_owned()
+    };
+    assert_eq!(name(NH3D_OUTSIDE_F32_REGION), "outside-f32-region");
+    assert_eq!(name(NH3D_OUT_OF_RANGE), "out-of-range");
+    let mut names: Vec<String> = (-5..=30).map(name).filter(|n| n != "unknown").collect();
+    let count = names.len();
+    names.sort();
+    names.dedup();
+    assert_eq!(names.len(), count, "two statuses share a name");
+    assert_eq!(count, 13, "{names:?}");
 }

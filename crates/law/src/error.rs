@@ -129,10 +129,10 @@ impl fmt::Display for LawError {
                 f,
                 "`{field}` = {value:?} exceeds {STATE_MAX:e} in magnitude (outputs could overflow)"
             ),
-            LawError::NegativeRange { rho } => write!(f, "range rho = {rho} is negative"),
+            LawError::NegativeRange { rho } => write!(f, "range rho = {rho:?} is negative"),
             LawError::OutsideDomain { zeta } => write!(
                 f,
-                "elevation zeta = {zeta} is outside the domain |zeta| < pi/2 \
+                "elevation zeta = {zeta:?} is outside the domain |zeta| < pi/2 \
                  (cos(zeta) must exceed {COS_ZETA_MIN:e})"
             ),
             LawError::OnSingularAxis { horizontal_range } => write!(
@@ -142,7 +142,7 @@ impl fmt::Display for LawError {
             ),
             LawError::PitchedTarget { theta } => write!(
                 f,
-                "target pitch theta* = {theta} is not 0: Theorem 1 is not claimed for a pitched \
+                "target pitch theta* = {theta:?} is not 0: Theorem 1 is not claimed for a pitched \
                  target (finding F1: the relative pitch theta - theta* does not obey \
                  eq:spheric_3d_sys)"
             ),
