@@ -208,10 +208,10 @@ fn outcome(tr: &Trajectory) -> String {
 fn box_text(b: &Bounds) -> String {
     format!(
         "v &isin; [{}, {}], |q| &le; {}, |r| &le; {}",
-        b.v_min(),
-        b.v_max(),
-        b.q_max(),
-        b.r_max()
+        num(b.v_min()),
+        num(b.v_max()),
+        num(b.q_max()),
+        num(b.r_max())
     )
 }
 

@@ -646,26 +646,32 @@ fn display_dir(p: &Path) -> String {
 }
 
 fn describe(v: &Variant) -> String {
+    // Prose numbers (nh3d_report::num): 1e-300, not 300 digits.
+    use nh3d_report::num;
     let i = v.info();
+    let or_dash = |x: Option<f64>| x.map_or_else(|| "\u{2014}".to_owned(), num);
     match v {
         Variant::Nominal => "nominal".to_owned(),
         _ => format!(
             "{} (v in [{}, {}], |q| <= {}, |r| <= {}{}{}{}{})",
             i.name,
-            i.v_min.unwrap_or(f64::NAN),
-            i.v_max.unwrap_or(f64::NAN),
-            i.q_max.unwrap_or(f64::NAN),
-            i.r_max.unwrap_or(f64::NAN),
+            or_dash(i.v_min),
+            or_dash(i.v_max),
+            or_dash(i.q_max),
+            or_dash(i.r_max),
             i.r_tilde_max
-                .map_or(String::new(), |rt| format!(", |r~| <= {rt}")),
+                .map_or(String::new(), |rt| format!(", |r~| <= {}", num(rt))),
             i.range_rate
-                .map_or(String::new(), |l| format!(", |v| <= {l} rho")),
+                .map_or(String::new(), |l| format!(", |v| <= {} rho", num(l))),
             i.alpha.map_or(String::new(), |a| format!(
-                ", alpha {a}, kappa {}",
-                i.kappa.unwrap_or(f64::NAN)
+                ", alpha {}, kappa {}",
+                num(a),
+                or_dash(i.kappa)
             )),
             match (v, i.hard_beta) {
-                (Variant::Saturated { .. }, Some(b)) => format!(", hard row -kappa min(d*, {b} V)"),
+                (Variant::Saturated { .. }, Some(b)) => {
+                    format!(", hard row -kappa min(d*, {} V)", num(b))
+                }
                 (Variant::Saturated { .. }, None) => ", hard row -kappa d*".to_owned(),
                 _ => String::new(),
             }

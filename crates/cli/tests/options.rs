@@ -87,3 +87,32 @@ fn simulate_uses_the_laws_domain_and_names_its_stop_margin() {
 fn an_impossible_control_rate_is_a_usage_error() {
     usage_error(&["simulate", "--rate", "1e9"], "--rate 1e9 with --t-end");
 }
+
+/// Issue 15 item 9: tiny and huge option values are echoed in exponent form,
+/// not as 300-digit decimals.
+#[test]
+fn extreme_values_are_echoed_in_exponent_form() {
+    let out_dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("options-extreme");
+    let out = Command::new(BIN)
+        .args([
+            "simulate",
+            "--variant",
+            "saturated",
+            "--ic",
+            "sph:1,0.3,0.2,0.1,0.1",
+            "--t-end",
+            "0.01",
+            "--bounds",
+            "v=0:1,q=1e-300,r=1",
+            "--alpha",
+            "1e308",
+            "--out",
+        ])
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("|q| <= 1e-300"), "{stdout}");
+    assert!(stdout.contains("alpha 1e308"), "{stdout}");
+    assert!(!stdout.contains("0000000000"), "{stdout}");
+}
