@@ -75,7 +75,7 @@ fn measure(variant: Variant, traj: Trajectory, b: &Bounds) -> VariantRun {
     let mut max_excess = f64::NEG_INFINITY;
     let mut t_conv = None;
     for r in &traj.rows {
-        for (p, u) in peak.iter_mut().zip(r.u) {
+        for (p, u) in peak.iter_mut().zip(r.applied) {
             *p = p.max(u.abs());
         }
         // A non-finite input counts as infinitely outside the box.
@@ -85,16 +85,16 @@ fn measure(variant: Variant, traj: Trajectory, b: &Bounds) -> VariantRun {
         if e > nh3d_certify::INPUT_TOL {
             violations += 1;
         }
-        if t_conv.is_none() && r.v <= V_CONV {
+        if t_conv.is_none() && r.lyapunov <= V_CONV {
             t_conv = Some(r.t);
         }
     }
     let v_increases = traj
         .rows
         .windows(2)
-        .filter(|w| w[1].v > w[0].v * (1.0 + V_MONO_TOL))
+        .filter(|w| w[1].lyapunov > w[0].lyapunov * (1.0 + V_MONO_TOL))
         .count();
-    let final_v = traj.rows.last().map_or(f64::NAN, |r| r.v);
+    let final_v = traj.rows.last().map_or(f64::NAN, |r| r.lyapunov);
     VariantRun {
         variant,
         traj,
@@ -586,7 +586,7 @@ where
         .fold(0.0f64, f64::max)
         .max(1e-3);
     if name == "lyapunov" {
-        let get: &dyn Fn(&Row) -> f64 = &|r: &Row| r.v;
+        let get: &dyn Fn(&Row) -> f64 = &|r: &Row| r.lyapunov;
         return log_panel(
             root,
             runs,
@@ -604,9 +604,9 @@ where
     )?;
     let areas = root.split_evenly((3, 1));
     let spec: [(&str, f64, Get<'_>); 3] = [
-        ("|v| [m/s]", b.v_max(), &|r: &Row| r.u[0].abs()),
-        ("|q| [rad/s]", b.q_max(), &|r: &Row| r.u[1].abs()),
-        ("|r| [rad/s]", b.r_max(), &|r: &Row| r.u[2].abs()),
+        ("|v| [m/s]", b.v_max(), &|r: &Row| r.applied[0].abs()),
+        ("|q| [rad/s]", b.q_max(), &|r: &Row| r.applied[1].abs()),
+        ("|r| [rad/s]", b.r_max(), &|r: &Row| r.applied[2].abs()),
     ];
     for (k, ((label, bound, get), area)) in spec.iter().zip(areas.iter()).enumerate() {
         log_panel(area, runs, tm, "", label, *get, Some(*bound), k == 0)?;

@@ -113,9 +113,9 @@ where
             trajs,
             "Control inputs",
             &[
-                ("v [m/s]", &|r: &Row| r.u[0], &[]),
-                ("q [rad/s]", &|r: &Row| r.u[1], &[]),
-                ("r [rad/s]", &|r: &Row| r.u[2], &[]),
+                ("v [m/s]", &|r: &Row| r.applied[0], &[]),
+                ("q [rad/s]", &|r: &Row| r.applied[1], &[]),
+                ("r [rad/s]", &|r: &Row| r.applied[2], &[]),
             ],
         ),
         Fig::SphericalStates => panels(
@@ -379,9 +379,9 @@ where
     let mut hi = 0.0f64;
     for tr in trajs {
         for r in &tr.rows {
-            if r.v.is_finite() && r.v > 0.0 {
-                lo = lo.min(r.v);
-                hi = hi.max(r.v);
+            if r.lyapunov.is_finite() && r.lyapunov > 0.0 {
+                lo = lo.min(r.lyapunov);
+                hi = hi.max(r.lyapunov);
             }
         }
     }
@@ -414,7 +414,7 @@ where
         .draw()?;
     for (i, tr) in trajs.iter().enumerate() {
         let col = color(i);
-        let v0 = tr.rows.first().map_or(f64::NAN, |r| r.v);
+        let v0 = tr.rows.first().map_or(f64::NAN, |r| r.lyapunov);
         let t_end = tr.rows.last().map_or(0.0, |r| r.t);
         let n = 200;
         let bound: Vec<(f64, f64)> = (0..=n)
@@ -428,8 +428,8 @@ where
         let pts = thin_for_pixels(
             tr.rows
                 .iter()
-                .filter(|r| r.v > 0.0 && r.v.is_finite())
-                .map(|r| (r.t, r.v)),
+                .filter(|r| r.lyapunov > 0.0 && r.lyapunov.is_finite())
+                .map(|r| (r.t, r.lyapunov)),
             |p| chart.backend_coord(p),
             MIN_SEGMENT_PX,
             |_| true,

@@ -187,14 +187,14 @@ fn row_with_cart(
     u: [f64; 3],
     g: &Gains,
 ) -> Result<Row, String> {
-    let v = law::lyapunov(s, g).map_err(|e| law_msg(&e))?;
+    let lyapunov = law::lyapunov(s, g).map_err(|e| law_msg(&e))?;
     Ok(Row {
         t,
         cart,
         sph: s.to_array(),
         // The physical yaw rate r = r~ cos theta (eq:omega_actual).
-        u: [u[0], u[1], u[2] * s.theta.cos()],
-        v,
+        applied: [u[0], u[1], u[2] * s.theta.cos()],
+        lyapunov,
     })
 }
 
@@ -377,24 +377,24 @@ pub struct Summary {
 
 /// Summarises a trajectory.
 pub fn summarize(tr: &Trajectory, c: f64) -> Summary {
-    let v0 = tr.rows.first().map_or(f64::NAN, |r| r.v);
+    let v0 = tr.rows.first().map_or(f64::NAN, |r| r.lyapunov);
     let mut peak = [0.0f64; 3];
     let mut worst = 0.0f64;
     let mut t_1e6 = None;
     for r in &tr.rows {
-        for (p, u) in peak.iter_mut().zip(r.u) {
+        for (p, u) in peak.iter_mut().zip(r.applied) {
             *p = p.max(u.abs());
         }
         let bound = v0 * (-2.0 * c * r.t).exp();
         if bound > 0.0 && r.t > 0.0 {
-            worst = worst.max(r.v / bound);
+            worst = worst.max(r.lyapunov / bound);
         }
-        if t_1e6.is_none() && r.v <= 1e-6 {
+        if t_1e6.is_none() && r.lyapunov <= 1e-6 {
             t_1e6 = Some(r.t);
         }
     }
     Summary {
-        final_v: tr.rows.last().map_or(f64::NAN, |r| r.v),
+        final_v: tr.rows.last().map_or(f64::NAN, |r| r.lyapunov),
         t_1e6,
         peak,
         under_bound: worst <= 1.0 + 1e-6,
@@ -413,8 +413,8 @@ fn traj_csv(tr: &Trajectory) -> String {
         let vals = std::iter::once(r.t)
             .chain(r.cart)
             .chain(r.sph[..4].iter().copied())
-            .chain(r.u)
-            .chain(std::iter::once(r.v));
+            .chain(r.applied)
+            .chain(std::iter::once(r.lyapunov));
         let mut first = true;
         for x in vals {
             if !first {
@@ -565,7 +565,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
                     "{} rows kept up to t = {:.6} (V there {:.3e})",
                     tr.rows.len(),
                     last.t,
-                    last.v
+                    last.lyapunov
                 ),
                 _ => "no rows computed".to_owned(),
             };
@@ -610,7 +610,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
             let increases = tr
                 .rows
                 .windows(2)
-                .filter(|w| w[1].v > w[0].v * (1.0 + nh3d_certify::V_MONO_TOL))
+                .filter(|w| w[1].lyapunov > w[0].lyapunov * (1.0 + nh3d_certify::V_MONO_TOL))
                 .count();
             let _ = writeln!(
                 report,

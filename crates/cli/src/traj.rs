@@ -23,10 +23,11 @@ pub struct Row {
     pub cart: [f64; 5],
     /// `rho, delta, gamma, zeta, theta`.
     pub sph: [f64; 5],
-    /// `v, q, r` (physical yaw rate `r = r_tilde cos theta`).
-    pub u: [f64; 3],
-    /// Lyapunov function.
-    pub v: f64,
+    /// The applied inputs `v, q, r` with the physical yaw rate
+    /// `r = r_tilde cos theta` (elsewhere `u[2]` is `r~`: see [`Row::input`]).
+    pub applied: [f64; 3],
+    /// The barrier Lyapunov function V (eq. `V_def`).
+    pub lyapunov: f64,
 }
 
 impl Row {
@@ -35,8 +36,8 @@ impl Row {
     #[must_use]
     pub fn input(&self) -> [f64; 3] {
         let c = self.sph[4].cos();
-        let r_tilde = if c == 0.0 { 0.0 } else { self.u[2] / c };
-        [self.u[0], self.u[1], r_tilde]
+        let r_tilde = if c == 0.0 { 0.0 } else { self.applied[2] / c };
+        [self.applied[0], self.applied[1], r_tilde]
     }
 }
 

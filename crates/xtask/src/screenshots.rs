@@ -182,7 +182,7 @@ fn generate(root: &Path, pages: &Path) -> Result<(), Error> {
         let pkg = if bin == "nh3d" {
             "nh3d-cli"
         } else {
-            "nh3d-study"
+            "nh3d-robustness"
         };
         eprintln!("screenshots: {bin} {}", args.join(" "));
         let st = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))

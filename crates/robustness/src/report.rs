@@ -417,7 +417,7 @@ pub fn html(
     for f in findings {
         let _ = writeln!(ev, "<li>{}</li>", esc(f));
     }
-    ev.push_str("</ul>\n<p>Reproduce: <code>cargo run --release -p nh3d-study --bin nh3d-robustness</code>; data: <a href=\"runs.csv\">runs.csv</a> (per run), <a href=\"summary.csv\">summary.csv</a> (this table).</p>\n");
+    ev.push_str("</ul>\n<p>Reproduce: <code>cargo run --release -p nh3d-robustness</code>; data: <a href=\"runs.csv\">runs.csv</a> (per run), <a href=\"summary.csv\">summary.csv</a> (this table).</p>\n");
     let completed: usize = cs.iter().map(|c| c.completed).sum();
     let total: usize = cs.iter().map(|c| c.n).sum();
     let key_figures = figs

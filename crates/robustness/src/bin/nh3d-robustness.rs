@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
-use nh3d_study::{report, run_all, Config};
+use nh3d_robustness::{report, run_all, Config};
 
 fn main() -> ExitCode {
     let mut out = PathBuf::from("out/robustness");

@@ -1,7 +1,7 @@
 //! The study at reduced size runs, gives finite metrics, and the noiseless
 //! 500 Hz sampled loop is close to the continuous-time result.
 
-use nh3d_study::{report, run_all, Config, Group, Outcome};
+use nh3d_robustness::{report, run_all, Config, Group, Outcome};
 
 #[test]
 fn reduced_study_runs_and_500hz_matches_continuous() {
