@@ -381,7 +381,10 @@ fn cartesian_plant_agrees_with_spherical() {
     }
     // Columns 1..=3 are x, y, z.
     for (k, (a, b)) in last[0].iter().zip(&last[1]).enumerate().take(4).skip(1) {
-        assert!((a - b).abs() < 1e-6, "column {k}: {a} vs {b}");
+        assert!(
+            approx::abs_diff_eq!(a, b, epsilon = 1e-6),
+            "column {k}: {a} vs {b}"
+        );
     }
 }
 

@@ -58,7 +58,7 @@ impl<const N: usize> Solution<N> {
 /// )
 /// .unwrap();
 /// let hit = sol.terminal.unwrap();
-/// assert!((hit.t - 2f64.ln()).abs() < 1e-9);
+/// approx::assert_abs_diff_eq!(hit.t, 2f64.ln(), epsilon = 1e-9);
 /// ```
 pub fn solve<const N: usize, F: VectorField<N>>(
     field: F,
