@@ -199,13 +199,13 @@ fn bounded_line(s: &Summary) -> String {
         ));
     }
     format!(
-        "variant {}: input violations {} trajectories / {} steps (max excess {:.3e}); V increases {} trajectories (max rel. {:.3e}); barrier {}; failures {}; converged (V <= 1e-6) {}/{}; paths passthrough {}, QP {}, fallback {}, clipped {}; hold check scaled {}, repaired {}, stopped {}{}\nper stratum:{per}",
+        "variant {}: input violations {} trajectories / {} steps (max excess {}); V increases {} trajectories (max rel. {}); barrier {}; failures {}; converged (V <= 1e-6) {}/{}; paths passthrough {}, QP {}, fallback {}, clipped {}; hold check scaled {}, repaired {}, stopped {}{}\nper stratum:{per}",
         s.variant.name,
         s.input_violations,
         s.input_violation_steps,
-        s.max_input_excess,
+        largest(s.max_input_excess),
         s.v_increases,
-        s.max_v_increase,
+        largest(s.max_v_increase),
         s.barrier_violations,
         s.failures,
         s.converged,
@@ -305,10 +305,7 @@ fn report_into(
     if let Some(line) = &bounded {
         println!("nh3d certify: {line}");
     }
-    let threads = match timing.threads {
-        1 => "1 thread".to_owned(),
-        n => format!("{n} threads"),
-    };
+    let threads = threads_text(timing.threads);
     let took = match timing.shards.len() {
         1 => format!("{:.1} s, {threads}", timing.wall_s),
         n => format!(
@@ -449,4 +446,39 @@ pub fn run_report(a: &ReportArgs) -> Result<ExitCode, CliError> {
     } else {
         sim_code
     })
+}
+
+/// `"1 thread"`, `"2 threads"`.
+fn threads_text(n: usize) -> String {
+    if n == 1 {
+        "1 thread".to_owned()
+    } else {
+        format!("{n} threads")
+    }
+}
+
+/// A largest value over the trajectories in prose; `"none"` where there was
+/// nothing to take the maximum of (the fold's `-inf`) or it is not a number.
+fn largest(x: f64) -> String {
+    if x.is_finite() {
+        nh3d_report::num(x)
+    } else {
+        "none".to_owned()
+    }
+}
+
+#[cfg(test)]
+mod prose_tests {
+    use super::{largest, threads_text};
+
+    /// Issue 15 item 9: "1 threads" and "max input excess ... -inf".
+    #[test]
+    fn counts_and_empty_maxima_read_as_prose() {
+        assert_eq!(threads_text(1), "1 thread");
+        assert_eq!(threads_text(2), "2 threads");
+        assert_eq!(largest(f64::NEG_INFINITY), "none");
+        assert_eq!(largest(f64::NAN), "none");
+        assert_eq!(largest(-0.0), "0");
+        assert_eq!(largest(3.2e-5), "3.2e-5");
+    }
 }
