@@ -208,8 +208,15 @@ pub fn check(root: &Path) -> Result<(), Error> {
 /// Where Debian's second toolchain installs its binaries.
 const DECLARED_TOOLCHAIN_DIR: &str = "/usr/bin";
 
-/// Debian packages that provide [`DECLARED_TOOLCHAIN_DIR`]'s cargo and rustc.
-const DECLARED_TOOLCHAIN_PACKAGES: &[&str] = &["cargo-web", "rustc-web"];
+/// Debian packages that provide [`DECLARED_TOOLCHAIN_DIR`]'s cargo and rustc,
+/// pinned: bookworm-security moves `rustc-web` on (to 1.96 in 2026), while
+/// bookworm main keeps 1.85, the release the generated crate declares.
+const DECLARED_TOOLCHAIN_PACKAGES: &[&str] = &[
+    "cargo-web=1.85.0+dfsg3-1~deb12u3",
+    "rustc-web=1.85.0+dfsg3-1~deb12u3",
+    "libstd-rust-web-dev=1.85.0+dfsg3-1~deb12u3",
+    "libstd-rust-web-1.85=1.85.0+dfsg3-1~deb12u3",
+];
 
 /// A cargo/rustc pair of one release, not the rustup default.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -285,21 +292,27 @@ fn rustc_version_of(rustc: &Path) -> Result<RustVersion, Error> {
 ///
 /// # Errors
 /// A message saying what is missing and how to provide it.
-pub fn find_declared_toolchain() -> Result<Toolchain, Error> {
-    let dir = std::env::var_os("NH3D_DECLARED_TOOLCHAIN").map_or_else(
+pub fn find_declared_toolchain(declared: RustVersion) -> Result<Toolchain, Error> {
+    let from_env = std::env::var_os("NH3D_DECLARED_TOOLCHAIN");
+    let dir = from_env.clone().map_or_else(
         || Path::new(DECLARED_TOOLCHAIN_DIR).to_path_buf(),
         Into::into,
     );
     let cargo = dir.join("cargo");
     let rustc = dir.join("rustc");
     let rustdoc = dir.join("rustdoc");
-    if !(cargo.is_file() && rustc.is_file() && rustdoc.is_file()) {
-        if std::env::var_os("NH3D_DECLARED_TOOLCHAIN").is_some() {
-            return Err(Error::msg(format!(
-                "NH3D_DECLARED_TOOLCHAIN={} has no cargo, rustc and rustdoc",
-                dir.display()
-            )));
-        }
+    let present = cargo.is_file() && rustc.is_file() && rustdoc.is_file();
+    if from_env.is_some() && !present {
+        return Err(Error::msg(format!(
+            "NH3D_DECLARED_TOOLCHAIN={} has no cargo, rustc and rustdoc",
+            dir.display()
+        )));
+    }
+    // Debian's toolchain missing, or of another release (a security update
+    // moves rustc-web on): install the pinned one.
+    let right_release =
+        present && rustc_version_of(&rustc).is_ok_and(|v| toolchain_matches(declared, v).is_ok());
+    if from_env.is_none() && !right_release {
         install_debian_toolchain()?;
     }
     let version = rustc_version_of(&rustc)?;
@@ -331,6 +344,7 @@ fn install_debian_toolchain() -> Result<(), Error> {
         DECLARED_TOOLCHAIN_PACKAGES.join(" ")
     );
     let apt = |args: &[&str]| -> Result<(), Error> {
+        eprintln!("$ apt-get {}", args.join(" "));
         let status = std::process::Command::new("/usr/bin/apt-get")
             .args(args)
             .env("DEBIAN_FRONTEND", "noninteractive")
@@ -346,24 +360,18 @@ fn install_debian_toolchain() -> Result<(), Error> {
             )))
         }
     };
-    // A fresh machine may have no package lists yet.
-    if apt(&[
+    // A fresh machine may have no package lists yet. `--allow-downgrades`:
+    // a newer rustc-web from a security update gives way to the pinned one.
+    let mut install = vec![
         "install",
         "-y",
         "--no-install-recommends",
-        DECLARED_TOOLCHAIN_PACKAGES[0],
-        DECLARED_TOOLCHAIN_PACKAGES[1],
-    ])
-    .is_err()
-    {
+        "--allow-downgrades",
+    ];
+    install.extend_from_slice(DECLARED_TOOLCHAIN_PACKAGES);
+    if apt(&install).is_err() {
         apt(&["update"])?;
-        apt(&[
-            "install",
-            "-y",
-            "--no-install-recommends",
-            DECLARED_TOOLCHAIN_PACKAGES[0],
-            DECLARED_TOOLCHAIN_PACKAGES[1],
-        ])?;
+        apt(&install)?;
     }
     Ok(())
 }

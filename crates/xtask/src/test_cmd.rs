@@ -413,7 +413,7 @@ const CANARY_API: (crate::msrv::RustVersion, &str) = (
 fn step_generated_on_declared_toolchain(ctx: &TestCtx) -> Result<(), Error> {
     use crate::msrv::{self, RustVersion};
     let declared = RustVersion::parse(crate::render::GENERATED_RUST_VERSION).map_err(Error::msg)?;
-    let toolchain = msrv::find_declared_toolchain()?;
+    let toolchain = msrv::find_declared_toolchain(declared)?;
     msrv::toolchain_matches(declared, toolchain.version).map_err(Error::msg)?;
     let (canary_since, canary_code) = CANARY_API;
     if canary_since <= declared {
