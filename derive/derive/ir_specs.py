@@ -233,7 +233,7 @@ def function_specs() -> list[FunctionSpec]:
             "closed_loop_jacobian",
             "Jacobian of closed_loop_field with respect to the state, row-major (25 entries).",
             [
-                "d_<x>_dot_d_<y> = d(x_dot)/dy, differentiated symbolically from closed_loop_field's",
+                "`d_<x>_dot_d_<y>` = d(x_dot)/dy, differentiated symbolically from closed_loop_field's",
                 "expressions (gains symbolic) and CSE'd. The field is autonomous: df/dt = 0, so an",
                 "implicit (Rosenbrock) integrator needs nothing else. The derivative of sinc is the",
                 "primitive dsinc, exact at 0 (no 0/0). Smooth at rho = 0, like the field.",

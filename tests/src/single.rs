@@ -53,7 +53,7 @@ pub fn raw_f32(s: [f32; 5], g: [f32; 5]) -> [f64; 3] {
     [o.v, o.q, o.r_tilde].map(f64::from)
 }
 
-/// The error of `(v, q, r_tilde)` against [`reference`], as
+/// The error of `(v, q, r_tilde)` against [`reference()`], as
 /// `single::ERROR_BOUND` is stated: `max |u32 - u| / max(max |u|, floor)`
 /// with `floor = single::ERROR_FLOOR * single::accuracy_scale(state, gains)`;
 /// infinite when the `f32` result is not finite.

@@ -444,7 +444,7 @@ fn certify_small_run_writes_the_report() {
     assert!(sj["k_estimate"].as_f64().unwrap() >= 1.0);
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(html.contains("0 bound violations, 0 barrier violations"));
-    assert!(html.contains("Estimate of K in eq. ges_bound"));
+    assert!(html.contains("estimate of K in eq. ges_bound"));
     // The method section (the rescaled-time paragraph went with the rescaling).
     assert!(html.contains("<section id=\"method\"><h2>Method and checks</h2>"));
     assert!(html.contains("<h3>Integration</h3>"));

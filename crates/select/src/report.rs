@@ -797,7 +797,7 @@ fn place_labels(at: &[(i32, i32)], sizes: &[(i32, i32)], marker_r: i32) -> Vec<(
 /// The Pareto plot (peak input usage against worst settle time) as SVG text.
 ///
 /// Labels are placed clear of each other and of the markers
-/// ([`place_labels`]); a label moved away from its marker gets a leader
+/// (`place_labels`); a label moved away from its marker gets a leader
 /// line. The y axis is logarithmic with power-of-ten ticks.
 ///
 /// # Errors

@@ -286,9 +286,10 @@ fn rustc_version_of(rustc: &Path) -> Result<RustVersion, Error> {
 }
 
 /// Finds the second toolchain: `NH3D_DECLARED_TOOLCHAIN` (a directory with
-/// `cargo` and `rustc`) or Debian's [`DECLARED_TOOLCHAIN_DIR`]; when neither
-/// has it and apt-get can run as root, installs
-/// [`DECLARED_TOOLCHAIN_PACKAGES`] (README's test command does all set-up).
+/// `cargo`, `rustc` and `rustdoc`) or Debian's in `/usr/bin`; when Debian's
+/// is missing or of another release than `declared` and apt-get can run as
+/// root, installs the pinned `cargo-web`/`rustc-web` packages (README's test
+/// command does all set-up).
 ///
 /// # Errors
 /// A message saying what is missing and how to provide it.
