@@ -311,12 +311,19 @@ pub fn find_declared_toolchain(declared: RustVersion) -> Result<Toolchain, Error
     }
     // Debian's toolchain missing, or of another release (a security update
     // moves rustc-web on): install the pinned one.
-    let right_release =
-        present && rustc_version_of(&rustc).is_ok_and(|v| toolchain_matches(declared, v).is_ok());
-    if from_env.is_none() && !right_release {
-        install_debian_toolchain()?;
-    }
-    let version = rustc_version_of(&rustc)?;
+    let found = if present {
+        rustc_version_of(&rustc).ok()
+    } else {
+        None
+    };
+    let version = match found {
+        Some(v) if from_env.is_some() || toolchain_matches(declared, v).is_ok() => v,
+        _ if from_env.is_some() => rustc_version_of(&rustc)?,
+        _ => {
+            install_debian_toolchain()?;
+            rustc_version_of(&rustc)?
+        }
+    };
     Ok(Toolchain {
         cargo,
         rustc,
