@@ -647,9 +647,8 @@ fn display_dir(p: &Path) -> String {
 
 fn describe(v: &Variant) -> String {
     // Prose numbers (nh3d_report::num): 1e-300, not 300 digits.
-    use nh3d_report::num;
+    use nh3d_report::{num, num_opt as or_dash};
     let i = v.info();
-    let or_dash = |x: Option<f64>| x.map_or_else(|| "\u{2014}".to_owned(), num);
     match v {
         Variant::Nominal => "nominal".to_owned(),
         _ => format!(
