@@ -279,7 +279,7 @@ fn run_loop(
 ) -> Result<Outcome, String> {
     let g = st.gains;
     let (variant, timing) = match st.rate {
-        Some(rate) => (st.variant.for_sampled_data(rate), Timing::Sampled { rate }),
+        Some(rate) => (st.variant.for_sampled_data(rate), Timing::sampled(rate)),
         None => (st.variant, Timing::Continuous),
     };
     let mut ctl = Controller::new(&variant).map_err(|e| e.to_string())?;

@@ -24,6 +24,10 @@ use nh3d_generated::{
     closed_loop_field, closed_loop_jacobian, law, lyapunov, open_loop_field,
     spherical_to_cartesian, Gains, LawError, Spherical, Target,
 };
+mod sensing;
+use sensing::Sensor;
+pub use sensing::{Noise, Sensing, SensingError};
+
 use nh3d_sim::{
     simulate_zoh_keep_partial, solve_keep_partial, with_jacobian, Direction, Event, EventHit, Grid,
     InvalidInput, Jacobian, Method, Options, SimError, Stats,
@@ -156,11 +160,17 @@ pub enum Plant {
 pub enum Timing {
     /// At every field evaluation (continuous time).
     Continuous,
-    /// At `rate` Hz, the input held in between (zero-order hold).
-    Sampled {
-        /// Control rate (Hz).
-        rate: f64,
-    },
+    /// Sampled data: measured at [`Sensing::rate`] Hz (with its noise and
+    /// delay), the input held in between (zero-order hold).
+    Sampled(Sensing),
+}
+
+impl Timing {
+    /// Exact state feedback at `rate` Hz ([`Sensing::exact`]).
+    #[must_use]
+    pub fn sampled(rate: f64) -> Self {
+        Timing::Sampled(Sensing::exact(rate))
+    }
 }
 
 /// The integration policy: one method choice, one tolerance rule and one
@@ -213,8 +223,8 @@ impl Policy {
             // The integrator takes at least one step per control period:
             // the budget comes on top of two per period.
             #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-            Timing::Sampled { rate } => {
-                let periods = (t_end * rate).ceil().max(0.0) as u64;
+            Timing::Sampled(sensing) => {
+                let periods = (t_end * sensing.rate).ceil().max(0.0) as u64;
                 self.max_steps.saturating_add(periods.saturating_mul(2))
             }
         };
@@ -265,6 +275,8 @@ pub enum SetupError {
     },
     /// The start cannot be mapped to the plant's coordinates.
     Start(LawError),
+    /// The sensing configuration cannot be run.
+    Sensing(SensingError),
 }
 
 impl fmt::Display for SetupError {
@@ -277,6 +289,7 @@ impl fmt::Display for SetupError {
                  (raise dt_out or shorten t_end)"
             ),
             SetupError::Start(e) => write!(f, "the start cannot be mapped to the plant: {e}"),
+            SetupError::Sensing(e) => write!(f, "invalid sensing: {e}"),
         }
     }
 }
@@ -562,6 +575,9 @@ pub fn run<C: Control>(
 ) -> Result<Run<C::Error>, SetupError> {
     let policy = &spec.policy;
     policy.output_rows(spec.t_end, spec.dt_out)?;
+    if let Timing::Sampled(sensing) = &spec.timing {
+        sensing.validate(spec.t_end).map_err(SetupError::Sensing)?;
+    }
     let x0 = match spec.plant {
         Plant::Spherical => spec.start.to_array(),
         Plant::Cartesian => cartesian_of(&spec.start).map_err(SetupError::Start)?,
@@ -598,7 +614,7 @@ pub fn run<C: Control>(
                         .spherical(x)
                         .map_err(C::Error::from)
                         .and_then(|s| ctl.borrow_mut().input(&s, &g)),
-                    Timing::Sampled { .. } => Ok(held.get()),
+                    Timing::Sampled(_) => Ok(held.get()),
                 };
                 if check(StepEnd { t, x, u: &u }) == Flow::Stop
                     && request.get() == StopRequest::None
@@ -703,7 +719,8 @@ pub fn run<C: Control>(
                 .collect();
             (samples, sol.events, sol.terminal, sol.stats, error)
         }
-        Timing::Sampled { rate } => {
+        Timing::Sampled(sensing) => {
+            let rate = sensing.rate;
             let grid = Grid::new(0.0, spec.t_end, 1.0 / rate).map_err(SetupError::Grid)?;
             #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
             let keep = ((spec.dt_out * rate).round() as usize).max(1);
@@ -723,9 +740,25 @@ pub fn run<C: Control>(
                 }
             };
             let mut view = View::new(plant, &spec.start);
+            let mut sensor = (!sensing.is_exact()).then(|| Sensor::new(&sensing, &spec.start));
             let controller = |_t: f64, x: &[f64; 5]| -> Result<[f64; 3], C::Error> {
-                let s = view.spherical(x)?;
-                let u = ctl.borrow_mut().input(&s, &g)?;
+                let u = match sensor.as_mut() {
+                    None => {
+                        let s = view.spherical(x)?;
+                        ctl.borrow_mut().input(&s, &g)?
+                    }
+                    // The controller sees the measurement; the held input is
+                    // the command that leaves the delay line.
+                    Some(sensor) => {
+                        let pose = match plant {
+                            Plant::Cartesian => *x,
+                            Plant::Spherical => cartesian_of(&Spherical::from_array(*x))?,
+                        };
+                        let measured = sensor.measure(&pose)?;
+                        let command = ctl.borrow_mut().input(&measured, &g)?;
+                        sensor.actuate(command)
+                    }
+                };
                 held.set(u);
                 Ok(u)
             };
@@ -808,7 +841,7 @@ where
     K: FnMut(f64, &[f64; 5]) -> Result<[f64; 3], E>,
 {
     policy.output_rows(t_end, dt_out)?;
-    let timing = Timing::Sampled { rate };
+    let timing = Timing::sampled(rate);
     let grid = Grid::new(0.0, t_end, 1.0 / rate).map_err(SetupError::Grid)?;
     #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
     let keep = ((dt_out * rate).round() as usize).max(1);

@@ -67,11 +67,8 @@ fn decay_rate_is_the_smallest_of_the_five() {
 fn one_method_choice() {
     assert_eq!(Policy::method(Timing::Continuous, true), Method::Auto);
     assert_eq!(Policy::method(Timing::Continuous, false), Method::Dopri5);
-    assert_eq!(
-        Policy::method(Timing::Sampled { rate: 100.0 }, true),
-        Method::Dopri5
-    );
-    let o = Policy::default().options(Timing::Sampled { rate: 100.0 }, true, 2.0);
+    assert_eq!(Policy::method(Timing::sampled(100.0), true), Method::Dopri5);
+    let o = Policy::default().options(Timing::sampled(100.0), true, 2.0);
     assert_eq!(o.max_steps, DEFAULT_MAX_STEPS + 400);
     assert_eq!(o.atol, 1e-9 * 1e-3);
 }
@@ -238,7 +235,7 @@ fn the_cartesian_plant_follows_the_spherical_one() {
     }
     // Sampled at 1 kHz the loop stays close too, and keeps every dt_out.
     let zoh = Spec {
-        timing: Timing::Sampled { rate: 1000.0 },
+        timing: Timing::sampled(1000.0),
         ..cart_spec
     };
     let z = run(&zoh, &mut NominalLaw, Watch::default()).unwrap();
@@ -246,4 +243,178 @@ fn the_cartesian_plant_follows_the_spherical_one() {
     assert!(z.samples.iter().all(|s| s.u.is_some()));
     let xz = z.last().unwrap().x;
     assert!((xz[0] - xc[0]).abs() < 1e-2, "{xz:?} {xc:?}");
+}
+
+/// The nominal law that records what it was shown and what it commanded.
+#[derive(Default)]
+struct Recorder {
+    seen: Vec<Spherical>,
+    commands: Vec<[f64; 3]>,
+}
+
+impl Control for Recorder {
+    type Error = LawError;
+    fn input(&mut self, s: &Spherical, g: &Gains) -> Result<[f64; 3], LawError> {
+        let u = NominalLaw.input(s, g)?;
+        self.seen.push(*s);
+        self.commands.push(u);
+        Ok(u)
+    }
+    fn field(&mut self, s: &Spherical, g: &Gains) -> Result<[f64; 5], LawError> {
+        NominalLaw.field(s, g)
+    }
+    fn is_smooth(&self) -> bool {
+        true
+    }
+    fn rejects_stage(_: &LawError) -> bool {
+        false
+    }
+}
+
+/// A sensed run of the nominal law at 100 Hz over 2 s, keeping every
+/// control instant.
+fn sensed(plant: Plant, sensing: Sensing) -> (Run<LawError>, Recorder) {
+    let s = Spec {
+        plant,
+        timing: Timing::Sampled(sensing),
+        dt_out: 1.0 / sensing.rate,
+        ..spec([1.0, 0.3, 0.2, 0.1, 0.1], 2.0)
+    };
+    let mut rec = Recorder::default();
+    let run = run(&s, &mut rec, Watch::default()).unwrap();
+    assert!(run.outcome.is_ok(), "{:?}", run.outcome);
+    (run, rec)
+}
+
+const NOISY: Noise = Noise {
+    pos: 1e-3,
+    ang: 2e-3,
+};
+
+#[test]
+fn the_noise_is_reproducible_from_its_seed() {
+    let noisy = Sensing {
+        noise: NOISY,
+        seed: 7,
+        ..Sensing::exact(100.0)
+    };
+    for plant in [Plant::Spherical, Plant::Cartesian] {
+        let (a, _) = sensed(plant, noisy);
+        let (b, _) = sensed(plant, noisy);
+        assert_eq!(a.samples, b.samples, "{plant:?}: same seed, same run");
+        let (c, _) = sensed(plant, noisy.with_seed(8));
+        assert_ne!(a.samples, c.samples, "{plant:?}: another seed, another run");
+        let (exact, _) = sensed(plant, Sensing::exact(100.0));
+        assert_ne!(a.samples, exact.samples, "{plant:?}: the noise acts");
+    }
+}
+
+#[test]
+fn the_controller_sees_the_noise_and_the_plant_stays_true() {
+    let noisy = Sensing {
+        noise: NOISY,
+        seed: 3,
+        ..Sensing::exact(100.0)
+    };
+    for plant in [Plant::Spherical, Plant::Cartesian] {
+        let (run, rec) = sensed(plant, noisy);
+        let mut view = View::new(plant, &spec([1.0, 0.3, 0.2, 0.1, 0.1], 2.0).start);
+        // At each control instant the measured pitch differs from the true
+        // one by a draw of N(0, sigma_ang): its spread is sigma_ang.
+        let errors: Vec<f64> = run
+            .samples
+            .iter()
+            .zip(&rec.seen)
+            .map(|(smp, seen)| seen.theta - view.spherical(&smp.x).unwrap().theta)
+            .collect();
+        assert_eq!(errors.len(), 201);
+        #[allow(clippy::cast_precision_loss)]
+        let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+        assert!(
+            (0.8 * NOISY.ang..1.25 * NOISY.ang).contains(&rms),
+            "{plant:?}: rms pitch error {rms}"
+        );
+        // Exact sensing shows the controller the true state.
+        let (run, rec) = sensed(plant, Sensing::exact(100.0));
+        let mut view = View::new(plant, &spec([1.0, 0.3, 0.2, 0.1, 0.1], 2.0).start);
+        for (smp, seen) in run.samples.iter().zip(&rec.seen) {
+            let truth = view.spherical(&smp.x).unwrap();
+            assert!((seen.theta - truth.theta).abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn each_command_acts_delay_periods_later() {
+    for delay in [0usize, 1, 3] {
+        let (run, rec) = sensed(
+            Plant::Cartesian,
+            Sensing {
+                delay,
+                ..Sensing::exact(100.0)
+            },
+        );
+        for (k, smp) in run.samples.iter().take(rec.commands.len()).enumerate() {
+            let want = if k < delay {
+                [0.0; 3]
+            } else {
+                rec.commands[k - delay]
+            };
+            assert_eq!(smp.u, Some(want), "delay {delay}, instant {k}");
+        }
+    }
+}
+
+#[test]
+fn bad_sensing_is_refused_before_any_work() {
+    let bad = [
+        (Sensing::exact(0.0), "rate"),
+        (Sensing::exact(-5.0), "rate"),
+        (Sensing::exact(f64::NAN), "rate"),
+        (
+            Sensing {
+                noise: Noise {
+                    pos: -1e-3,
+                    ang: 0.0,
+                },
+                ..Sensing::exact(100.0)
+            },
+            "pos",
+        ),
+        (
+            Sensing {
+                noise: Noise {
+                    pos: 0.0,
+                    ang: f64::INFINITY,
+                },
+                ..Sensing::exact(100.0)
+            },
+            "ang",
+        ),
+        (
+            Sensing {
+                delay: 200,
+                ..Sensing::exact(100.0)
+            },
+            "horizon",
+        ),
+    ];
+    for (sensing, word) in bad {
+        let s = Spec {
+            plant: Plant::Cartesian,
+            timing: Timing::Sampled(sensing),
+            ..spec([1.0, 0.3, 0.2, 0.1, 0.1], 2.0)
+        };
+        let mut rec = Recorder::default();
+        let err = run(&s, &mut rec, Watch::default()).unwrap_err();
+        assert!(matches!(err, SetupError::Sensing(_)), "{err:?}");
+        assert!(err.to_string().contains(word), "{err} should name {word}");
+        assert!(rec.commands.is_empty(), "no work before the refusal");
+    }
+    // The longest delay that still acts is accepted.
+    let ok = Sensing {
+        delay: 199,
+        ..Sensing::exact(100.0)
+    };
+    assert_eq!(ok.validate(2.0), Ok(()));
 }

@@ -292,10 +292,7 @@ fn integrate(
     tr: &mut Trajectory,
 ) -> Result<(), (String, String)> {
     let (variant, timing) = match rate {
-        Some(rate) => (
-            cand.variant.for_sampled_data(rate),
-            Timing::Sampled { rate },
-        ),
+        Some(rate) => (cand.variant.for_sampled_data(rate), Timing::sampled(rate)),
         None => (cand.variant, Timing::Continuous),
     };
     let mut ctl = Controller::new(&variant).map_err(|e| (e.kind(), e.to_string()))?;

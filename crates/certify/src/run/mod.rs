@@ -206,7 +206,7 @@ pub fn run_sample_variant(
     // step budget). The bounded variants' inputs are only piecewise smooth
     // (QP active-set changes), where the low-order DOPRI5 is the better fit.
     let timing = zoh_rate.map_or(nh3d_loop::Timing::Continuous, |rate| {
-        nh3d_loop::Timing::Sampled { rate }
+        nh3d_loop::Timing::sampled(rate)
     });
     let result = integrate(lp, timing);
     let mut env_points: Vec<(f64, f64)> = Vec::new();

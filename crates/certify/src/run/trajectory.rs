@@ -371,7 +371,7 @@ pub(super) fn integrate(r: Loop<'_>, timing: Timing) -> Result<Integrated, Box<(
                 ratio: r.stop,
             },
         ),
-        Timing::Sampled { .. } => (
+        Timing::Sampled(_) => (
             Level::Absolute(r.settle * r.v0),
             Level::Absolute(r.stop * r.v0),
         ),
