@@ -6,6 +6,7 @@ mod report;
 mod run;
 mod sampling;
 mod shard;
+mod terminal;
 mod variant;
 
 pub use config::{CertifyError, Config, DEFAULT_CONTROL_RATE};
@@ -26,6 +27,7 @@ pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,
 };
 pub use shard::{Shard, ShardError};
+pub use terminal::{Terminal, TerminalError, TerminalRegion, TerminalStatus};
 pub use variant::{
     ControlError, Controller, NominalField, PathCounts, Variant, VariantInfo, DEFAULT_HARD_BETA,
     DEFAULT_RANGE_RATE, INPUT_TOL,

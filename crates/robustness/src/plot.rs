@@ -38,15 +38,26 @@ pub struct Figure {
     pub y_desc: String,
     /// Logarithmic x axis.
     pub log_x: bool,
+    /// Logarithmic y axis (else linear, for signed data such as inputs).
+    pub log_y: bool,
 }
 
-fn bounds(panels: &[(String, Vec<Series>)], log_x: bool) -> ((f64, f64), (f64, f64)) {
-    let (mut x0, mut x1, mut y0, mut y1) =
-        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, 0.0f64);
+/// Whether a point can be drawn on the axes.
+fn drawable(x: f64, y: f64, log_x: bool, log_y: bool) -> bool {
+    x.is_finite() && y.is_finite() && (!log_y || y > 0.0) && (!log_x || x > 0.0)
+}
+
+fn bounds(panels: &[(String, Vec<Series>)], log_x: bool, log_y: bool) -> ((f64, f64), (f64, f64)) {
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     for (_, ss) in panels {
         for s in ss {
             for &(x, y) in &s.points {
-                if x.is_finite() && y.is_finite() && y > 0.0 && (!log_x || x > 0.0) {
+                if drawable(x, y, log_x, log_y) {
                     x0 = x0.min(x);
                     x1 = x1.max(x);
                     y0 = y0.min(y);
@@ -57,6 +68,13 @@ fn bounds(panels: &[(String, Vec<Series>)], log_x: bool) -> ((f64, f64), (f64, f
     }
     if !(x0.is_finite() && x1 > x0) {
         (x0, x1) = (if log_x { 1e-3 } else { 0.0 }, 1.0);
+    }
+    if !log_y {
+        if !(y0.is_finite() && y1 > y0) {
+            (y0, y1) = (-1.0, 1.0);
+        }
+        let pad = 0.08 * (y1 - y0);
+        return ((x0, x1), (y0 - pad, y1 + pad));
     }
     if !(y0.is_finite() && y1 > y0) {
         (y0, y1) = (1e-12, 1.0);
@@ -76,7 +94,7 @@ where
     root.fill(&WHITE)?;
     let root = root.titled(&fig.title, (FONT, 22))?;
     let areas = root.split_evenly((fig.panels.len().max(1), 1));
-    let ((x0, x1), (y0, y1)) = bounds(&fig.panels, fig.log_x);
+    let ((x0, x1), (y0, y1)) = bounds(&fig.panels, fig.log_x, fig.log_y);
     for (k, ((ptitle, series), area)) in fig.panels.iter().zip(areas.iter()).enumerate() {
         let last = k + 1 == fig.panels.len();
         if fig.log_x {
@@ -97,8 +115,8 @@ where
                 .axis_desc_style((FONT, 14))
                 .light_line_style(RGBColor(235, 235, 235))
                 .draw()?;
-            draw_series(&mut chart, series, SeriesLabelPosition::UpperLeft)?;
-        } else {
+            draw_series(&mut chart, series, SeriesLabelPosition::UpperLeft, true)?;
+        } else if fig.log_y {
             let mut chart = ChartBuilder::on(area)
                 .caption(ptitle, (FONT, 16))
                 .margin(8)
@@ -116,7 +134,25 @@ where
                 mesh.x_desc(&fig.x_desc);
             }
             mesh.draw()?;
-            draw_series(&mut chart, series, SeriesLabelPosition::UpperRight)?;
+            draw_series(&mut chart, series, SeriesLabelPosition::UpperRight, true)?;
+        } else {
+            let mut chart = ChartBuilder::on(area)
+                .caption(ptitle, (FONT, 16))
+                .margin(8)
+                .margin_right(24)
+                .x_label_area_size(if last { 40 } else { 28 })
+                .y_label_area_size(80)
+                .build_cartesian_2d(x0..x1, y0..y1)?;
+            let mut mesh = chart.configure_mesh();
+            mesh.y_desc(&fig.y_desc)
+                .label_style((FONT, 13))
+                .axis_desc_style((FONT, 14))
+                .light_line_style(RGBColor(235, 235, 235));
+            if last {
+                mesh.x_desc(&fig.x_desc);
+            }
+            mesh.draw()?;
+            draw_series(&mut chart, series, SeriesLabelPosition::UpperRight, false)?;
         }
     }
     Ok(())
@@ -126,6 +162,7 @@ fn draw_series<'a, DB, X, Y>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
     series: &[Series],
     legend: SeriesLabelPosition,
+    log_y: bool,
 ) -> Res
 where
     DB: DrawingBackend + 'a,
@@ -139,7 +176,7 @@ where
             .points
             .iter()
             .copied()
-            .filter(|&(x, y)| x.is_finite() && y.is_finite() && y > 0.0)
+            .filter(|&(x, y)| drawable(x, y, false, log_y))
             .collect();
         if s.line {
             chart

@@ -1,10 +1,12 @@
-//! The study at reduced size runs, gives finite metrics, and the noiseless
-//! 500 Hz sampled loop is close to the continuous-time result.
+//! The study at reduced size runs every variant, gives finite metrics, the
+//! bounded variants keep every applied input in the box (while the nominal
+//! law, checked the same way, leaves it), and the noiseless 500 Hz sampled
+//! loop is close to the continuous-time result.
 
-use nh3d_robustness::{report, run_all, Config, Group, Outcome};
+use nh3d_robustness::{report, run_all, Config, Group, Kind, Outcome};
 
 #[test]
-fn reduced_study_runs_and_500hz_matches_continuous() {
+fn reduced_study_runs_all_variants_and_the_bounded_ones_stay_in_the_box() {
     let cfg = Config::reduced();
     let runs = run_all(&cfg);
     assert_eq!(runs.len(), cfg.specs().len());
@@ -23,13 +25,63 @@ fn reduced_study_runs_and_500hz_matches_continuous() {
         }
         assert!(!r.trace.is_empty());
     }
+    // Every variant at every sampled condition, the terminal region at the
+    // noise level.
+    for group in [Group::Zoh, Group::Noise, Group::Delay] {
+        for kind in Kind::VARIANTS {
+            assert!(
+                runs.iter()
+                    .any(|r| r.spec.group == group && r.spec.kind == kind),
+                "{group:?} {kind:?}"
+            );
+        }
+    }
+    let noisy = |k: Kind| {
+        runs.iter()
+            .find(|r| r.spec.group == Group::Noise && r.spec.kind == k)
+            .unwrap_or_else(|| panic!("noise run of {k:?}"))
+    };
+    // The same seeded noise stream for every variant.
+    assert_eq!(
+        noisy(Kind::Nominal).spec.seed,
+        noisy(Kind::Saturated).spec.seed
+    );
+    // The bounded variants: every control instant inside the box.
+    for r in runs.iter().filter(|r| r.spec.kind != Kind::Nominal) {
+        let m = &r.metrics;
+        assert_eq!(r.outcome, Outcome::Completed, "{:?}", r.spec);
+        assert!(m.instants > 1000, "{:?}: {} instants", r.spec, m.instants);
+        assert_eq!(
+            m.outside_box, 0,
+            "{:?}: max excess {}",
+            r.spec, m.max_excess
+        );
+        assert!(m.peak_q <= 1.0 + 1e-9 && m.peak_r <= 1.0 + 1e-9);
+    }
+    // Companion: the same check on the nominal law under 1 cm noise counts
+    // the instants where its rates leave the box.
+    let nominal = noisy(Kind::Nominal);
+    assert!(
+        nominal.metrics.outside_box > 0 && nominal.metrics.max_excess > 1.0,
+        "{:?}",
+        nominal.metrics
+    );
+    // The terminal region declares arrival and then holds still.
+    let term = noisy(Kind::SaturatedTerminal);
+    assert!(term.declared_at.is_some(), "{:?}", term.metrics);
+    assert!(term.metrics.tail.terminal_held > 0);
+
     let cont = runs
         .iter()
         .find(|r| r.spec.group == Group::Continuous)
         .expect("continuous run");
     let zoh = runs
         .iter()
-        .find(|r| r.spec.group == Group::Zoh && r.spec.rate_hz == Some(500.0))
+        .find(|r| {
+            r.spec.group == Group::Zoh
+                && r.spec.kind == Kind::Nominal
+                && r.spec.rate_hz == Some(500.0)
+        })
         .expect("500 Hz run");
     assert_eq!(cont.outcome, Outcome::Completed);
     assert_eq!(zoh.outcome, Outcome::Completed);
@@ -45,13 +97,15 @@ fn reduced_study_runs_and_500hz_matches_continuous() {
 
     let dir = std::env::temp_dir().join(format!("nh3d-study-test-{}", std::process::id()));
     let findings = report::write_all(&dir, &cfg, &runs).expect("report");
-    assert!(!findings.is_empty());
+    assert!(findings.iter().any(|f| f.starts_with("Goal, ")));
     for f in [
         "runs.csv",
         "summary.csv",
         "report.html",
         "zoh_lyapunov.png",
         "zoh_lyapunov.svg",
+        "noise_ball.svg",
+        "near_target_inputs.svg",
     ] {
         assert!(dir.join(f).is_file(), "{f}");
     }
@@ -64,6 +118,7 @@ fn reduced_study_runs_and_500hz_matches_continuous() {
     );
     let at = |x: &str| html.find(x).unwrap_or_else(|| panic!("{x} missing"));
     assert!(at("class=\"verdict") < at("id=\"key-figures\""));
+    assert!(at("id=\"goal\"") < at("id=\"findings\""));
     assert!(at("id=\"findings\"") < at("id=\"details\""));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -14,8 +14,8 @@
 //! sample computed before its failure ([`Run::outcome`]).
 //!
 //! The crate knows nothing of the safety filter: the bounded variants live in
-//! nh3d-certify, which implements [`Control`] for its `Controller`; the study
-//! uses this crate without depending on the certification.
+//! nh3d-certify, which implements [`Control`] for its `Controller` (the
+//! robustness study flies them through [`run`] too).
 
 use core::cell::{Cell, RefCell};
 use core::fmt;
