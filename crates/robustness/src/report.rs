@@ -20,6 +20,16 @@ fn csv_opt(x: Option<f64>) -> String {
     x.map_or_else(|| "never".into(), |t| t.to_string())
 }
 
+/// A CSV field: quoted when it holds a comma, a quote or a line break
+/// (RFC 4180; the condition labels hold commas).
+fn csv_text(x: &str) -> String {
+    if x.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", x.replace('"', "\"\""))
+    } else {
+        x.to_string()
+    }
+}
+
 /// Prose: [`nh3d_report::num`], `never` for none.
 fn opt(x: Option<f64>) -> String {
     x.map_or_else(|| "never".into(), nh3d_report::num)
@@ -50,7 +60,7 @@ pub fn runs_csv(runs: &[RunResult]) -> String {
             r.spec.sigma_ang,
             r.spec.seed,
             r.spec.delay,
-            r.outcome.name(),
+            csv_text(&r.outcome.name()),
             m.t_last,
             m.final_p,
             m.final_v,
@@ -283,7 +293,7 @@ pub fn summary_csv(cs: &[Condition]) -> String {
             s,
             "{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{},{},{},{:e},{:e},{:e},{},{},{},{},{},{},{},{},{},{}",
             c.group.name(),
-            c.label,
+            csv_text(&c.label),
             c.kind.name(),
             c.n,
             c.completed,

@@ -109,6 +109,31 @@ fn reduced_study_runs_all_variants_and_the_bounded_ones_stay_in_the_box() {
     ] {
         assert!(dir.join(f).is_file(), "{f}");
     }
+    // Every CSV row has the header's number of fields (labels with commas
+    // are quoted).
+    let fields = |line: &str| {
+        let mut quoted = false;
+        1 + line
+            .chars()
+            .filter(|&c| {
+                if c == '"' {
+                    quoted = !quoted;
+                }
+                c == ',' && !quoted
+            })
+            .count()
+    };
+    for name in ["runs.csv", "summary.csv"] {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap();
+        let mut lines = text.lines();
+        let n = fields(lines.next().unwrap());
+        for l in lines {
+            assert_eq!(fields(l), n, "{name}: {l}");
+        }
+    }
+    // Companion: an unquoted label would add a field.
+    assert_eq!(fields("a,\"b, c\",d"), 3);
+    assert_eq!(fields("a,b, c,d"), 4);
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(html.contains("src=\"zoh_lyapunov.svg\"") && html.contains("Findings"));
     // Every image and link of the page exists, every figure has a caption.

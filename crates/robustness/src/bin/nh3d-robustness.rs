@@ -1,6 +1,8 @@
 //! `nh3d-robustness [--out DIR] [--quick]`: runs the robustness study
-//! (zero-order hold, measurement noise, input delay) and writes CSV tables,
-//! figures and `DIR/report.html` (default `out/robustness`).
+//! (zero-order hold, measurement noise, input delay; nominal, saturated and
+//! clipped side by side, and the saturated variant with the opt-in terminal
+//! region) and writes CSV tables, figures and `DIR/report.html` (default
+//! `out/robustness`).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
