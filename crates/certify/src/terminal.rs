@@ -215,7 +215,7 @@ impl<C> Terminal<C> {
         let r = &self.region;
         // A NaN range counts as outside: it never declares arrival.
         let towards_switch = if s.held {
-            !(rho <= r.leave)
+            rho > r.leave || rho.is_nan()
         } else {
             rho < r.enter
         };

@@ -83,8 +83,8 @@ fn metrics_count_box_exits_corners_and_holds() {
     // Inside the box, on a corner every other instant in the last 5 s
     // (q = +-1, r~ = +-1 at theta = 0), flipping sign each time.
     let corner = |k: usize| {
-        if k >= 2500 && k % 2 == 0 {
-            let s = if k % 4 == 0 { 1.0 } else { -1.0 };
+        if k >= 2500 && k.is_multiple_of(2) {
+            let s = if k.is_multiple_of(4) { 1.0 } else { -1.0 };
             [0.1, s, s]
         } else {
             [0.1, 0.2, 0.2]
