@@ -851,7 +851,7 @@ pub fn html(
     }
     ev.push_str("</ul>\n<p>Reproduce: <code>cargo run --release -p nh3d-robustness</code>; data: <a href=\"runs.csv\">runs.csv</a> (per run), <a href=\"summary.csv\">summary.csv</a> (per condition and variant).</p>\n");
     let goal = format!(
-        "<p>At {} Hz with 1 cm / 10 mrad and 1 mm / 1 mrad noise, {} starts per variant ({} initial conditions x {} seeds): whether every applied input stayed in the box, and the final-error ball that holds on at least {}% of the starts. Command: <code>cargo run --release -p nh3d-robustness</code>.</p>\n{}",
+        "<p>At {} Hz with 1 cm / 10 mrad and 1 mm / 1 mrad noise, {} starts per variant ({} initial conditions x {} seeds): whether every applied input stayed in the box, and the final-error ball that holds on at least {}% of the starts. The box is the certified default, the [limits] of examples/select/park_auv.toml; the starts are the paper's three initial conditions at 1 m, not that configuration's region (nh3d select evaluates the region). Command: <code>cargo run --release -p nh3d-robustness</code>.</p>\n{}",
         cfg.noise_rate,
         cfg.ics.len() * cfg.seeds.len(),
         cfg.ics.len(),
