@@ -8,7 +8,7 @@ from collections import Counter
 
 import sympy as sp
 
-from . import atoms
+from . import atoms, ir_passes
 from .ir_specs import FunctionSpec
 
 UNARY = {sp.sin: "sin", sp.cos: "cos", sp.tan: "tan", sp.atan: "atan"}
@@ -161,6 +161,7 @@ def build_function(spec: FunctionSpec) -> dict:
         names[sym] = str(sym)
     results = [[n, to_ir(e, names)] for (n, _), e in zip(spec.outputs, reduced, strict=True)]
     body, results = _reuse_sines(body, results)
+    body, results = ir_passes.optimize(body, results)
     return _meta(spec, body, results)
 
 

@@ -3,8 +3,9 @@
 #![forbid(unsafe_code)]
 #![deny(missing_docs)]
 
-// With the default `std` feature, math calls go to std's f64 methods (see
-// `primitives`); the crate itself never uses anything else from std.
+// With the default `std` feature, `sqrt` goes to std's f64 method (the
+// hardware instruction; the other math calls use the `libm` crate in every
+// build, see `primitives`); the crate itself never uses anything else from std.
 #[cfg(feature = "std")]
 extern crate std;
 
@@ -233,6 +234,13 @@ impl Gains {
     }
 
     fn check(&self) -> Result<(), LawError> {
+        // Fast path: one branch for five admissible gains (`&`, not `&&`:
+        // no early exits; NaN fails every comparison). Otherwise the ordered
+        // checks below name the first bad gain.
+        let ok = |x: f64| (GAIN_MIN <= x) & (x <= GAIN_MAX);
+        if ok(self.k1) & ok(self.k2) & ok(self.k3) & ok(self.k4) & ok(self.k5) {
+            return Ok(());
+        }
         for (name, value) in [
             ("k1", self.k1),
             ("k2", self.k2),
@@ -381,6 +389,20 @@ fn check_zeta(zeta: f64) -> Result<(), LawError> {
 }
 
 fn check_state(s: &Spherical) -> Result<(), LawError> {
+    // Fast path: one branch for the common case, which every check below
+    // accepts: all fields finite and within STATE_MAX, rho >= 0, and |zeta|
+    // below ZETA_NO_COS_CHECK (NaN fails every comparison; `&`, not `&&`, so
+    // no early exits). Otherwise the ordered checks name the first failure.
+    let within = |x: f64| libm::fabs(x) <= STATE_MAX;
+    if (0.0 <= s.rho)
+        & (s.rho <= STATE_MAX)
+        & within(s.delta)
+        & within(s.gamma)
+        & within(s.theta)
+        & (libm::fabs(s.zeta) < ZETA_NO_COS_CHECK)
+    {
+        return Ok(());
+    }
     finite("rho", s.rho)?;
     finite("delta", s.delta)?;
     finite("gamma", s.gamma)?;
@@ -439,6 +461,16 @@ fn with_state_gains<T>(f: StateGainsFn<T>, s: &Spherical, g: &Gains) -> Result<T
 #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
 pub fn law(state: &Spherical, gains: &Gains) -> Result<Inputs, LawError> {
     let o = with_state_gains(raw::law, state, gains)?;
+    // Fast path: one branch when all four outputs are finite; otherwise
+    // `output` names the first that is not.
+    if o.v.is_finite() & o.q.is_finite() & o.r_tilde.is_finite() & o.r.is_finite() {
+        return Ok(Inputs {
+            v: o.v,
+            q: o.q,
+            r_tilde: o.r_tilde,
+            r: o.r,
+        });
+    }
     Ok(Inputs {
         v: output("v", o.v)?,
         q: output("q", o.q)?,

@@ -1,10 +1,36 @@
-// Math calls. With the `std` feature (the default) they go to std's f64
-// methods, i.e. the platform libm (glibc on Linux), which is faster and lets
-// LLVM fuse sin/cos pairs; without it (the `no_std` build) to the `libm` crate.
-// Both are faithfully rounded; the conformance suite checks the std build
-// against 50-digit reference values.
+// Math calls. The transcendental functions go to the `libm` crate in every
+// build (with or without the `std` feature): on x86-64 Linux it measured
+// faster than std's f64 methods, which call the platform libm (glibc 2.36:
+// sin, cos, atan about 0.78 of the time, and `libm::sincos` one call where
+// std's `sin_cos` is two; `cargo run --release -p nh3d-bench --bin
+// law_bench`, "math micro-benchmark"), and std and no_std builds then give
+// bit-identical results. `sqrt` is the correctly rounded hardware
+// instruction either way. libm is faithfully rounded; the conformance suite
+// checks the law against 50-digit reference values.
 
 macro_rules! math1 {
+    ($(#[$doc:meta] $name:ident),* $(,)?) => {$(
+        #[$doc]
+        #[inline(always)]
+        #[must_use]
+        pub fn $name(x: f64) -> f64 {
+            libm::$name(x)
+        }
+    )*};
+}
+
+math1!(
+    /// `sin(x)`.
+    sin,
+    /// `cos(x)`.
+    cos,
+    /// `tan(x)`.
+    tan,
+    /// `atan(x)`.
+    atan,
+);
+
+macro_rules! math1_std {
     ($(#[$doc:meta] $name:ident),* $(,)?) => {$(
         #[$doc]
         #[inline(always)]
@@ -22,15 +48,7 @@ macro_rules! math1 {
     )*};
 }
 
-math1!(
-    /// `sin(x)`.
-    sin,
-    /// `cos(x)`.
-    cos,
-    /// `tan(x)`.
-    tan,
-    /// `atan(x)`.
-    atan,
+math1_std!(
     /// `sqrt(x)` (correctly rounded on every target).
     sqrt,
 );
@@ -39,28 +57,14 @@ math1!(
 #[inline(always)]
 #[must_use]
 pub fn atan2(y: f64, x: f64) -> f64 {
-    #[cfg(feature = "std")]
-    {
-        y.atan2(x)
-    }
-    #[cfg(not(feature = "std"))]
-    {
-        libm::atan2(y, x)
-    }
+    libm::atan2(y, x)
 }
 
-/// `(sin(x), cos(x))` in one call.
+/// `(sin(x), cos(x))` in one call (`libm::sincos`: one argument reduction).
 #[inline(always)]
 #[must_use]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    #[cfg(feature = "std")]
-    {
-        x.sin_cos()
-    }
-    #[cfg(not(feature = "std"))]
-    {
-        libm::sincos(x)
-    }
+    libm::sincos(x)
 }
 
 /// `sin(x) / x`, with its removable singularity filled in: `sinc(0) == 1`.
