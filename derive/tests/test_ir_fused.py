@@ -41,7 +41,7 @@ CALLS_UNMERGED = {
     "law_and_filter_terms": {"atan": 5, "cos": 5, "sin": 5, "sqrt": 3},
 }
 # All operations (op_counts summed): structural sharing only, with the merges.
-TOTALS = {"filter_terms": (109, 98), "law_and_filter_terms": (264, 245)}
+TOTALS = {"filter_terms": (110, 99), "law_and_filter_terms": (264, 245)}
 
 
 @pytest.fixture(scope="module")

@@ -315,23 +315,24 @@ fn the_fused_comparison_detects_a_wrong_value() {
     assert!(compare(&w, &want, zeta, scale, true).unwrap().1 > FUSED_TOL);
 }
 
-/// The fused functions' `cos_theta` is the library cosine, bit for bit (the
-/// safety filter bounds `|r~ cos theta|` with it instead of computing it
-/// again); the same check refuses the cosine of a pitch one ulp off.
+/// The fused functions' `cos_theta` is the library cosine the generated crate
+/// calls (`primitives::cos`, the `libm` crate's), bit for bit (the safety
+/// filter bounds `|r~ cos theta|` with it instead of computing it again); the
+/// same check refuses the cosine of a pitch one ulp off.
 #[test]
 fn fused_cos_theta_is_the_library_cosine() {
     let mut checked = 0;
     for (_, s, k) in sample(20_000, 0x5eed_0c05) {
         let st = g::Spherical::from_array(s);
         let gains = g::Gains::new(k[0], k[1], k[2], k[3], k[4]).unwrap();
-        let want = st.theta.cos().to_bits();
+        let want = g::primitives::cos(st.theta).to_bits();
         if let Ok(t) = g::filter_terms(&st, &gains) {
             assert_eq!(t.cos_theta.to_bits(), want, "filter_terms at {s:?}");
             checked += 1;
         }
         if let Ok(t) = g::law_and_filter_terms(&st, &gains) {
             assert_eq!(t.cos_theta.to_bits(), want, "law_and_filter_terms at {s:?}");
-            let off = f64::from_bits(st.theta.to_bits() + 1).cos().to_bits();
+            let off = g::primitives::cos(f64::from_bits(st.theta.to_bits() + 1)).to_bits();
             // Companion: a pitch one ulp off changes the cosine at most states.
             checked += usize::from(off != t.cos_theta.to_bits());
         }

@@ -394,8 +394,10 @@ fn main() {
         gen_counts.iter().sum::<usize>(),
         c_counts.iter().sum::<usize>()
     );
-    println!("  (generated with its default `std` feature, CasADi C and Rust std use the platform libm, glibc here;");
-    println!("   a sin_cos pair is one call to the platform's sincos)");
+    println!("  (the generated law calls the `libm` crate, a sin_cos pair as one libm::sincos call, sqrt the");
+    println!(
+        "   hardware instruction; CasADi C and the reference use the platform libm, glibc here)"
+    );
     println!();
 
     // Math micro-benchmark on the argument ranges the law sees.
@@ -452,11 +454,14 @@ fn main() {
         ratio(4, 5),
         ratio(6, 7)
     );
+    // The generated law's calls at the libm crate's micro costs: each sin_cos
+    // is one libm::sincos, the other sin/cos/atan calls one each.
     println!(
-        "  math share of raw::law (std micro costs x counts): {:.1} of {:.1} ns/eval",
-        gen_counts[0] as f64 * mmed[1]
-            + gen_counts[1] as f64 * mmed[3]
-            + gen_counts[3] as f64 * mmed[5]
+        "  math share of raw::law (libm micro costs x calls): {:.1} of {:.1} ns/eval",
+        sin_cos as f64 * mmed[9]
+            + (gen_counts[0] - sin_cos) as f64 * mmed[0]
+            + (gen_counts[1] - sin_cos) as f64 * mmed[2]
+            + gen_counts[3] as f64 * mmed[4]
             + gen_counts[4] as f64 * mmed[7],
         med[1]
     );
