@@ -243,7 +243,7 @@ impl Gains {
         // Fast path: one branch for five admissible gains (`&`, not `&&`:
         // no early exits; NaN fails every comparison). Otherwise the ordered
         // checks below name the first bad gain.
-        let ok = |x: f64| (GAIN_MIN <= x) & (x <= GAIN_MAX);
+        let ok = |x: f64| (GAIN_MIN..=GAIN_MAX).contains(&x);
         if ok(self.k1) & ok(self.k2) & ok(self.k3) & ok(self.k4) & ok(self.k5) {
             return Ok(());
         }
