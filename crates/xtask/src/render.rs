@@ -23,7 +23,7 @@ pub const IR_PATH: &str = "generated/ir.json";
 /// workspace by its users). Semver on the listed public API
 /// (`generated/public-api.txt`) is enforced by [`crate::api::check_version`]:
 /// change the API, bump this.
-pub const GENERATED_VERSION: &str = "0.5.0";
+pub const GENERATED_VERSION: &str = "0.5.1";
 
 /// The `rust-version` of `nh3d-generated`, below the workspace's, and checked
 /// by a build: `cargo xtask test` builds and tests a standalone copy with
