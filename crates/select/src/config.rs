@@ -30,8 +30,92 @@ pub struct SelectConfig {
     /// Gain search settings (optional table; used by `--search-gains`).
     #[serde(default)]
     pub search: SearchSettings,
+    /// What the controllers see of the plant (optional table): when set,
+    /// every candidate (the nominal law too) runs as a sampled-data loop
+    /// with this rate, measurement noise and input delay.
+    #[serde(default)]
+    pub sensing: Option<SensingSpec>,
     /// The candidates (`[[candidate]]`, at least one).
     pub candidate: Vec<CandidateSpec>,
+}
+
+/// `[sensing]`: the sensor and the actuator delay the candidates are
+/// evaluated with (`nh3d_loop::Sensing`: Gaussian noise on the Cartesian
+/// pose, drawn afresh at every control instant; the command delayed by
+/// whole periods).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensingSpec {
+    /// Control (and measurement) rate, Hz, in [1e-3, 1e6].
+    pub rate: f64,
+    /// Standard deviations of the measurement noise (default none).
+    #[serde(default)]
+    pub noise: NoiseSpec,
+    /// Input delay in control periods (default 0), shorter than the horizon.
+    #[serde(default)]
+    pub delay: usize,
+    /// Seed of the noise; start `i` gets its own stream derived from it and
+    /// `i` ([`SensingSpec::for_start`]), the same for every candidate.
+    /// Default 0.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+/// `[sensing] noise = { pos = .., ang = .. }`.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseSpec {
+    /// On each of `x, y, z` (m, >= 0). Default 0.
+    #[serde(default)]
+    pub pos: f64,
+    /// On each of `psi, theta` (rad, >= 0). Default 0.
+    #[serde(default)]
+    pub ang: f64,
+}
+
+/// Mixed into the sensing seed so that the noise streams are never the
+/// scenario sampler's (`ChaCha8Rng::seed_from_u64(region.seed)`, stream
+/// `i`), even when `[sensing] seed` equals `[region] seed`.
+const NOISE_KEY: u64 = 0x6e68_3364_6e6f_6973; // "nh3dnois"
+
+impl SensingSpec {
+    /// The runner's sensing with the seed given in the file.
+    #[must_use]
+    pub fn sensing(&self) -> nh3d_loop::Sensing {
+        nh3d_loop::Sensing {
+            rate: self.rate,
+            noise: nh3d_loop::Noise {
+                pos: self.noise.pos,
+                ang: self.noise.ang,
+            },
+            delay: self.delay,
+            seed: self.seed,
+        }
+    }
+
+    /// One line for reports: the runner's description
+    /// (`nh3d_loop::Sensing::describe`) and how the seed is used.
+    #[must_use]
+    pub fn describe(&self) -> String {
+        let base = self.sensing().describe();
+        if self.noise.pos == 0.0 && self.noise.ang == 0.0 {
+            base
+        } else {
+            format!("{base} (one noise stream per start, derived from the seed and the start index; the same for every candidate)")
+        }
+    }
+
+    /// The sensing of start `index`: its noise seed is the first word of
+    /// `ChaCha8Rng::seed_from_u64(seed ^ NOISE_KEY)` on stream `index`, a
+    /// function of the seed and the start alone (so every candidate sees
+    /// the same noise from the same start, and a run is reproducible).
+    #[must_use]
+    pub fn for_start(&self, index: usize) -> nh3d_loop::Sensing {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(self.seed ^ NOISE_KEY);
+        rng.set_stream(index as u64);
+        self.sensing().with_seed(rng.next_u64())
+    }
 }
 
 /// `[limits]`: the actuator box.
@@ -208,6 +292,36 @@ pub struct Requirements {
     /// meets every requirement (in (0, 1]). Default 1.
     #[serde(default = "one")]
     pub min_fraction: f64,
+    /// Optional ultimate bound (m, > 0): the position error `|p|` of the
+    /// true state stays within this radius over the last
+    /// `ultimate_window` seconds of the horizon. Given together with
+    /// `ultimate_window`.
+    #[serde(default)]
+    pub ultimate_radius: Option<f64>,
+    /// The window (s, in (0, horizon]) of the ultimate bound.
+    #[serde(default)]
+    pub ultimate_window: Option<f64>,
+}
+
+/// The ultimate-bound requirement (`[requirements] ultimate_radius`,
+/// `ultimate_window`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct UltimateBound {
+    /// Radius of the ball around the target (m).
+    pub radius: f64,
+    /// The last `window` seconds of the horizon.
+    pub window: f64,
+}
+
+impl Requirements {
+    /// The ultimate bound, when both of its keys are set.
+    #[must_use]
+    pub fn ultimate(&self) -> Option<UltimateBound> {
+        match (self.ultimate_radius, self.ultimate_window) {
+            (Some(radius), Some(window)) => Some(UltimateBound { radius, window }),
+            _ => None,
+        }
+    }
 }
 
 fn input_tol() -> f64 {
@@ -685,6 +799,40 @@ impl SelectConfig {
                 "must be in (0, 1]".into(),
             ));
         }
+        match (q.ultimate_radius, q.ultimate_window) {
+            (None, None) => {}
+            (Some(_), None) => {
+                return Err(invalid(
+                    text,
+                    "requirements.ultimate_radius",
+                    "needs `ultimate_window` (s) too: the bound holds over the last ultimate_window seconds".into(),
+                ))
+            }
+            (None, Some(_)) => {
+                return Err(invalid(
+                    text,
+                    "requirements.ultimate_window",
+                    "needs `ultimate_radius` (m) too".into(),
+                ))
+            }
+            (Some(r), Some(w)) => {
+                if !(r.is_finite() && r > 0.0) {
+                    return Err(invalid(
+                        text,
+                        "requirements.ultimate_radius",
+                        format!("{r} must be finite and > 0 (m)"),
+                    ));
+                }
+                // Checked after `sim.t_end_factor` below (the horizon).
+                if !(w.is_finite() && w > 0.0) {
+                    return Err(invalid(
+                        text,
+                        "requirements.ultimate_window",
+                        format!("{w} must be finite and > 0 (s)"),
+                    ));
+                }
+            }
+        }
         let s = &self.sim;
         if !(s.t_end_factor.is_finite() && s.t_end_factor >= 1.0) {
             return Err(invalid(
@@ -723,6 +871,21 @@ impl SelectConfig {
                 ));
             }
         }
+        if let Some(w) = q.ultimate_window {
+            if w > self.t_end() {
+                return Err(invalid(
+                    text,
+                    "requirements.ultimate_window",
+                    format!(
+                        "{w} s is longer than the horizon {} s (settle_time * t_end_factor)",
+                        self.t_end()
+                    ),
+                ));
+            }
+        }
+        if let Some(sn) = &self.sensing {
+            self.validate_sensing(sn, text)?;
+        }
         let se = &self.search;
         if !(range_ok(se.c) && se.c[0] > 0.0) {
             return Err(invalid(
@@ -756,6 +919,56 @@ impl SelectConfig {
             ));
         }
         self.candidates(text).map(|_| ())
+    }
+
+    /// `[sensing]`: the runner's checks (`nh3d_loop::Sensing::validate`)
+    /// naming the key, the rate range and period budget of
+    /// `sim.control_rate`, and no second rate in `[sim]`.
+    fn validate_sensing(&self, sn: &SensingSpec, text: &str) -> Result<(), SelectError> {
+        use nh3d_loop::SensingError;
+        let t_end = self.t_end();
+        if let Err(e) = sn.sensing().validate(t_end) {
+            let key = match e {
+                SensingError::Rate { .. } => "sensing.rate".to_owned(),
+                SensingError::Noise { name, .. } => format!("sensing.noise.{name}"),
+                SensingError::DelayBeyondHorizon { .. } => "sensing.delay".to_owned(),
+            };
+            return Err(invalid(text, &key, e.to_string()));
+        }
+        let hz = sn.rate;
+        if !(1e-3..=1e6).contains(&hz) {
+            return Err(invalid(
+                text,
+                "sensing.rate",
+                format!("{hz} must be a rate in [1e-3, 1e6] Hz"),
+            ));
+        }
+        let periods = t_end * hz;
+        if periods > MAX_CONTROL_PERIODS {
+            return Err(invalid(
+                text,
+                "sensing.rate",
+                format!(
+                    "{hz} Hz over the horizon {t_end} s is {periods:.3e} control periods per trajectory; at most {MAX_CONTROL_PERIODS:e}"
+                ),
+            ));
+        }
+        // One rate per evaluation: `[sensing] rate` is it.
+        let sim_rate_set = text
+            .parse::<toml::Table>()
+            .ok()
+            .and_then(|t| t.get("sim")?.get("control_rate").cloned())
+            .is_some();
+        if sim_rate_set && self.sim.control_rate != ControlRate::Hz(hz) {
+            return Err(invalid(
+                text,
+                "sim.control_rate",
+                format!(
+                    "conflicts with `sensing.rate = {hz}`: with [sensing] every candidate runs at the sensing rate; drop `sim.control_rate` or make it equal"
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The validated input box.

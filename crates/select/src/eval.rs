@@ -8,7 +8,7 @@ use nh3d_loop::{End, Flow, Level, Plant, Policy, Spec, StepEnd, Timing, Watch};
 use nh3d_sim::SimError;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Candidate, Limits, SelectConfig};
+use crate::config::{Candidate, Limits, SelectConfig, SensingSpec, UltimateBound};
 use crate::scenario::Start;
 
 /// A requirement a start can fail.
@@ -24,15 +24,20 @@ pub enum Requirement {
     InputLimits,
     /// `pi/2 - max |zeta|` below `min_singular_margin`.
     SingularMargin,
+    /// The position error `|p|` of the true state left the ball of
+    /// `ultimate_radius` in the last `ultimate_window` seconds of the
+    /// horizon (or the run did not reach the horizon).
+    UltimateBound,
 }
 
 impl Requirement {
     /// All, in report order.
-    pub const ALL: [Requirement; 4] = [
+    pub const ALL: [Requirement; 5] = [
         Requirement::Integration,
         Requirement::SettleTime,
         Requirement::InputLimits,
         Requirement::SingularMargin,
+        Requirement::UltimateBound,
     ];
 
     /// Kebab-case name.
@@ -43,6 +48,7 @@ impl Requirement {
             Requirement::SettleTime => "settle-time",
             Requirement::InputLimits => "input-limits",
             Requirement::SingularMargin => "singular-margin",
+            Requirement::UltimateBound => "ultimate-bound",
         }
     }
 }
@@ -78,6 +84,16 @@ pub struct Trajectory {
     pub max_v_increase: f64,
     /// `pi/2 - max_t |zeta(t)|` (radians).
     pub singular_margin: f64,
+    /// Largest position error `|p|` of the true state (m) over the last
+    /// `ultimate_window` seconds of the horizon, at every step end there
+    /// (at least one per control period in a sampled run); `None` when the
+    /// run stopped early (at `V <= eps`, without an ultimate bound, or
+    /// failed) or no window is set.
+    pub tail_max_p: Option<f64>,
+    /// `|p|` of the true state at the last step end (m).
+    pub final_p: f64,
+    /// The noise seed of this start (`[sensing]`, [`crate::SensingSpec::for_start`]).
+    pub sensing_seed: Option<u64>,
     /// Integration failure: `(reason, message)`.
     pub failure: Option<(String, String)>,
     /// Field evaluations.
@@ -131,7 +147,25 @@ pub struct EvalSettings {
     pub stop_on_violation: bool,
     /// Control rate (Hz) of the bounded candidates' sampled-data loop;
     /// `None`: continuous time (`[sim] control_rate = "continuous"`).
+    /// Ignored when `sensing` is set.
     pub control_rate: Option<f64>,
+    /// `[sensing]`: every candidate (the nominal law too) runs sampled at
+    /// its rate, on the Cartesian plant, with its noise (a stream per
+    /// start) and delay; runs go to the horizon.
+    pub sensing: Option<SensingSpec>,
+    /// The ultimate-bound requirement; runs go to the horizon.
+    pub ultimate: Option<UltimateBound>,
+}
+
+impl EvalSettings {
+    /// Whether every run goes on to the horizon (the settle time then a
+    /// recorded crossing, not a stop): with sensing (what happens after
+    /// the first `V <= eps` is what noise acts on) or an ultimate bound
+    /// (it needs the tail of the horizon).
+    #[must_use]
+    pub fn to_horizon(&self) -> bool {
+        self.sensing.is_some() || self.ultimate.is_some()
+    }
 }
 
 impl EvalSettings {
@@ -148,6 +182,8 @@ impl EvalSettings {
             min_margin: cfg.requirements.min_singular_margin,
             stop_on_violation: false,
             control_rate: cfg.sim.control_rate.hz(),
+            sensing: cfg.sensing,
+            ultimate: cfg.requirements.ultimate(),
         }
     }
 }
@@ -198,9 +234,20 @@ impl Monitor {
 /// checked at every accepted step end (and at `t = 0`); the run stops at
 /// the first `V <= eps` (a terminal event located on the dense output) or
 /// at `t_end`.
+///
+/// With `s.sensing` every candidate, the nominal law too, runs as that
+/// sampled-data loop at the sensing rate, on the Cartesian plant
+/// (eq. cart_3d_sys: the vehicle may pass over the target, where the
+/// spherical coordinates end), the controller fed the noisy measurement of
+/// start `start.index`'s stream and its command delayed
+/// ([`nh3d_loop::Sensing`]); every check sees the true state. With sensing
+/// or an ultimate bound the run goes on to the horizon (the settle time is
+/// then the first crossing of `V = eps`) and the largest `|p|` over the
+/// last `ultimate_window` seconds is kept.
 #[must_use]
 pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettings) -> Trajectory {
     let g: Gains = cand.gains;
+    let sensing = s.sensing.map(|sn| sn.for_start(start.index));
     let mut tr = Trajectory {
         index: start.index,
         ic: start.ic,
@@ -215,6 +262,9 @@ pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettin
         bound_violations: 0,
         max_v_increase: f64::NEG_INFINITY,
         singular_margin: FRAC_PI_2 - start.ic[3].abs(),
+        tail_max_p: None,
+        final_p: start.ic[0],
+        sensing_seed: sensing.map(|sn| sn.seed),
         failure: None,
         field_evals: 0,
         failed: Vec::new(),
@@ -244,12 +294,25 @@ pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettin
         violations: 0,
         max_abs_zeta: start.ic[3].abs(),
     };
-    let sampled = s
-        .control_rate
-        .filter(|_| !matches!(cand.variant, nh3d_certify::Variant::Nominal));
-    let result = integrate(cand, &g, start, s, sampled, &mut mon, &mut tr);
+    let nominal = matches!(cand.variant, nh3d_certify::Variant::Nominal);
+    let how = match (sensing, s.control_rate) {
+        (Some(sn), _) => How {
+            timing: Timing::Sampled(sn),
+            plant: Plant::Cartesian,
+        },
+        (None, Some(rate)) if !nominal => How {
+            timing: Timing::sampled(rate),
+            plant: Plant::Spherical,
+        },
+        _ => How {
+            timing: Timing::Continuous,
+            plant: Plant::Spherical,
+        },
+    };
+    let result = integrate(cand, &g, start, s, how, &mut mon, &mut tr);
     if let Err((reason, message)) = result {
         tr.failure = Some((reason, message));
+        tr.tail_max_p = None;
     }
     tr.v_range = mon.v_range;
     tr.peak_q = mon.peak_q;
@@ -272,42 +335,79 @@ pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettin
             tr.failed.push(Requirement::SingularMargin);
         }
     }
+    if let Some(u) = s.ultimate {
+        if !ultimate_met(tr.tail_max_p, &u) {
+            tr.failed.push(Requirement::UltimateBound);
+        }
+    }
     tr
+}
+
+/// Whether a start meets the ultimate bound: its tail was measured (the run
+/// reached the horizon) and stayed within the radius.
+#[must_use]
+pub fn ultimate_met(tail_max_p: Option<f64>, u: &UltimateBound) -> bool {
+    tail_max_p.is_some_and(|p| p <= u.radius)
+}
+
+/// How one candidate is run on one start.
+#[derive(Clone, Copy)]
+struct How {
+    timing: Timing,
+    plant: Plant,
+}
+
+/// `|p|` and `|zeta|` of a plant state (spherical `[rho, delta, gamma,
+/// zeta, theta]` or Cartesian `[x, y, z, psi, theta]`).
+fn range_and_elevation(plant: Plant, x: &[f64; 5]) -> (f64, f64) {
+    match plant {
+        Plant::Spherical => (x[0], x[3].abs()),
+        Plant::Cartesian => {
+            let horizontal = x[0].hypot(x[1]);
+            (horizontal.hypot(x[2]), x[2].abs().atan2(horizontal))
+        }
+    }
 }
 
 /// Integrates `cand` from `start` through the one runner
 /// ([`nh3d_loop::run`], the method choice, tolerances and stage rejection
-/// that nh3d-certify uses): continuous time, or the sampled-data loop at
-/// `rate` Hz with `variant.for_sampled_data(rate)`. Every accepted step end
-/// (and `t = 0`) is checked with the input applied there (held over the step
-/// in the sampled loop); the settle crossing `V = eps` is a terminal event
-/// located on the dense output.
+/// that nh3d-certify uses) as `how` says: continuous time, or the
+/// sampled-data loop (exact or with sensing) with
+/// `variant.for_sampled_data(rate)`. Every accepted step end (and `t = 0`)
+/// is checked with the input applied there (held over the step in the
+/// sampled loop); the settle crossing `V = eps` is a terminal event located
+/// on the dense output, or a recorded one when the run goes to the horizon.
 fn integrate(
     cand: &Candidate,
     g: &Gains,
     start: &Start,
     s: &EvalSettings,
-    rate: Option<f64>,
+    how: How,
     mon: &mut Monitor,
     tr: &mut Trajectory,
 ) -> Result<(), (String, String)> {
-    let (variant, timing) = match rate {
-        Some(rate) => (cand.variant.for_sampled_data(rate), Timing::sampled(rate)),
-        None => (cand.variant, Timing::Continuous),
+    let variant = match how.timing {
+        Timing::Sampled(sn) => cand.variant.for_sampled_data(sn.rate),
+        Timing::Continuous => cand.variant,
     };
     let mut ctl = Controller::new(&variant).map_err(|e| (e.kind(), e.to_string()))?;
     let s0 = Spherical::from_array(start.ic);
     let v0 = lyapunov(&s0, g).map_err(|e| (format!("law:{}", e.kind()), e.to_string()))?;
     tr.v0 = v0;
+    let to_horizon = s.to_horizon();
     if v0 <= s.eps {
-        let u0 = ctl.input(&s0, g).map_err(|e| (e.kind(), e.to_string()))?;
-        mon.input(u0, s0.theta);
+        if !to_horizon {
+            let u0 = ctl.input(&s0, g).map_err(|e| (e.kind(), e.to_string()))?;
+            mon.input(u0, s0.theta);
+            tr.settle = Some(0.0);
+            return Ok(());
+        }
+        // No falling crossing to record: settled at the start.
         tr.settle = Some(0.0);
-        return Ok(());
     }
     let spec = Spec {
-        plant: Plant::Spherical,
-        timing,
+        plant: how.plant,
+        timing: how.timing,
         gains: *g,
         start: s0,
         t_end: s.t_end,
@@ -324,13 +424,27 @@ fn integrate(
         v_prev: f64::NAN,
         max_v_increase: f64::NEG_INFINITY,
         t_last: 0.0,
+        tail_max_p: f64::NEG_INFINITY,
+        last_p: start.ic[0],
         abort: None,
     };
     let stop_on_violation = s.stop_on_violation;
+    // The tail of the ultimate bound: step ends at `t >= t_end - window`
+    // (less a rounding allowance for the control grid).
+    let tail_from = s
+        .ultimate
+        .map_or(f64::INFINITY, |u| s.t_end - u.window - 1e-9 * s.t_end);
+    let plant = how.plant;
+    let mut true_tracker = nh3d_loop::tracker_from(&s0);
     let mut check = |e: StepEnd<'_, ControlError>| {
         let t = e.t;
         ends.t_last = t;
-        ends.mon.max_abs_zeta = ends.mon.max_abs_zeta.max(e.x[3].abs());
+        let (p, abs_zeta) = range_and_elevation(plant, e.x);
+        ends.last_p = p;
+        if t >= tail_from {
+            ends.tail_max_p = ends.tail_max_p.max(p);
+        }
+        ends.mon.max_abs_zeta = ends.mon.max_abs_zeta.max(abs_zeta);
         match e.u {
             Ok(u) => ends.mon.input(*u, e.x[4]),
             Err(err) => {
@@ -345,7 +459,19 @@ fn integrate(
             ));
             return Flow::Stop;
         }
-        match lyapunov(&Spherical::from_array(*e.x), g) {
+        let v = match plant {
+            Plant::Spherical => lyapunov(&Spherical::from_array(*e.x), g),
+            // The true pose may pass over the target (the vertical axis,
+            // where V is undefined): the V check skips those step ends.
+            Plant::Cartesian => match nh3d_loop::track(&mut true_tracker, e.x) {
+                Ok(sph) => lyapunov(&sph, g),
+                Err(_) => {
+                    ends.v_prev = f64::NAN;
+                    return Flow::Continue;
+                }
+            },
+        };
+        match v {
             Ok(v) => {
                 if ends.v_prev > 0.0 {
                     ends.max_v_increase = ends.max_v_increase.max((v - ends.v_prev) / ends.v_prev);
@@ -361,21 +487,31 @@ fn integrate(
     };
     let watch = Watch {
         step_end: Some(&mut check),
-        stop: Some(Level::Absolute(s.eps)),
+        settle: to_horizon.then_some(Level::Absolute(s.eps)),
+        stop: (!to_horizon).then_some(Level::Absolute(s.eps)),
         ..Watch::default()
     };
     let run = nh3d_loop::run(&spec, &mut ctl, watch)
         .map_err(|e| ("invalid".to_owned(), e.to_string()))?;
     tr.field_evals = run.stats.field_evals;
     tr.max_v_increase = ends.max_v_increase;
+    tr.final_p = ends.last_p;
     tr.t_final = run.last().map_or(ends.t_last, |smp| smp.t.max(ends.t_last));
+    if to_horizon && tr.settle.is_none() {
+        tr.settle = run.settle;
+    }
     match run.outcome {
         Ok(End::Stopped { t }) => {
             tr.settle = Some(t);
             tr.t_final = t;
             Ok(())
         }
-        Ok(End::Horizon) => Ok(()),
+        Ok(End::Horizon) => {
+            if s.ultimate.is_some() && ends.tail_max_p.is_finite() {
+                tr.tail_max_p = Some(ends.tail_max_p);
+            }
+            Ok(())
+        }
         Ok(_) => Err(ends.abort.unwrap_or_else(|| {
             (
                 "aborted".to_owned(),
@@ -397,6 +533,10 @@ struct StepEnds<'m> {
     max_v_increase: f64,
     /// Last step end checked.
     t_last: f64,
+    /// Largest `|p|` at the step ends of the ultimate-bound window.
+    tail_max_p: f64,
+    /// `|p|` at the last step end.
+    last_p: f64,
     /// Why the run must stop (a `V` evaluation failed, or the first input
     /// violation with `stop_on_violation`).
     abort: Option<(String, String)>,

@@ -15,14 +15,14 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 pub use config::{
-    line_of, parse, Candidate, CandidateSpec, CartesianBox, ControlRate, Kind, Limits, Range,
-    Region, Requirements, SearchSettings, SelectConfig, Shell, SimSettings, SphericalBox,
-    MAX_CANDIDATES, MAX_CONTROL_PERIODS,
+    line_of, parse, Candidate, CandidateSpec, CartesianBox, ControlRate, Kind, Limits, NoiseSpec,
+    Range, Region, Requirements, SearchSettings, SelectConfig, SensingSpec, Shell, SimSettings,
+    SphericalBox, UltimateBound, MAX_CANDIDATES, MAX_CONTROL_PERIODS,
 };
-pub use eval::{evaluate, excess, EvalSettings, Requirement, Trajectory};
+pub use eval::{evaluate, excess, ultimate_met, EvalSettings, Requirement, Trajectory};
 pub use report::{
-    aggregate, rank, recommend, render_html, render_markdown, render_terminal, write_pareto_svg,
-    CandidateResult, Ranking, Recommendation, RequirementFailure, WorstCase,
+    aggregate, nearest_rank, rank, recommend, render_html, render_markdown, render_terminal,
+    write_pareto_svg, CandidateResult, Ranking, Recommendation, RequirementFailure, WorstCase,
 };
 pub use scenario::{draw, PartId, Start};
 pub use search::{search_gains, shape_gains, SearchResult, SearchTrial};
@@ -180,7 +180,11 @@ pub fn select(
         limits: cfg.limits,
         requirements: cfg.requirements,
         t_end: cfg.t_end(),
-        control_rate: settings.control_rate,
+        control_rate: match cfg.sensing {
+            Some(sn) => Some(sn.rate),
+            None => settings.control_rate,
+        },
+        sensing: cfg.sensing,
         candidates: results,
         recommendation,
     })

@@ -6,8 +6,8 @@ use nh3d_certify::{rate_c, Variant};
 use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Candidate, Limits, Requirements, SelectConfig};
-use crate::eval::{bounds_arg, Requirement, Trajectory};
+use crate::config::{Candidate, Limits, Requirements, SelectConfig, SensingSpec};
+use crate::eval::{bounds_arg, ultimate_met, Requirement, Trajectory};
 use crate::search::SearchResult;
 use crate::SelectError;
 use nh3d_report::num;
@@ -92,6 +92,21 @@ pub struct CandidateResult {
     pub min_singular_margin: f64,
     /// Trajectories that failed to integrate.
     pub integration_failures: usize,
+    /// Starts meeting the ultimate bound (`None`: no ultimate bound set).
+    #[serde(default)]
+    pub ultimate_passed: Option<usize>,
+    /// The ball that holds on at least 95% of the starts: the 95th
+    /// percentile (nearest rank, `ceil(0.95 n)`-th smallest) of the
+    /// per-start largest `|p|` (m) of the true state over the last
+    /// `ultimate_window` s; a start whose run did not reach the horizon
+    /// counts as unbounded, and `None` means the rank falls on one (or no
+    /// ultimate bound is set).
+    #[serde(default)]
+    pub tail_p95: Option<f64>,
+    /// The largest per-start tail `|p|` (m); `None` when some start has
+    /// none (a failed run) or no ultimate bound is set.
+    #[serde(default)]
+    pub tail_worst: Option<f64>,
     /// Field evaluations (all starts).
     pub field_evals: u64,
     /// Not dominated in (worst settle time, peak usage).
@@ -119,6 +134,10 @@ pub struct Ranking {
     /// continuous time.
     #[serde(default)]
     pub control_rate: Option<f64>,
+    /// The sensing every candidate was evaluated with (`[sensing]`; `None`:
+    /// exact state feedback).
+    #[serde(default)]
+    pub sensing: Option<SensingSpec>,
     /// Candidates, best first.
     pub candidates: Vec<CandidateResult>,
     /// The recommendation.
@@ -144,7 +163,13 @@ fn fmt_ic(ic: &[f64; 5]) -> String {
 
 /// `nh3d simulate` command replaying `ic` with candidate `cand` (bounded
 /// candidates with `--rate` when they were evaluated as a sampled loop).
-fn replay(cand: &Candidate, ic: &[f64; 5], t_end: f64, control_rate: Option<f64>) -> String {
+fn replay(
+    cand: &Candidate,
+    ic: &[f64; 5],
+    t_end: f64,
+    control_rate: Option<f64>,
+    sensing: Option<nh3d_loop::Sensing>,
+) -> String {
     let g = &cand.gains;
     let mut s = format!(
         "nh3d simulate --ic {} --gains {},{},{},{},{} --t-end {}",
@@ -186,9 +211,19 @@ fn replay(cand: &Candidate, ic: &[f64; 5], t_end: f64, control_rate: Option<f64>
             }
         }
     }
-    if let (Some(hz), false) = (control_rate, matches!(cand.variant, Variant::Nominal)) {
-        // Before any trailing `# note`: insert the rate after the variant options.
-        let at = s.find("  # note").unwrap_or(s.len());
+    // Before any trailing `# note`: the loop options after the variant's.
+    let at = s.find("  # note").unwrap_or(s.len());
+    if let Some(sn) = sensing {
+        // Every candidate ran sampled on the Cartesian plant with this
+        // start's noise stream (`SensingSpec::for_start`).
+        s.insert_str(
+            at,
+            &format!(
+                " --plant cartesian --rate {} --noise pos={},ang={} --delay {} --noise-seed {}",
+                sn.rate, sn.noise.pos, sn.noise.ang, sn.delay, sn.seed
+            ),
+        );
+    } else if let (Some(hz), false) = (control_rate, matches!(cand.variant, Variant::Nominal)) {
         s.insert_str(at, &format!(" --rate {hz}"));
     }
     s
@@ -252,6 +287,7 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
                 Requirement::SettleTime => t.settle.unwrap_or(f64::INFINITY),
                 Requirement::InputLimits => t.max_excess,
                 Requirement::SingularMargin => -t.singular_margin,
+                Requirement::UltimateBound => t.tail_max_p.unwrap_or(f64::INFINITY),
             }
         };
         // Worst first; ties by index (deterministic).
@@ -297,6 +333,26 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
                     cfg.requirements.min_singular_margin.unwrap_or(0.0)
                 ),
             ),
+            Requirement::UltimateBound => {
+                let u = cfg.requirements.ultimate();
+                let (r, win) = u.map_or((f64::NAN, f64::NAN), |u| (u.radius, u.window));
+                (
+                    w.tail_max_p,
+                    match w.tail_max_p {
+                        Some(p) => format!(
+                            "max |p| over the last {} s = {} m > {} m",
+                            num(win),
+                            num(p),
+                            r
+                        ),
+                        None => format!(
+                            "the run did not reach the horizon (stopped at t = {} s, |p| = {} m there)",
+                            num(w.t_final),
+                            num(w.final_p)
+                        ),
+                    },
+                )
+            }
         };
         failures.push(RequirementFailure {
             requirement: req,
@@ -306,10 +362,34 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
                 ic: w.ic,
                 value,
                 detail,
-                replay: replay(cand, &w.ic, cfg.t_end(), cfg.sim.control_rate.hz()),
+                replay: replay(
+                    cand,
+                    &w.ic,
+                    cfg.t_end(),
+                    cfg.sim.control_rate.hz(),
+                    cfg.sensing.map(|sn| sn.for_start(w.index)),
+                ),
             },
         });
     }
+    let ultimate = cfg.requirements.ultimate();
+    let tails: Vec<f64> = trajs
+        .iter()
+        .map(|t| t.tail_max_p.unwrap_or(f64::INFINITY))
+        .collect();
+    let (ultimate_passed, tail_p95, tail_worst) = match ultimate {
+        Some(u) => (
+            Some(
+                trajs
+                    .iter()
+                    .filter(|t| ultimate_met(t.tail_max_p, &u))
+                    .count(),
+            ),
+            nearest_rank(&tails, 0.95).and_then(finite),
+            finite(tails.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
+        ),
+        None => (None, None, None),
+    };
     CandidateResult {
         rank: 0,
         name: cand.name.clone(),
@@ -338,10 +418,25 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
             .map(|t| t.singular_margin)
             .fold(f64::INFINITY, f64::min),
         integration_failures: trajs.iter().filter(|t| t.failure.is_some()).count(),
+        ultimate_passed,
+        tail_p95,
+        tail_worst,
         field_evals: trajs.iter().map(|t| t.field_evals).sum(),
         pareto: false,
         failures,
     }
+}
+
+/// The `q`-quantile of `values` by nearest rank: the `ceil(q n)`-th
+/// smallest (the least value that at least a fraction `q` of them do not
+/// exceed); `None` for no values.
+#[must_use]
+pub fn nearest_rank(values: &[f64], q: f64) -> Option<f64> {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    let k = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len().max(1));
+    v.get(k - 1).copied()
 }
 
 fn settle_key(r: &CandidateResult) -> f64 {
@@ -350,14 +445,17 @@ fn settle_key(r: &CandidateResult) -> f64 {
 
 /// Sorts best first and sets `rank` and `pareto`: qualifying candidates
 /// first, then by fraction of starts meeting every requirement
-/// (descending), worst settle time, peak input usage, median settle time
-/// (ascending), name.
+/// (descending), the 95% ultimate ball `tail_p95` (when an ultimate bound
+/// is set: what the vehicle holds once there), worst settle time, peak
+/// input usage, median settle time (ascending), name.
 pub fn rank(results: &mut [CandidateResult]) {
     let nan_last = |x: f64| if x.is_nan() { f64::INFINITY } else { x };
+    let ball = |r: &CandidateResult| r.tail_p95.unwrap_or(f64::INFINITY);
     results.sort_by(|a, b| {
         b.qualifies
             .cmp(&a.qualifies)
             .then(b.fraction.total_cmp(&a.fraction))
+            .then(ball(a).total_cmp(&ball(b)))
             .then(settle_key(a).total_cmp(&settle_key(b)))
             .then(nan_last(a.peak_usage).total_cmp(&nan_last(b.peak_usage)))
             .then(
@@ -381,6 +479,41 @@ pub fn rank(results: &mut [CandidateResult]) {
     }
 }
 
+/// A radius in metres, or why there is none.
+fn fmt_ball(x: Option<f64>) -> String {
+    x.map_or_else(
+        || "unbounded (a run that did not reach the horizon)".to_owned(),
+        |p| format!("{} m", nh3d_report::num(p)),
+    )
+}
+
+/// The ultimate-bound figures of the winner for its lead line (empty
+/// without an ultimate bound).
+fn ultimate_clause(w: &CandidateResult) -> String {
+    match w.ultimate_passed {
+        Some(k) => format!(
+            " Ultimate bound met on {k}/{} starts; |p| stays within {} on 95% of the starts (worst {}).",
+            w.total,
+            fmt_ball(w.tail_p95),
+            fmt_ball(w.tail_worst)
+        ),
+        None => String::new(),
+    }
+}
+
+/// The sensing the evaluation assumed.
+fn sensing_text(sensing: Option<&SensingSpec>) -> String {
+    sensing.map_or_else(
+        || "exact state feedback (no [sensing] table)".to_owned(),
+        |sn| {
+            format!(
+                "{}; every candidate, the nominal law too, sampled at that rate on the Cartesian plant, the checks on the true state",
+                sn.describe()
+            )
+        },
+    )
+}
+
 fn fmt_opt(x: Option<f64>) -> String {
     x.map_or_else(
         || "not reached".to_owned(),
@@ -396,6 +529,7 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
     let q = &cfg.requirements;
     let mut text = String::new();
     let winner = results.first().filter(|r| r.qualifies);
+    let assumed = format!(" Assumed sensing: {}.", sensing_text(cfg.sensing.as_ref()));
     match winner {
         Some(w) => {
             let _ = writeln!(
@@ -404,20 +538,34 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
                 w.name, w.description, w.passed, w.total, q.min_fraction, q.eps, q.settle_time,
                 fmt_opt(w.worst_settle), fmt_opt(w.median_settle), nh3d_report::num(w.peak_usage), nh3d_report::num(w.worst_v_increase), nh3d_report::num(w.min_singular_margin)
             );
+            // The lead line (report.html shows it as the verdict's text).
+            if text.ends_with('\n') {
+                text.pop();
+            }
+            text.push_str(&ultimate_clause(w));
+            text.push_str(&assumed);
+            text.push('\n');
             let others_q: Vec<&CandidateResult> =
                 results[1..].iter().filter(|r| r.qualifies).collect();
             if !others_q.is_empty() {
+                let ball = q.ultimate().is_some();
                 let _ = writeln!(
                     text,
-                    "It ranks above the other qualifying candidates by (fraction passing, worst settle time, peak input usage, median settle time):"
+                    "It ranks above the other qualifying candidates by (fraction passing, {}worst settle time, peak input usage, median settle time):",
+                    if ball { "95% ultimate ball, " } else { "" }
                 );
                 for o in others_q {
                     let _ = writeln!(
                         text,
-                        "- {}: {}/{} pass, worst settle {}, peak usage {}, median settle {}",
+                        "- {}: {}/{} pass, {}worst settle {}, peak usage {}, median settle {}",
                         o.name,
                         o.passed,
                         o.total,
+                        if ball {
+                            format!("95% ball {}, ", fmt_ball(o.tail_p95))
+                        } else {
+                            String::new()
+                        },
                         fmt_opt(o.worst_settle),
                         nh3d_report::num(o.peak_usage),
                         fmt_opt(o.median_settle)
@@ -428,9 +576,34 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
         None => {
             let _ = writeln!(
                 text,
-                "No candidate qualifies: none meets every requirement on at least {:.0}% of the {} starts.",
+                "No candidate qualifies: none meets every requirement on at least {:.0}% of the {} starts.{assumed}",
                 q.min_fraction * 100.0,
                 cfg.region.samples
+            );
+        }
+    }
+    if let Some(u) = q.ultimate() {
+        let _ = writeln!(
+            text,
+            "Ultimate bound (|p| of the true state within {} m over the last {} s of the {} s horizon) and input limits, per candidate:",
+            u.radius,
+            num(u.window),
+            num(cfg.t_end())
+        );
+        for r in results {
+            let _ = writeln!(
+                text,
+                "- {}: within {} m on {}/{} starts; 95% ball {}; worst tail {}; inputs within the limits at every step end on {}/{} starts ({} step ends outside); {} integration failures",
+                r.name,
+                u.radius,
+                r.ultimate_passed.unwrap_or(0),
+                r.total,
+                fmt_ball(r.tail_p95),
+                fmt_ball(r.tail_worst),
+                r.total - r.starts_with_violations,
+                r.total,
+                r.bound_violations,
+                r.integration_failures
             );
         }
     }
@@ -488,11 +661,24 @@ const HEAD: [&str; 14] = [
     "min margin [rad]",
 ];
 
-fn rows(rk: &Ranking) -> Vec<[String; 14]> {
+/// Columns added when an ultimate bound is set.
+const ULTIMATE_HEAD: [&str; 2] = ["ultimate", "95% ball [m]"];
+
+/// The table's header: [`HEAD`], and [`ULTIMATE_HEAD`] with an ultimate bound.
+fn head(rk: &Ranking) -> Vec<&'static str> {
+    let mut h = HEAD.to_vec();
+    if rk.requirements.ultimate().is_some() {
+        h.extend(ULTIMATE_HEAD);
+    }
+    h
+}
+
+fn rows(rk: &Ranking) -> Vec<Vec<String>> {
+    let ultimate = rk.requirements.ultimate().is_some();
     rk.candidates
         .iter()
         .map(|r| {
-            [
+            let mut row = vec![
                 format!("{}{}", r.rank, if r.pareto { "*" } else { "" }),
                 r.name.clone(),
                 r.kind.clone(),
@@ -511,7 +697,12 @@ fn rows(rk: &Ranking) -> Vec<[String; 14]> {
                 format!("{}", r.starts_with_violations),
                 nh3d_report::sig(r.worst_v_increase, 2),
                 num(r.min_singular_margin),
-            ]
+            ];
+            if ultimate {
+                row.push(format!("{}/{}", r.ultimate_passed.unwrap_or(0), r.total));
+                row.push(r.tail_p95.map_or_else(|| "unbounded".to_owned(), num));
+            }
+            row
         })
         .collect()
 }
@@ -520,15 +711,22 @@ fn limits_line(rk: &Ranking) -> String {
     let l = &rk.limits;
     let q = &rk.requirements;
     format!(
-        "limits: v in [{}, {}] m/s, |q| <= {} rad/s, |r| <= {} rad/s; requirements: V <= {} by {} s{}, inputs within limits (tol {}); {} starts, seed {}, horizon {} s\n{}",
+        "limits: v in [{}, {}] m/s, |q| <= {} rad/s, |r| <= {} rad/s; requirements: V <= {} by {} s{}{}, inputs within limits (tol {}); {} starts, seed {}, horizon {} s\n{}",
         l.v_min, l.v_max, l.q_max, l.r_max, q.eps, q.settle_time,
         q.min_singular_margin.map_or_else(String::new, |m| format!(", singular margin >= {m} rad")),
+        q.ultimate().map_or_else(String::new, |u| format!(", |p| <= {} m over the last {} s", u.radius, num(u.window))),
         q.input_tol, rk.samples, rk.seed, rk.t_end, evaluation_line(rk)
     )
 }
 
 /// How the candidates were integrated (the bounded ones: sampled or not).
 fn evaluation_line(rk: &Ranking) -> String {
+    if let Some(sn) = &rk.sensing {
+        return format!(
+            "evaluation: every candidate as a sampled loop with sensing {}: the controller sees the noisy measurement, its command is delayed and held; the Cartesian plant, every check (inputs as applied, V, |zeta|, |p|) on the true state at every integrator step end; runs go to the horizon",
+            sn.describe()
+        );
+    }
     let bounded = rk.candidates.iter().any(|c| c.kind != "nominal");
     let nominal = rk.candidates.iter().any(|c| c.kind == "nominal");
     let mut parts = Vec::new();
@@ -572,7 +770,8 @@ fn search_text(s: &SearchResult) -> String {
 #[must_use]
 pub fn render_terminal(rk: &Ranking, search: Option<&SearchResult>) -> String {
     let rows = rows(rk);
-    let mut w: Vec<usize> = HEAD.iter().map(|h| h.len()).collect();
+    let head_cells = head(rk);
+    let mut w: Vec<usize> = head_cells.iter().map(|h| h.len()).collect();
     for r in &rows {
         for (i, c) in r.iter().enumerate() {
             w[i] = w[i].max(c.len());
@@ -590,7 +789,7 @@ pub fn render_terminal(rk: &Ranking, search: Option<&SearchResult>) -> String {
             .trim_end()
             .to_owned()
     };
-    let head: Vec<String> = HEAD.iter().map(|s| (*s).to_owned()).collect();
+    let head: Vec<String> = head_cells.iter().map(|s| (*s).to_owned()).collect();
     let _ = writeln!(out, "{}", line(&head));
     let _ = writeln!(
         out,
@@ -617,8 +816,9 @@ pub fn render_terminal(rk: &Ranking, search: Option<&SearchResult>) -> String {
 pub fn render_markdown(rk: &Ranking, search: Option<&SearchResult>) -> String {
     let mut out = String::from("# nh3d select\n\n");
     let _ = writeln!(out, "{}\n", limits_line(rk).replace('\n', "\n\n"));
-    let _ = writeln!(out, "| {} |", HEAD.join(" | "));
-    let _ = writeln!(out, "|{}", "---|".repeat(HEAD.len()));
+    let head = head(rk);
+    let _ = writeln!(out, "| {} |", head.join(" | "));
+    let _ = writeln!(out, "|{}", "---|".repeat(head.len()));
     for r in rows(rk) {
         let _ = writeln!(out, "| {} |", r.join(" | "));
     }
@@ -697,7 +897,7 @@ pub fn render_html(
         if search_gains { " --search-gains" } else { "" }
     );
     let mut table = String::from("<table><tr>");
-    for h in HEAD {
+    for h in head(rk) {
         let _ = write!(table, "<th>{}</th>", esc(h));
     }
     table.push_str("</tr>\n");
