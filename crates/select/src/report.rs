@@ -103,6 +103,10 @@ pub struct CandidateResult {
     /// ultimate bound is set).
     #[serde(default)]
     pub tail_p95: Option<f64>,
+    /// The median per-start tail `|p|` (m, nearest rank: the ball that
+    /// holds on half of the starts); `None` as for `tail_p95`.
+    #[serde(default)]
+    pub tail_median: Option<f64>,
     /// The largest per-start tail `|p|` (m); `None` when some start has
     /// none (a failed run) or no ultimate bound is set.
     #[serde(default)]
@@ -377,7 +381,7 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
         .iter()
         .map(|t| t.tail_max_p.unwrap_or(f64::INFINITY))
         .collect();
-    let (ultimate_passed, tail_p95, tail_worst) = match ultimate {
+    let (ultimate_passed, tail_p95, tail_median, tail_worst) = match ultimate {
         Some(u) => (
             Some(
                 trajs
@@ -386,9 +390,10 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
                     .count(),
             ),
             nearest_rank(&tails, 0.95).and_then(finite),
+            nearest_rank(&tails, 0.5).and_then(finite),
             finite(tails.iter().copied().fold(f64::NEG_INFINITY, f64::max)),
         ),
-        None => (None, None, None),
+        None => (None, None, None, None),
     };
     CandidateResult {
         rank: 0,
@@ -420,6 +425,7 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
         integration_failures: trajs.iter().filter(|t| t.failure.is_some()).count(),
         ultimate_passed,
         tail_p95,
+        tail_median,
         tail_worst,
         field_evals: trajs.iter().map(|t| t.field_evals).sum(),
         pareto: false,
@@ -593,12 +599,13 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
         for r in results {
             let _ = writeln!(
                 text,
-                "- {}: within {} m on {}/{} starts; 95% ball {}; worst tail {}; inputs within the limits at every step end on {}/{} starts ({} step ends outside); {} integration failures",
+                "- {}: within {} m on {}/{} starts; 95% ball {}; median tail {}; worst tail {}; inputs within the limits at every step end on {}/{} starts ({} step ends outside); {} integration failures",
                 r.name,
                 u.radius,
                 r.ultimate_passed.unwrap_or(0),
                 r.total,
                 fmt_ball(r.tail_p95),
+                fmt_ball(r.tail_median),
                 fmt_ball(r.tail_worst),
                 r.total - r.starts_with_violations,
                 r.total,

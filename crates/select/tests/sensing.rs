@@ -292,6 +292,7 @@ fn ultimate_bound_fails_a_tail_outside_the_ball_and_passes_one_inside() {
             .unwrap();
         assert_eq!(r.ultimate_passed, Some(usize::from(inside)));
         assert_eq!(r.tail_p95, Some(tail));
+        assert_eq!(r.tail_median, Some(tail));
         let why = r
             .failures
             .iter()
