@@ -299,6 +299,18 @@ fn ultimate_bound_fails_a_tail_outside_the_ball_and_passes_one_inside() {
             .find(|f| f.requirement == Requirement::UltimateBound);
         assert_eq!(why.is_some(), !inside, "{:?}", r.failures);
         assert!(rk.recommendation.text.contains("Ultimate bound"));
+        // The verdict line states the winner's figures and the sensing.
+        let lead = rk.recommendation.text.lines().next().unwrap();
+        if inside {
+            assert!(rk.recommendation.winner.is_some(), "{lead}");
+            assert!(lead.contains("Ultimate bound met on 1/1 starts"), "{lead}");
+        } else {
+            assert!(rk.recommendation.winner.is_none(), "{lead}");
+        }
+        assert!(
+            lead.contains("Assumed sensing: exact state feedback"),
+            "{lead}"
+        );
         assert!(rk
             .recommendation
             .text
