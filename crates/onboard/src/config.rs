@@ -2,6 +2,8 @@
 
 use core::fmt;
 
+use crate::hold::HoldPrediction;
+
 /// Why a [`FilterConfig`] constructor refused its arguments.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ConfigError {
@@ -59,6 +61,7 @@ pub struct FilterConfig {
     hard_beta: Option<f64>,
     range_rate: Option<f64>,
     hold: Option<f64>,
+    hold_prediction: HoldPrediction,
 }
 
 impl FilterConfig {
@@ -73,6 +76,7 @@ impl FilterConfig {
         hard_beta: None,
         range_rate: None,
         hold: None,
+        hold_prediction: HoldPrediction::ExactFlow,
     };
 
     /// Validated configuration.
@@ -109,6 +113,7 @@ impl FilterConfig {
             hard_beta: None,
             range_rate: None,
             hold: None,
+            hold_prediction: HoldPrediction::ExactFlow,
         })
     }
 
@@ -155,6 +160,23 @@ impl FilterConfig {
             hold: period,
             ..self
         })
+    }
+
+    /// The same configuration with the hold check's prediction `p`
+    /// (default [`HoldPrediction::ExactFlow`]; [`HoldPrediction::Rk4`] is the
+    /// earlier prediction, kept for the bench and the tests).
+    #[must_use]
+    pub fn with_hold_prediction(self, p: HoldPrediction) -> FilterConfig {
+        FilterConfig {
+            hold_prediction: p,
+            ..self
+        }
+    }
+
+    /// How the hold check predicts the hold.
+    #[must_use]
+    pub fn hold_prediction(&self) -> HoldPrediction {
+        self.hold_prediction
     }
 
     /// The hold period of the sampled-data check, if any.

@@ -7,7 +7,7 @@ use nh3d_generated::{filter_terms, law_and_filter_terms, Gains, LawError, Spheri
 
 use crate::bounds::{box_steepest_vertex, clamp_to_box, Bounds};
 use crate::config::FilterConfig;
-use crate::hold::{hold_check, HoldAction};
+use crate::hold::{hold_check_with, HoldAction};
 use crate::problem::{dot, fallback, QpData};
 use crate::qp::{ActiveSet, Certificate, QpError};
 
@@ -246,7 +246,7 @@ impl ExactFilter {
             return out;
         };
         let w = box_steepest_vertex(data.a, data.lo, data.hi);
-        let held = hold_check(state, gains, out.u, w, h);
+        let held = hold_check_with(self.cfg.hold_prediction(), state, gains, out.u, w, h);
         Filtered {
             hold_scale: held.scale,
             hold: held.action,
