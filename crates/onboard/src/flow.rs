@@ -29,23 +29,43 @@
 //! Turning the frame (instead of mapping at `psi* = 0` and unwrapping)
 //! also keeps the start's `cos delta0`, `sin delta0` out of the arithmetic.
 //!
-//! Cost: the start map once per [`HeldFlow::new`] (two trigonometric calls),
-//! then per [`HeldFlow::at`] two `sin_cos`, four `sin`, two `atan2`, two
-//! `hypot` and a square root.
+//! Writing `sin/cos(a + phi)` by the angle-addition formulas with the
+//! start's `sin/cos(a)` (once per [`HeldFlow::new`]) leaves three `sin_cos`
+//! per time, of `phi = (q +- r~) t/2` and `q t/2`, whose sines also give the
+//! `sinc`s. Along equally spaced times ([`HeldFlow::path`], the hold check's
+//! points) even those come from rotation recurrences: three `sin_cos` per
+//! path, a few multiplications per point (rounding grows by about one ulp
+//! of the displacement per point).
+//!
+//! Cost: the start map and three `sin_cos` once per [`HeldFlow::new`]; per
+//! [`HeldFlow::at`] three `sin_cos`; per point of a [`HeldPath`] about 40
+//! flops; then the inverse map (generated `cartesian_to_spherical`: two
+//! `atan2`, a square root), whose domain checks are done here on the
+//! squared horizontal range the flow has anyway (the checked wrapper's two
+//! `hypot`s were a third of a point's cost).
 
 use core::f64::consts::TAU;
 
-use nh3d_generated::primitives::{sin, sin_cos, sinc};
-use nh3d_generated::{cartesian_to_spherical, spherical_to_cartesian, Cartesian, LawError};
-use nh3d_generated::{Spherical, Target};
+use nh3d_generated::primitives::{sin_cos, sinc_of};
+use nh3d_generated::{raw, spherical_to_cartesian, Cartesian, LawError, Spherical, Target};
+use nh3d_generated::{AXIS_TOL, COS_ZETA_MIN};
 
 /// The flow of the plant from one state: the start's Cartesian pose in the
-/// frame turned to its bearing, computed once, evaluated under any held
-/// input at any time by [`HeldFlow::at`].
+/// frame turned to its bearing and its angle terms, computed once,
+/// evaluated under any held input at any time by [`HeldFlow::at`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HeldFlow {
     start: Cartesian,
     frame: Target,
+    /// `(sin, cos)` of `theta0 + psi0`, `theta0 - psi0`, `theta0`.
+    sum: (f64, f64),
+    diff: (f64, f64),
+    theta: (f64, f64),
+}
+
+/// `(sin, cos)` of `a + phi` from those of `a` and `phi`.
+fn rotated((sa, ca): (f64, f64), (sp, cp): (f64, f64)) -> (f64, f64) {
+    (sa * cp + ca * sp, ca * cp - sa * sp)
 }
 
 impl HeldFlow {
@@ -62,7 +82,13 @@ impl HeldFlow {
             ..Target::ORIGIN
         };
         let start = spherical_to_cartesian(state, &frame)?;
-        Ok(HeldFlow { start, frame })
+        Ok(HeldFlow {
+            start,
+            frame,
+            sum: sin_cos(start.theta + start.psi),
+            diff: sin_cos(start.theta - start.psi),
+            theta: sin_cos(start.theta),
+        })
     }
 
     /// The start's `delta` (the frame is turned by it; exact).
@@ -72,38 +98,97 @@ impl HeldFlow {
     }
 
     /// The state reached after holding `u = [v, q, r~]` for `t` seconds
-    /// (module docs).
+    /// (module docs), on the branch nearest the start.
     ///
     /// # Errors
     ///
     /// [`LawError::NonFinite`] (`"v"`, `"q"`, `"r_tilde"`, `"t"`) for a
-    /// non-finite input or time; as `nh3d_generated::cartesian_to_spherical`
-    /// when the held path reaches the vertical axis through the target
-    /// (`OnSingularAxis`) or overflows.
+    /// non-finite input or time; [`LawError::OnSingularAxis`] when the held
+    /// path reaches the vertical axis through the target (horizontal range
+    /// `<= AXIS_TOL rho`, the target itself included) and
+    /// [`LawError::NonFiniteOutput`] on overflow, as
+    /// `nh3d_generated::cartesian_to_spherical`.
     #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
     pub fn at(&self, u: [f64; 3], t: f64) -> Result<Spherical, LawError> {
-        for (field, x) in [("v", u[0]), ("q", u[1]), ("r_tilde", u[2]), ("t", t)] {
-            if !x.is_finite() {
-                return Err(LawError::NonFinite { field });
-            }
+        check_input(u)?;
+        if !t.is_finite() {
+            return Err(LawError::NonFinite { field: "t" });
         }
         let [v, q, r] = u;
-        let p = &self.start;
         let half = 0.5 * t;
+        let angles = [(q + r) * half, (q - r) * half, q * half];
+        let [p_sum, p_diff, p_q] = angles.map(sin_cos);
+        let sincs = [
+            sinc_of(angles[0], p_sum.0),
+            sinc_of(angles[1], p_diff.0),
+            sinc_of(angles[2], p_q.0),
+        ];
+        self.spherical(&self.displaced(v * t, [p_sum, p_diff, p_q], sincs, u, t))
+    }
+
+    /// The held pose after `t`, from `vt = v t`, `(sin, cos)` of the three
+    /// half-angles `(q +- r~) t/2`, `q t/2`, and their `sinc`s.
+    fn displaced(
+        &self,
+        vt: f64,
+        [p_sum, p_diff, p_q]: [(f64, f64); 3],
+        [k_sum, k_diff, k_q]: [f64; 3],
+        u: [f64; 3],
+        t: f64,
+    ) -> Cartesian {
+        let p = &self.start;
         // int_0^t of cos/sin(a + b s) ds = t cos/sin(a + b t/2) sinc(b t/2).
-        let (s_sum, c_sum) = sin_cos(p.theta + p.psi + (q + r) * half);
-        let (s_diff, c_diff) = sin_cos(p.theta - p.psi + (q - r) * half);
-        let k_sum = sinc((q + r) * half);
-        let k_diff = sinc((q - r) * half);
-        let vt = v * t;
-        let held = Cartesian {
+        let (s_sum, c_sum) = rotated(self.sum, p_sum);
+        let (s_diff, c_diff) = rotated(self.diff, p_diff);
+        let (s_mid, _) = rotated(self.theta, p_q);
+        Cartesian {
             x: p.x + 0.5 * vt * (c_sum * k_sum + c_diff * k_diff),
             y: p.y + 0.5 * vt * (s_sum * k_sum - s_diff * k_diff),
-            z: p.z + vt * sin(p.theta + q * half) * sinc(q * half),
-            psi: p.psi + r * t,
-            theta: p.theta + q * t,
+            z: p.z + vt * s_mid * k_q,
+            psi: p.psi + u[2] * t,
+            theta: p.theta + u[1] * t,
+        }
+    }
+
+    /// The generated inverse map in the start's frame, with the checked
+    /// wrapper's domain checks on the squared horizontal range.
+    fn spherical(&self, c: &Cartesian) -> Result<Spherical, LawError> {
+        let h2 = c.x * c.x + c.y * c.y;
+        let rho2 = h2 + c.z * c.z;
+        // horizontal range <= AXIS_TOL rho (rho = 0 included): the spherical
+        // coordinates are singular there.
+        if !(h2 > AXIS_TOL * AXIS_TOL * rho2) {
+            return Err(LawError::OnSingularAxis {
+                horizontal_range: libm::sqrt(h2),
+            });
+        }
+        let f = &self.frame;
+        let o = raw::cartesian_to_spherical(
+            c.x, c.y, c.z, c.psi, c.theta, f.x, f.y, f.z, f.psi, f.theta,
+        );
+        let s = Spherical {
+            rho: o.rho,
+            delta: o.delta,
+            gamma: o.gamma,
+            zeta: o.zeta,
+            theta: o.theta_rel,
         };
-        cartesian_to_spherical(&held, &self.frame)
+        for (output, x) in [
+            ("rho", s.rho),
+            ("delta", s.delta),
+            ("gamma", s.gamma),
+            ("zeta", s.zeta),
+            ("theta_rel", s.theta),
+        ] {
+            if !x.is_finite() {
+                return Err(LawError::NonFiniteOutput { output });
+            }
+        }
+        // cos(zeta) = h / rho > AXIS_TOL = COS_ZETA_MIN: in D (to rounding
+        // of the atan2; the checked functions the state goes to next
+        // re-check it).
+        const _: () = assert!(AXIS_TOL <= COS_ZETA_MIN);
+        Ok(s)
     }
 
     /// [`HeldFlow::at`], with `delta` (and `gamma` with it) moved by a
@@ -121,12 +206,96 @@ impl HeldFlow {
         if !delta_ref.is_finite() {
             return Err(LawError::NonFinite { field: "delta_ref" });
         }
-        let mut s = self.at(u, t)?;
-        let turns = libm::round((delta_ref - s.delta) / TAU);
-        if turns != 0.0 {
-            s.delta += TAU * turns;
-            s.gamma += TAU * turns;
+        self.at(u, t).map(|s| nearest_branch(s, delta_ref))
+    }
+
+    /// The held path under `u` at `dt, 2 dt, 3 dt, ...` ([`HeldPath::next`]).
+    ///
+    /// # Errors
+    ///
+    /// [`LawError::NonFinite`] (`"v"`, `"q"`, `"r_tilde"`, `"dt"`).
+    #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+    pub fn path(&self, u: [f64; 3], dt: f64) -> Result<HeldPath<'_>, LawError> {
+        check_input(u)?;
+        if !dt.is_finite() {
+            return Err(LawError::NonFinite { field: "dt" });
         }
+        let [_, q, r] = u;
+        let half = 0.5 * dt;
+        let step = [(q + r) * half, (q - r) * half, q * half];
+        Ok(HeldPath {
+            flow: self,
+            u,
+            dt,
+            k: 0,
+            step,
+            rot: step.map(sin_cos),
+            now: [(0.0, 1.0); 3],
+            delta: self.start_delta(),
+        })
+    }
+}
+
+fn check_input(u: [f64; 3]) -> Result<(), LawError> {
+    for (field, x) in [("v", u[0]), ("q", u[1]), ("r_tilde", u[2])] {
+        if !x.is_finite() {
+            return Err(LawError::NonFinite { field });
+        }
+    }
+    Ok(())
+}
+
+/// `s` with `delta`, `gamma` moved by the multiple of `2 pi` that brings
+/// `delta` nearest `delta_ref`.
+fn nearest_branch(mut s: Spherical, delta_ref: f64) -> Spherical {
+    let gap = delta_ref - s.delta;
+    // Within half a turn already (the usual case): no rounding needed.
+    if gap.abs() > 0.5 * TAU {
+        let turns = libm::round(gap / TAU);
+        s.delta += TAU * turns;
+        s.gamma += TAU * turns;
+    }
+    s
+}
+
+/// Equally spaced points of a held path ([`HeldFlow::path`]): the `k`-th
+/// call of [`HeldPath::next`] returns the state at `k dt`, its angles
+/// continuing the previous point's branch ([`HeldFlow::at_near`]).
+#[derive(Clone, Copy, Debug)]
+pub struct HeldPath<'f> {
+    flow: &'f HeldFlow,
+    u: [f64; 3],
+    dt: f64,
+    k: u32,
+    /// The half-angle steps `(q +- r~) dt/2`, `q dt/2` and their `(sin, cos)`.
+    step: [f64; 3],
+    rot: [(f64, f64); 3],
+    /// `(sin, cos)` of `k` steps.
+    now: [(f64, f64); 3],
+    delta: f64,
+}
+
+impl HeldPath<'_> {
+    /// The state at the next point.
+    ///
+    /// # Errors
+    ///
+    /// As [`HeldFlow::at`].
+    #[cfg_attr(feature = "no-panic", no_panic::no_panic)]
+    #[allow(clippy::should_implement_trait)] // fallible, and never ends: not an Iterator
+    pub fn next(&mut self) -> Result<Spherical, LawError> {
+        self.k = self.k.saturating_add(1);
+        let k = f64::from(self.k);
+        let t = k * self.dt;
+        for i in 0..3 {
+            self.now[i] = rotated(self.now[i], self.rot[i]);
+        }
+        let sincs = [0, 1, 2].map(|i| sinc_of(k * self.step[i], self.now[i].0));
+        let c = self
+            .flow
+            .displaced(self.u[0] * t, self.now, sincs, self.u, t);
+        let s = nearest_branch(self.flow.spherical(&c)?, self.delta);
+        self.delta = s.delta;
         Ok(s)
     }
 }

@@ -44,10 +44,11 @@
 //! same for both directions (V non-increasing at every checked point), so
 //! nothing is weakened.
 //!
-//! **Cost.** Per candidate input, [`HOLD_SUBSTEPS`] evaluations of the flow
-//! (each two `sin_cos`, four `sin`, the inverse coordinate map) and of
-//! `lyapunov`; the start's coordinate map and `V` at the sample once per
-//! check (not per halving). RK4 needed `4 x HOLD_SUBSTEPS = 16` open-loop
+//! **Cost.** Per candidate input, three `sin_cos` and [`HOLD_SUBSTEPS`]
+//! points of the flow ([`crate::flow::HeldPath`]: a few multiplications and
+//! the inverse coordinate map each) and of `lyapunov`; the start's
+//! coordinate map, its angle terms and `V` at the sample once per check
+//! (not per halving). RK4 needed `4 x HOLD_SUBSTEPS = 16` open-loop
 //! field evaluations per candidate. The check stops at the first `V` rise,
 //! so a failing halving costs less than a passing one. Measured by
 //! `cargo run --release -p nh3d-saturate --bin qp_bench` (the hold check
@@ -197,13 +198,15 @@ pub fn hold_keeps_v(state: &Spherical, gains: &Gains, v0: f64, u: [f64; 3], h: f
 }
 
 fn flow_keeps_v(flow: &HeldFlow, gains: &Gains, v0: f64, u: [f64; 3], h: f64) -> bool {
+    // Points t_k = k h / n, k = 1..n; V is not 2 pi-periodic in delta,
+    // gamma: each point continues the previous point's branch.
+    let Ok(mut path) = flow.path(u, h / HOLD_SUBSTEPS as f64) else {
+        return false;
+    };
     let mut v_prev = v0;
     let mut delta_prev = flow.start_delta();
-    for k in 1..=HOLD_SUBSTEPS {
-        // t_k = k h / n, the last one exactly h; V is not 2 pi-periodic in
-        // delta, gamma: each point continues the previous point's branch.
-        let t = h * k as f64 / HOLD_SUBSTEPS as f64;
-        let Ok(x) = flow.at_near(u, t, delta_prev) else {
+    for _ in 0..HOLD_SUBSTEPS {
+        let Ok(x) = path.next() else {
             return false;
         };
         // A bearing swing of more than pi/2 between two points (a pass

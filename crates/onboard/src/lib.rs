@@ -38,7 +38,7 @@ pub use bounds::{
 };
 pub use config::{ConfigError, FilterConfig};
 pub use filter::{ExactFilter, FallbackReason, FilterError, FilterPath, Filtered};
-pub use flow::{held_flow, HeldFlow};
+pub use flow::{held_flow, HeldFlow, HeldPath};
 pub use hold::{HoldAction, HoldPrediction, HOLD_HALVINGS, HOLD_REPAIR_HALVINGS, HOLD_SUBSTEPS};
 pub use problem::{fallback, hard_ok, QpData, ScaledProblem, HARD_REL_TOL};
 pub use qp::{ActiveSet, Certificate, QpError, ScaledQp, Solution, KKT_TOL, MAX_KKT_SOLVES};

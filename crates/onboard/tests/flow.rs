@@ -23,7 +23,9 @@ fn reference(s: &Spherical, u: [f64; 3], t_end: f64, dt: f64) -> Option<Vec<(f64
         ..Options::default()
     };
     let grid = Grid::new(0.0, t_end, dt).ok()?;
-    solve(field, s.to_array(), grid, &opts, &mut []).ok().map(|sol| sol.samples)
+    solve(field, s.to_array(), grid, &opts, &mut [])
+        .ok()
+        .map(|sol| sol.samples)
 }
 
 /// Largest component error, each relative to `1 + |reference|` (angles in
@@ -90,11 +92,7 @@ struct Found {
 /// Over `cases` random (state, input, horizon) triples: `flow` against the
 /// reference at 8 points of each horizon, each point's branch continuing
 /// the previous one.
-fn compare(
-    cases: usize,
-    seed: u64,
-    flow: impl Fn(&HeldFlow, [f64; 3], f64, f64) -> Result<Spherical, LawError>,
-) -> Found {
+fn compare(cases: usize, seed: u64, flow: impl Fn(&HeldFlow, [f64; 3], f64) -> Points) -> Found {
     let mut r = ChaCha8Rng::seed_from_u64(seed);
     let mut found = Found {
         worst: 0.0,
@@ -119,13 +117,13 @@ fn compare(
             continue;
         };
         let f = HeldFlow::new(&s).expect("start in D");
-        let (mut delta, mut turns_prev, mut ref_delta_prev) = (s.delta, 0.0, s.delta);
-        for (t, x) in refs.iter().skip(1) {
-            let mut y = match flow(&f, u, *t, delta) {
+        let points = flow(&f, u, t_end / 8.0);
+        let (mut turns_prev, mut ref_delta_prev) = (0.0, s.delta);
+        for ((t, x), y) in refs.iter().skip(1).zip(points) {
+            let mut y = match y {
                 Ok(y) => y,
                 Err(e) => panic!("flow failed at {s:?}, u = {u:?}, t = {t}: {e}"),
             };
-            delta = y.delta;
             let turns = ((x[1] - y.delta) / std::f64::consts::TAU).round();
             if turns != turns_prev {
                 found.slips += 1;
@@ -145,21 +143,51 @@ fn compare(
     found
 }
 
+/// The flow at `dt, 2 dt, ..., 8 dt`.
+type Points = Vec<Result<Spherical, LawError>>;
+
+/// [`HeldFlow::at_near`] at each point, its branch the previous point's.
+fn by_at(f: &HeldFlow, u: [f64; 3], dt: f64) -> Points {
+    let mut delta = f.start_delta();
+    (1..=8)
+        .map(|k| {
+            let y = f.at_near(u, f64::from(k) * dt, delta);
+            if let Ok(y) = &y {
+                delta = y.delta;
+            }
+            y
+        })
+        .collect()
+}
+
+/// [`HeldFlow::path`]'s points (the hold check's recurrences).
+fn by_path(f: &HeldFlow, u: [f64; 3], dt: f64) -> Points {
+    let mut p = f.path(u, dt).expect("finite input");
+    (0..8).map(|_| p.next()).collect()
+}
+
 /// Error bound of the comparison: DOP853 at `rtol = 1e-13` over up to 1 s,
 /// the near-singular shells (tan zeta up to 1e4) included.
 const TOL: f64 = 1e-9;
 
 #[test]
 fn exact_flow_matches_a_tight_integration() {
-    let f = compare(4000, 12, |f, u, t, d| f.at_near(u, t, d));
-    println!(
-        "flow vs DOP853: {} cases ({} skipped: the reference left D), max error {:.3e}; \
+    for (name, flow) in [("at", by_at as fn(&_, _, _) -> _), ("path", by_path)] {
+        let f = compare(4000, 12, flow);
+        println!(
+        "{name}: flow vs DOP853: {} cases ({} skipped: the reference left D), max error {:.3e}; \
          {} branch slips, each where the bearing swung by >= {:.3} rad between two points",
         f.compared, f.skipped, f.worst, f.slips, f.slip_swing_min
     );
-    assert!(f.compared >= 3600, "{} compared, {} skipped", f.compared, f.skipped);
-    assert!(f.worst <= TOL, "max error {:e}", f.worst);
-    assert!(f.slips == 0 || f.slip_swing_min > std::f64::consts::PI - 1e-6);
+        assert!(
+            f.compared >= 3600,
+            "{} compared, {} skipped",
+            f.compared,
+            f.skipped
+        );
+        assert!(f.worst <= TOL, "{name}: max error {:e}", f.worst);
+        assert!(f.slips == 0 || f.slip_swing_min > std::f64::consts::PI - 1e-6);
+    }
 }
 
 #[test]
@@ -183,14 +211,13 @@ fn exact_flow_matches_at_the_special_rates() {
     ] {
         for t_end in [1e-3, 0.5] {
             let u = [0.4, q, rt];
-            let refs = reference(&s, u, t_end, t_end / 4.0).expect("reference");
+            let refs = reference(&s, u, t_end, t_end / 8.0).expect("reference");
             let f = HeldFlow::new(&s).unwrap();
-            let mut d = s.delta;
-            for (t, x) in refs.iter().skip(1) {
-                let y = f.at_near(u, *t, d).unwrap();
-                d = y.delta;
-                let e = error(&y, x);
-                assert!(e <= TOL, "q = {q}, r~ = {rt}, t = {t}: error {e:e}");
+            for points in [by_at(&f, u, t_end / 8.0), by_path(&f, u, t_end / 8.0)] {
+                for ((t, x), y) in refs.iter().skip(1).zip(points) {
+                    let e = error(&y.unwrap(), x);
+                    assert!(e <= TOL, "q = {q}, r~ = {rt}, t = {t}: error {e:e}");
+                }
             }
         }
     }
@@ -199,12 +226,20 @@ fn exact_flow_matches_at_the_special_rates() {
 #[test]
 fn a_wrong_flow_is_caught() {
     // The yaw rate's sign flipped (psi' = -r~): the same comparison fails.
-    let f = compare(200, 13, |f, u, t, d| f.at_near([u[0], u[1], -u[2]], t, d));
+    let f = compare(200, 13, |f, u, dt| by_at(f, [u[0], u[1], -u[2]], dt));
     assert!(f.compared > 100);
-    assert!(f.worst > 1e3 * TOL, "a flipped yaw rate went unseen: {:e}", f.worst);
-    // And the pitch rate's.
-    let f = compare(200, 14, |f, u, t, d| f.at_near([u[0], -u[1], u[2]], t, d));
-    assert!(f.worst > 1e3 * TOL, "a flipped pitch rate went unseen: {:e}", f.worst);
+    assert!(
+        f.worst > 1e3 * TOL,
+        "a flipped yaw rate went unseen: {:e}",
+        f.worst
+    );
+    // And the pitch rate's, on the path's points.
+    let f = compare(200, 14, |f, u, dt| by_path(f, [u[0], -u[1], u[2]], dt));
+    assert!(
+        f.worst > 1e3 * TOL,
+        "a flipped pitch rate went unseen: {:e}",
+        f.worst
+    );
 }
 
 #[test]
@@ -242,6 +277,14 @@ fn bad_input_is_a_typed_error() {
     assert_eq!(held_flow(&s, [0.0, 0.0, 0.0], f64::NAN), nf("t"));
     let f = HeldFlow::new(&s).unwrap();
     assert_eq!(f.at_near([0.0; 3], 1.0, f64::NAN), nf("delta_ref"));
+    assert!(matches!(
+        f.path([0.0; 3], f64::INFINITY),
+        Err(LawError::NonFinite { field: "dt" })
+    ));
+    assert!(matches!(
+        f.path([0.0, f64::NAN, 0.0], 1.0),
+        Err(LawError::NonFinite { field: "q" })
+    ));
     let outside = Spherical { zeta: 2.0, ..s };
     assert!(matches!(
         HeldFlow::new(&outside),

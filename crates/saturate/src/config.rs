@@ -241,6 +241,17 @@ impl FilterConfig {
         self.map(|c| c.with_hold(period))
     }
 
+    /// The same configuration with the hold check's prediction
+    /// ([`nh3d_onboard::HoldPrediction`]: the exact flow by default, RK4 the
+    /// earlier one, kept for the bench and the tests).
+    #[must_use]
+    pub fn with_hold_prediction(self, p: nh3d_onboard::HoldPrediction) -> FilterConfig {
+        FilterConfig {
+            onboard: self.onboard.with_hold_prediction(p),
+            ..self
+        }
+    }
+
     /// The hold period of the sampled-data check, if any.
     #[must_use]
     pub fn hold(&self) -> Option<f64> {

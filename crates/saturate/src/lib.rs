@@ -16,8 +16,8 @@ pub use filter::{
 };
 pub use nh3d_onboard::{
     clipped, d_star, steepest_vertex, ActiveSet, Bounds, BoundsError, Certificate, HoldAction,
-    QpData, QpError, ScaledQp, COS_THETA_FLOOR, HARD_REL_TOL, HOLD_HALVINGS, HOLD_REPAIR_HALVINGS,
-    HOLD_SUBSTEPS,
+    HoldPrediction, QpData, QpError, ScaledQp, COS_THETA_FLOOR, HARD_REL_TOL, HOLD_HALVINGS,
+    HOLD_REPAIR_HALVINGS, HOLD_SUBSTEPS,
 };
 pub use polish::{Polish, POLISH_ROUNDS, POLISH_TOL};
 

@@ -12,6 +12,11 @@
 //! included) over the generated law alone on the same states; computed on the
 //! QP-path states and on the certified passthrough states, the larger used.
 //!
+//! The same step with the hold check's earlier RK4 prediction
+//! (`HoldPrediction::Rk4`) is timed in the same rounds and printed beside it
+//! (`sampled_step_vs_law_rk4`), and the hold check alone with both
+//! predictions on the certified answers of the QP-path states.
+//!
 //! `X` is a QP-path step of `SafetyFilter::filter` (the paper law, `V`, the
 //! row, Clarabel and the polish). `Y` is the passthrough path proper: the
 //! filter given the nominal input (`filter_nominal`: `V`, the row and
@@ -20,6 +25,7 @@
 //! law in the same generated call (`filter`) is printed above it.
 
 use nh3d_generated::{Gains, Spherical};
+use nh3d_onboard::hold::{hold_check_with, HoldPrediction};
 use nh3d_saturate::{ActiveSet, Bounds, FilterConfig, FilterPath, SafetyFilter, Solver};
 use std::hint::black_box;
 use std::time::Instant;
@@ -80,9 +86,12 @@ fn main() {
         .and_then(|c| c.with_range_rate(Some(10.0)))
         .and_then(|c| c.with_hold(Some(1e-3)))
         .expect("cfg");
-    let mut fc = SafetyFilter::new(
-        Bounds::new(0.0, 1.0, 1.0, 1.0, Some(1.0)).expect("b"),
-        certified,
+    let certified_box = Bounds::new(0.0, 1.0, 1.0, 1.0, Some(1.0)).expect("b");
+    let mut fc = SafetyFilter::new(certified_box, certified).expect("filter");
+    // The same step with the earlier RK4 prediction of the hold.
+    let mut fc_rk4 = SafetyFilter::new(
+        certified_box,
+        certified.with_hold_prediction(HoldPrediction::Rk4),
     )
     .expect("filter");
     // The filter's own cost on the passthrough path, the nominal input being
@@ -151,18 +160,73 @@ fn main() {
             }
         }
     }
+    // The hold check alone: on each QP-path state the certified filter's
+    // answer at the sample instant and the box's steepest vertex.
+    let onboard = fc.exact();
+    let hold_inputs: Vec<(Spherical, [f64; 3], [f64; 3])> = qp_states
+        .iter()
+        .filter_map(|s| {
+            let n = nh3d_generated::law(s, &g).ok()?;
+            let data = onboard.qp_data(s, &g, [n.v, n.q, n.r_tilde]).ok()?;
+            let mut cold = ActiveSet::EMPTY;
+            let u = onboard.filter_instant(&data, &mut cold).u;
+            let w = nh3d_onboard::box_steepest_vertex(data.a, data.lo, data.hi);
+            Some((*s, u, w))
+        })
+        .collect();
+    let period = certified.hold().expect("hold period");
+    let same_action = hold_inputs
+        .iter()
+        .filter(|(s, u, w)| {
+            hold_check_with(HoldPrediction::ExactFlow, s, &g, *u, *w, period).action
+                == hold_check_with(HoldPrediction::Rk4, s, &g, *u, *w, period).action
+        })
+        .count();
+    let (mut r_hold_flow, mut r_hold_rk4) = (Vec::new(), Vec::new());
+    let (mut r_qp_rk4, mut r_pass_rk4) = (Vec::new(), Vec::new());
     let per_call = |t0: Instant, n: u32| t0.elapsed().as_secs_f64() / f64::from(n);
-    for _ in 0..ROUNDS {
-        let (mut a, mut b) = (Vec::new(), Vec::new());
+    for round in 0..ROUNDS {
+        let (mut a, mut b, mut b4) = (Vec::new(), Vec::new(), Vec::new());
         for s in &qp_states {
             let t0 = Instant::now();
             black_box(f.filter(black_box(s), &g).ok());
             a.push(per_call(t0, 1));
-            let t0 = Instant::now();
-            black_box(fc.filter(black_box(s), &g).ok());
-            b.push(per_call(t0, 1));
+            // Alternate which prediction goes first (the first one after
+            // Clarabel pays its cache misses).
+            let mut pair = [(&mut fc, &mut b), (&mut fc_rk4, &mut b4)];
+            if round % 2 == 1 {
+                pair.reverse();
+            }
+            for (filter, out) in pair {
+                let t0 = Instant::now();
+                black_box(filter.filter(black_box(s), &g).ok());
+                out.push(per_call(t0, 1));
+            }
         }
         r_qp.push(median(a));
+        r_qp_rk4.push(median(b4));
+        let (mut hf, mut hr) = (Vec::new(), Vec::new());
+        for (s, u, w) in &hold_inputs {
+            for (pred, out) in [
+                (HoldPrediction::ExactFlow, &mut hf),
+                (HoldPrediction::Rk4, &mut hr),
+            ] {
+                let t0 = Instant::now();
+                for _ in 0..REP {
+                    black_box(hold_check_with(
+                        pred,
+                        black_box(s),
+                        &g,
+                        black_box(*u),
+                        *w,
+                        period,
+                    ));
+                }
+                out.push(per_call(t0, REP));
+            }
+        }
+        r_hold_flow.push(median(hf));
+        r_hold_rk4.push(median(hr));
         // Clarabel alone on the same QPs: load a state's data with one filter
         // step, then time a bare re-solve of it (no update, no polish, no law).
         let mut c = Vec::new();
@@ -222,16 +286,22 @@ fn main() {
             u.push(per_call(t0, REP));
         }
         r_pass.push(median(p));
-        let mut c = Vec::new();
+        let (mut c, mut c4) = (Vec::new(), Vec::new());
         for s in &pass_cert {
             let t0 = Instant::now();
             for _ in 0..REP {
                 black_box(fc.filter(black_box(s), &g).ok());
             }
             c.push(per_call(t0, REP));
+            let t0 = Instant::now();
+            for _ in 0..REP {
+                black_box(fc_rk4.filter(black_box(s), &g).ok());
+            }
+            c4.push(per_call(t0, REP));
         }
         if !c.is_empty() {
             r_pass_cert.push(median(c));
+            r_pass_rk4.push(median(c4));
             let mut l = Vec::new();
             for s in &pass_cert {
                 let t0 = Instant::now();
@@ -300,16 +370,36 @@ fn main() {
         "QP-path states: certified sampled step (exact, hold check) {step_qp_us:.3} us, generated law alone {law_qp_us:.3} us: x{:.2}",
         step_qp_us / law_qp_us
     );
+    let step_qp_rk4_us = median(r_qp_rk4) * 1e6;
+    println!(
+        "QP-path states, hold predicted by RK4 (before): certified sampled step {step_qp_rk4_us:.3} us: x{:.2}",
+        step_qp_rk4_us / law_qp_us
+    );
     let mut step_vs_law = step_qp_us / law_qp_us;
+    let mut step_vs_law_rk4 = step_qp_rk4_us / law_qp_us;
     if !r_law_pass.is_empty() {
         let law_pass_us = median(r_law_pass) * 1e6;
         let step_pass_us = median(r_pass_cert) * 1e6;
+        let step_pass_rk4_us = median(r_pass_rk4) * 1e6;
         println!(
             "certified passthrough states: certified sampled step {step_pass_us:.3} us, generated law alone {law_pass_us:.3} us: x{:.2}",
             step_pass_us / law_pass_us
         );
+        println!(
+            "certified passthrough states, hold predicted by RK4 (before): certified sampled step {step_pass_rk4_us:.3} us: x{:.2}",
+            step_pass_rk4_us / law_pass_us
+        );
         step_vs_law = step_vs_law.max(step_pass_us / law_pass_us);
+        step_vs_law_rk4 = step_vs_law_rk4.max(step_pass_rk4_us / law_pass_us);
     }
+    let hold_flow_ns = median(r_hold_flow) * 1e9;
+    let hold_rk4_ns = median(r_hold_rk4) * 1e9;
+    println!(
+        "median hold check alone ({} QP-path states' certified answers, 1 ms hold): exact flow {hold_flow_ns:.1} ns, RK4 {hold_rk4_ns:.1} ns: x{:.3}; same action on {same_action} of {}",
+        hold_inputs.len(),
+        hold_flow_ns / hold_rk4_ns,
+        hold_inputs.len()
+    );
     println!("qp_step_us: {qp_us:.2}");
     println!("passthrough_ns: {pass_ns:.1}");
     println!(
@@ -317,5 +407,6 @@ fn main() {
         cold_us.max(warm_us) / clarabel_us,
         cold_us.max(warm_us)
     );
+    println!("sampled_step_vs_law_rk4: {step_vs_law_rk4:.2}   (the hold predicted by RK4, before)");
     println!("sampled_step_vs_law: {step_vs_law:.2}   (goal <= 3)");
 }
