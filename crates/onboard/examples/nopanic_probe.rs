@@ -5,6 +5,9 @@
 //! cargo run -p nh3d-onboard --profile nopanic --features no-panic --example nopanic_probe
 //! ```
 //!
+//! The exact flow of the held plant (`HeldFlow`, `HeldPath`, `held_flow`)
+//! is called directly as well as through the filter's hold check.
+//!
 //! (A binary, not the library: LTO must see everything for no-panic's guards
 //! to be removed.)
 
@@ -53,10 +56,21 @@ fn main() {
         h: [1.0, 0.0, 1.0, 1.0, 1.0, 1.0, -1.0, -0.5],
     });
     let sol = qp.solve(black_box(ActiveSet(0b1000_0001)));
+    // The exact flow of the held plant (the hold check's prediction).
+    let u = black_box([0.4, -0.3, 0.2]);
+    let once = nh3d_onboard::held_flow(&s, u, black_box(1e-3));
+    let along = nh3d_onboard::HeldFlow::new(&s).and_then(|f| {
+        let near = f.at_near(u, black_box(5e-4), black_box(0.2))?;
+        let mut path = f.path(u, black_box(2.5e-4))?;
+        let first = path.next()?;
+        Ok((near.delta, first.rho, f.at(u, black_box(1.0))?.zeta))
+    });
     println!(
-        "no-panic probe (nh3d-onboard): {:?} {:?} {:?}",
+        "no-panic probe (nh3d-onboard): {:?} {:?} {:?} {:?} {:?}",
         a.map(|o| o.u),
         n.map(|o| o.path),
-        sol.map(|s| s.kkt_solves)
+        sol.map(|s| s.kkt_solves),
+        once.map(|x| x.theta),
+        along
     );
 }

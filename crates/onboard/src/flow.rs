@@ -1,8 +1,10 @@
 //! The exact flow of the plant under a held input.
 //!
-//! With `u = [v, q, r~]` held, the Cartesian model (eq. `spheric_3d_sys` in
-//! Cartesian form: `x' = v cos(theta) cos(psi)`, `y' = v cos(theta) sin(psi)`,
-//! `z' = v sin(theta)`, `psi' = r~`, `theta' = q`; `nh3d_law::cartesian_field`)
+//! With `u = [v, q, r~]` held, the Cartesian model (eq. `cart_3d_sys`:
+//! `x' = v cos(psi) cos(theta)` (`x_dot`), `y' = v sin(psi) cos(theta)`
+//! (`y_dot`), `z' = v sin(theta)`, `theta' = q`, and `psi' = r~` by
+//! eq. `omega_actual`; `nh3d_law::cartesian_field`, the same kinematics as
+//! eq. `spheric_3d_sys` in spherical coordinates)
 //! integrates in closed form: `theta(t) = theta0 + q t`,
 //! `psi(t) = psi0 + r~ t`, and by the product-to-sum formulas
 //!
@@ -41,8 +43,8 @@
 //! [`HeldFlow::at`] three `sin_cos`; per point of a [`HeldPath`] about 40
 //! flops; then the inverse map (generated `cartesian_to_spherical`: two
 //! `atan2`, a square root), whose domain checks are done here on the
-//! squared horizontal range the flow has anyway (the checked wrapper's two
-//! `hypot`s were a third of a point's cost).
+//! squared horizontal range the flow has anyway (saving the checked
+//! wrapper's two `hypot`s).
 
 use core::f64::consts::TAU;
 

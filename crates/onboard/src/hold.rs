@@ -52,8 +52,12 @@
 //! field evaluations per candidate. The check stops at the first `V` rise,
 //! so a failing halving costs less than a passing one. Measured by
 //! `cargo run --release -p nh3d-saturate --bin qp_bench` (the hold check
-//! alone, both predictions, side by side): see nh3d-saturate's README,
-//! "The exact solver and the hold check: measured".
+//! alone, both predictions, side by side, on the certified answers of 200
+//! QP-path states, machine loaded): 782 ns with the exact flow, 1,319 ns
+//! with RK4 (x0.59), the same action on all 200. What is left is mostly the
+//! five `lyapunov` evaluations and the inverse map's two `atan2` per point;
+//! fewer would mean fewer checked points, a weaker check. See
+//! nh3d-saturate's README, "The hold check by the exact flow: measured".
 
 use core::f64::consts::FRAC_PI_2;
 
