@@ -59,3 +59,23 @@ fn a_descending_answer_is_kept() {
     assert_eq!(held.action, HoldAction::Kept);
     assert_eq!(held.u, w);
 }
+
+#[test]
+fn both_predictions_decide_alike_here() {
+    // The exact flow and the earlier RK4 prediction on the two cases above:
+    // the same action and scale (RK4's error over a 1 ms hold is far below
+    // the decisions' margins here).
+    use nh3d_onboard::hold::hold_check_with;
+    use nh3d_onboard::HoldPrediction;
+    let (s, g, h) = (state(), Gains::PAPER, 1e-3);
+    let t = filter_terms(&s, &g).unwrap();
+    let (lo, hi) = Bounds::DEFAULT.input_box_from_cos(t.cos_theta);
+    let w = box_steepest_vertex(t.input_row, lo, hi);
+    let ascent = box_steepest_vertex(t.input_row.map(|x| -x), lo, hi);
+    for u in [ascent, w] {
+        let exact = hold_check_with(HoldPrediction::ExactFlow, &s, &g, u, w, h);
+        let rk4 = hold_check_with(HoldPrediction::Rk4, &s, &g, u, w, h);
+        assert_eq!(exact, rk4);
+        assert_eq!(exact, hold_check(&s, &g, u, w, h));
+    }
+}
