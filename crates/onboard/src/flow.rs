@@ -159,7 +159,9 @@ impl HeldFlow {
         let rho2 = h2 + c.z * c.z;
         // horizontal range <= AXIS_TOL rho (rho = 0 included): the spherical
         // coordinates are singular there.
-        if !(h2 > AXIS_TOL * AXIS_TOL * rho2) {
+        // (False for a NaN too, so an overflowed pose is refused here.)
+        let off_axis = h2 > AXIS_TOL * AXIS_TOL * rho2;
+        if !off_axis {
             return Err(LawError::OnSingularAxis {
                 horizontal_range: libm::sqrt(h2),
             });
