@@ -18,7 +18,10 @@
 //! repair), and what is checked is now the state the plant really reaches
 //! at those points (to rounding, tested against DOP853 at `rtol = 1e-13` in
 //! `tests/flow.rs`), instead of an RK4 estimate of it whose error was
-//! `O(h^5)` per substep and unbounded near the singular set. Between the
+//! `O(h^5)` per substep with a constant that grows with the field's
+//! derivatives (like powers of `v / (rho cos zeta)` near the singular set).
+//! On the 200 QP-path states of qp_bench both predictions decide alike; the
+//! check is not weaker, only the prediction better. Between the
 //! checked points `V` is still not checked, so the V check at every
 //! integration step of the certification stays a measured result.
 //!
