@@ -60,6 +60,88 @@ pub struct Config {
     /// (crates/saturate/README.md, finding 3). In [1e-3, 1e6] when set.
     #[serde(default)]
     pub control_rate: Option<f64>,
+    /// The sensing of the certified loop ([`SensingConfig`]): `Some` runs
+    /// every variant (the nominal law too) as a sampled-data loop at
+    /// [`SensingConfig::rate`] whose controller sees a noisy, delayed
+    /// measurement; `None` (the default) is exact state feedback, the
+    /// theorem's loop. Not serialised when `None`, so the summaries of
+    /// exact-feedback runs keep their bytes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensing: Option<SensingConfig>,
+}
+
+/// The sensing of a certified loop: the configuration of
+/// [`nh3d_loop::Sensing`] without its seed, which is derived per sample
+/// ([`SensingConfig::for_sample`]) so that every sample has its own
+/// reproducible noise stream, the same in a single run and in any shard.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SensingConfig {
+    /// Control (and measurement) rate in Hz, for every variant (it replaces
+    /// [`Config::control_rate`] of the bounded variants). In [1e-3, 1e6].
+    pub rate: f64,
+    /// Standard deviation of the Gaussian noise on each of `x, y, z` (m).
+    pub noise_pos: f64,
+    /// Standard deviation of the Gaussian noise on each of `psi, theta` (rad).
+    pub noise_ang: f64,
+    /// Input delay in control periods (shorter than `t_end`).
+    pub delay: usize,
+}
+
+/// Key of the noise streams, so that they are not the sampler's streams
+/// (`ChaCha8Rng::seed_from_u64(seed)`, stream `index`) of the same seed.
+const NOISE_KEY: u64 = 0x6e68_3364_6e6f_6973; // "nh3dnois"
+
+impl SensingConfig {
+    /// The runner's sensing of sample `index` of a run seeded `run_seed`:
+    /// its noise seed is the first word of
+    /// `ChaCha8Rng::seed_from_u64(run_seed ^ NOISE_KEY)` on stream `index`,
+    /// a function of the run's seed and the sample alone.
+    #[must_use]
+    pub fn for_sample(&self, run_seed: u64, index: usize) -> nh3d_loop::Sensing {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(run_seed ^ NOISE_KEY);
+        rng.set_stream(index as u64);
+        nh3d_loop::Sensing {
+            rate: self.rate,
+            noise: nh3d_loop::Noise {
+                pos: self.noise_pos,
+                ang: self.noise_ang,
+            },
+            delay: self.delay,
+            seed: rng.next_u64(),
+        }
+    }
+
+    /// Whether the controller sees the true state (no noise, no delay): a
+    /// plain sampled-data loop.
+    #[must_use]
+    pub fn is_exact(&self) -> bool {
+        self.noise_pos == 0.0 && self.noise_ang == 0.0 && self.delay == 0
+    }
+
+    /// One line for reports: rate, noise, delay, and how the noise is seeded.
+    #[must_use]
+    pub fn describe(&self, run_seed: u64) -> String {
+        let exact = nh3d_loop::Sensing {
+            noise: nh3d_loop::Noise::NONE,
+            ..self.for_sample(run_seed, 0)
+        };
+        // "R Hz, no noise, D": the runner's wording, with the noise of a
+        // certification (one stream per sample) in place of one seed.
+        let line = exact.describe();
+        if self.noise_pos == 0.0 && self.noise_ang == 0.0 {
+            return line;
+        }
+        line.replacen(
+            "no noise",
+            &format!(
+                "Gaussian noise {} m (position) / {} rad (attitude), one noise stream per \
+                 sample seeded from the run's seed {run_seed} and the sample index",
+                self.noise_pos, self.noise_ang
+            ),
+            1,
+        )
+    }
 }
 
 /// Default [`Config::control_rate`] (Hz).
@@ -80,6 +162,7 @@ impl Default for Config {
             rate_scale: 1.0,
             max_steps: 100_000,
             control_rate: Some(DEFAULT_CONTROL_RATE),
+            sensing: None,
         }
     }
 }
@@ -141,6 +224,24 @@ impl Config {
             }
             if hz * self.t_end < 1.0 {
                 return bad("control_rate", "must give at least one period within t_end");
+            }
+        }
+        if let Some(sensing) = &self.sensing {
+            if sensing.rate.is_finite() && !(1e-3..=1e6).contains(&sensing.rate) {
+                return bad("sensing.rate", "must be finite and in [1e-3, 1e6] Hz");
+            }
+            if sensing.rate * self.t_end < 1.0 {
+                return bad("sensing.rate", "must give at least one period within t_end");
+            }
+            // The runner's own checks (one home for what a sensing may be).
+            if let Err(e) = sensing.for_sample(self.seed, 0).validate(self.t_end) {
+                let field = match e {
+                    nh3d_loop::SensingError::Rate { .. } => "sensing.rate",
+                    nh3d_loop::SensingError::Noise { name: "pos", .. } => "sensing.noise_pos",
+                    nh3d_loop::SensingError::Noise { .. } => "sensing.noise_ang",
+                    nh3d_loop::SensingError::DelayBeyondHorizon { .. } => "sensing.delay",
+                };
+                return bad(field, &e.to_string());
             }
         }
         Ok(())

@@ -8,7 +8,7 @@ mod sampling;
 mod shard;
 mod variant;
 
-pub use config::{CertifyError, Config, DEFAULT_CONTROL_RATE};
+pub use config::{CertifyError, Config, SensingConfig, DEFAULT_CONTROL_RATE};
 /// Re-exported input box and filter configuration of nh3d-saturate.
 pub use nh3d_saturate::{Bounds, BoundsError, FilterConfig};
 pub use report::{
@@ -16,11 +16,11 @@ pub use report::{
     LinkedFigure, FIGURE_FILES,
 };
 pub use run::{
-    bounded_horizon, merge, metric_d, rate_c, read_partials, run, run_sample, run_sample_variant,
-    run_shard, run_variant, Certification, CheckOutcome, Envelope, Failure, FailureReason, FineRun,
-    IntegrationCost, MergeError, Partial, SampleRecord, ShardTiming, StratumStats, Summary, Timing,
-    ToleranceStudy, Violation, ViolationKind, HORIZON_PER_RANGE, PARTIAL_FORMAT, PARTIAL_VERSION,
-    V_CONVERGED, V_MONO_TOL,
+    bounded_horizon, ges_applies, merge, metric_d, rate_c, read_partials, run, run_sample,
+    run_sample_variant, run_shard, run_variant, Certification, CheckOutcome, Envelope, Failure,
+    FailureReason, FineRun, IntegrationCost, MergeError, Partial, SampleRecord, ShardTiming,
+    StratumStats, Summary, Timing, ToleranceStudy, Violation, ViolationKind, HORIZON_PER_RANGE,
+    PARTIAL_FORMAT, PARTIAL_VERSION, V_CONVERGED, V_MONO_TOL,
 };
 pub use sampling::{
     draw_sample, stratum_counts, stratum_of, Sample, Stratum, SAMPLING_DESIGN, SHELL_TANS, STRATA,

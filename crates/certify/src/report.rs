@@ -36,11 +36,29 @@ pub fn verdict(s: &Summary) -> String {
         .iter()
         .filter(|r| r.failure.is_none() && !r.converged)
         .count();
-    let checked = match s.bound_violations {
-        Some(b) => format!("{b} bound violations"),
-        None => format!(
+    let nominal = s.variant.name == "nominal";
+    let checked = match (s.bound_violations, &s.config.sensing) {
+        (Some(b), _) => format!("{b} bound violations"),
+        (None, None) => format!(
             "GES bound not applicable (bounded variant), {} input violations, {} V increases",
             s.input_violations, s.v_increases
+        ),
+        // A sensed loop: the theorem's bound is not claimed; V rising under
+        // noise is a measurement, not a violation.
+        (None, Some(sensing)) => format!(
+            "sensed loop ({}): GES bound not applicable, {}{} {}",
+            sensing.describe(s.config.seed),
+            if nominal {
+                String::new()
+            } else {
+                format!("{} input violations, ", s.input_violations)
+            },
+            s.v_increases,
+            if sensing.is_exact() {
+                "V increases"
+            } else {
+                "trajectories with V of the true state rising (measured under noise/delay, not a check)"
+            }
         ),
     };
     format!(
@@ -487,7 +505,23 @@ fn reproduce(s: &Summary) -> String {
         x(c.rtol),
         c.max_steps
     );
-    if s.variant.name != "nominal" {
+    if let Some(sn) = &c.sensing {
+        if s.variant.name != "nominal" {
+            let _ = write!(cmd, " --variant {}", s.variant.name);
+        }
+        let _ = write!(cmd, " --rate {}", x(sn.rate));
+        if !(sn.noise_pos == 0.0 && sn.noise_ang == 0.0) {
+            let _ = write!(
+                cmd,
+                " --noise pos={},ang={}",
+                x(sn.noise_pos),
+                x(sn.noise_ang)
+            );
+        }
+        if sn.delay > 0 {
+            let _ = write!(cmd, " --delay {}", sn.delay);
+        }
+    } else if s.variant.name != "nominal" {
         let _ = write!(cmd, " --variant {}", s.variant.name);
         match c.control_rate {
             Some(hz) => {
@@ -586,10 +620,7 @@ fn html(
 ) -> Result<String, CertifyError> {
     let c = &s.config;
     let ob = cert.map(parse_obligations).transpose()?;
-    let clean = s.bound_violations.unwrap_or(0) == 0
-        && s.barrier_violations == 0
-        && s.input_violations == 0
-        && s.v_increases == 0;
+    let clean = s.clean();
     let ges = match (s.max_bound_ratio, s.k_estimate, s.k_estimate_index) {
         (Some(ratio), Some(k), Some(i)) => format!(
             "Max bound ratio {}; estimate of K in eq. ges_bound <b>{}</b> (sample {i}); rate c = {}.",
@@ -597,6 +628,11 @@ fn html(
             sig(k, 5),
             num(s.c)
         ),
+        _ if s.config.sensing.is_some() => "The exponential bound of Theorem 1 (eq. Vdot_bound) and its constant K (eq. ges_bound) are \
+              <b>not applicable</b>: the theorem is about continuous-time exact state feedback, and this loop is sampled \
+              with the sensing stated in <a href=\"#sensing\">Sensing</a>; neither is checked nor reported; \
+              the checks that apply are in <a href=\"#method\">Method and checks</a>."
+            .to_owned(),
         _ => "The exponential bound of Theorem 1 (eq. Vdot_bound) and its constant K (eq. ges_bound) are \
               <b>not applicable</b> to a bounded variant (no rate is proved for it): neither is checked nor reported; \
               the checks that apply are in <a href=\"#method\">Method and checks</a>."
@@ -622,6 +658,9 @@ fn html(
         }
     }
     let mut details = Vec::new();
+    if let Some(sensing) = &c.sensing {
+        details.push(Section::new("sensing", "Sensing", sensing_html(s, sensing)));
+    }
     for sec in sections {
         details.push(Section::new(&sec.id, &sec.title, sec.html.clone()));
     }
@@ -637,7 +676,7 @@ fn html(
         );
         worst_table(&mut worst, "By K", &s.worst_k, c.gains);
     } else {
-        worst.push_str("<p>No ranking by bound ratio or by K: the GES bound does not apply to a bounded variant.</p>\n");
+        worst.push_str("<p>No ranking by bound ratio or by K: the GES bound does not apply (a bounded variant, or a sampled loop).</p>\n");
     }
     worst_table(
         &mut worst,
@@ -753,7 +792,7 @@ fn violations_html(s: &Summary) -> String {
 fn configuration_html(s: &Summary) -> String {
     let c = &s.config;
     let mut h = String::from("<table>");
-    let rows: [(&str, String); 12] = [
+    let rows: [(&str, String); 13] = [
         ("samples", c.samples.to_string()),
         ("seed", c.seed.to_string()),
         (
@@ -788,6 +827,19 @@ fn configuration_html(s: &Summary) -> String {
                 ),
             },
         ),
+        (
+            "sensing",
+            c.sensing.as_ref().map_or_else(
+                || "exact state feedback (the controller sees the true state)".to_owned(),
+                |sn| {
+                    format!(
+                        "{} for every variant (this replaces the integrator row's rates: every variant \
+                         is a sampled-data loop at this rate; see Sensing)",
+                        sn.describe(c.seed)
+                    )
+                },
+            ),
+        ),
     ];
     for (k, v) in rows {
         let _ = write!(h, "<tr><th>{}</th><td>{}</td></tr>", esc(k), esc(&v));
@@ -806,10 +858,67 @@ fn configuration_html(s: &Summary) -> String {
     h
 }
 
+/// What a certification under sensing is, and what it is not.
+fn sensing_html(s: &Summary, sensing: &crate::config::SensingConfig) -> String {
+    let mut h = String::new();
+    let _ = writeln!(
+        h,
+        "<p><b>{}</b>.</p>",
+        esc(&sensing.describe(s.config.seed))
+    );
+    h.push_str(
+        "<p>Every variant runs as a sampled-data loop at this rate (nh3d_loop::Timing::Sampled): at each control \
+         instant the controller is given the measured pose, the true Cartesian pose x, y, z, psi, theta plus \
+         independent zero-mean Gaussian errors (the stated standard deviations on each of x, y, z and on each of \
+         psi, theta), mapped to spherical coordinates by its own tracker; its command enters a delay line of the \
+         stated number of periods (zero input until the first command arrives) and is held until the next \
+         instant. Each sample draws its noise from its own ChaCha8 stream, seeded from the run's seed and the \
+         sample index, so the same configuration gives the same bytes, and a sharded run merges into exactly \
+         the single run's result. Every check and every count in this report is of the <b>true</b> state.</p>\n",
+    );
+    if sensing.is_exact() {
+        h.push_str(
+            "<p>No noise and no delay: the controller sees the true state at each instant; only the \
+             sampling separates this loop from the theorem's. Theorem 1 is a continuous-time result, so the \
+             exponential bound is not checked; V non-increasing between accepted steps is.</p>\n",
+        );
+    } else {
+        let _ = writeln!(
+            h,
+            "<p>What this certification is <b>not</b>: a check of Theorem 1. The theorem assumes exact, \
+             continuous state feedback; with a noisy or delayed measurement the controller acts on a state \
+             that is not the plant's, and nothing proved keeps V of the true state decreasing. Near the target \
+             the spherical angles are ill-conditioned (a millimetre of position noise turns the bearings by \
+             large angles when rho is millimetres) and the nominal law's rates grow with them, so V of the \
+             true state rises at times and does not reach the exact-feedback convergence levels. The \
+             exponential bound and its K are therefore not checked; V rising between accepted steps is \
+             reported as a measured count ({} trajectories here, not a violation); convergence is a measured \
+             count. What stays a check: the barrier |zeta| &lt; pi/2 of the true state{}. A failure of the law \
+             on a measured state (for example a noisy pose on the vertical axis) is an integration failure \
+             of the run, not a barrier violation of the plant.</p>",
+            s.v_increases,
+            if s.variant.name == "nominal" {
+                ""
+            } else {
+                ", and the applied (held, delayed) input inside the box at every accepted step, which the \
+                 bounded variants keep by construction whatever state they are given"
+            }
+        );
+    }
+    h
+}
+
 fn method_html(s: &Summary) -> String {
     let c = &s.config;
     let mut h = String::new();
     let _ = writeln!(h, "<h3>Integration</h3>\n<p>The nominal closed loop dTheta/dt = f(Theta) is integrated in continuous time with DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5, as a sampled-data loop at the control rate unless run in continuous time. The error control is rtol = {}, atol = 1e-3 rtol. A run stops at t_end or at the terminal event V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out).</p>", num(c.rtol));
+    if let Some(sn) = &c.sensing {
+        let _ = writeln!(
+            h,
+            "<p><b>This run</b> is a sampled-data loop for every variant, the nominal law included: {} (<a href=\"#sensing\">Sensing</a>); the plant between instants is integrated by DOPRI5.</p>",
+            esc(&sn.describe(c.seed))
+        );
+    }
     h.push_str("<h3>Checks and tolerance argument</h3>\n<table class=\"checks\"><tr><th>check</th><th>applies</th><th>violating trajectories</th><th>what</th></tr>\n");
     for k in &s.checks {
         let _ = writeln!(

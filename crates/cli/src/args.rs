@@ -370,3 +370,170 @@ mod variant_tests {
         assert!(!e.contains("InvalidGain {"), "a Rust debug dump: {e}");
     }
 }
+
+/// Parses `--noise pos=S,ang=S` (keys in any order, each at most once; a
+/// key left out is 0). Only the syntax is checked here: whether the levels
+/// are valid (finite, >= 0) is [`nh3d_loop::Sensing::validate`]'s, the one
+/// rule, applied by [`SensingOpts::build`].
+pub fn parse_noise(text: &str) -> Result<nh3d_loop::Noise, String> {
+    const KEYS: &str = "keys pos (m), ang (rad); e.g. pos=0.01,ang=0.01";
+    if text.trim().is_empty() {
+        return Err(format!("--noise is empty: give KEY=VALUE pairs ({KEYS})"));
+    }
+    let mut noise = nh3d_loop::Noise::NONE;
+    let mut seen: Vec<&str> = Vec::new();
+    for item in text.split(',') {
+        if item.trim().is_empty() {
+            return Err(format!(
+                "--noise: empty item in {text:?} (two commas, or a trailing comma)"
+            ));
+        }
+        let Some((key, val)) = item.split_once('=') else {
+            return Err(format!("--noise: {item:?} is not KEY=VALUE ({KEYS})"));
+        };
+        let key = key.trim();
+        let slot = match key {
+            "pos" => &mut noise.pos,
+            "ang" => &mut noise.ang,
+            other => return Err(format!("--noise: unknown key `{other}` ({KEYS})")),
+        };
+        if seen.contains(&key) {
+            return Err(format!("--noise: key `{key}` given twice"));
+        }
+        seen.push(key);
+        *slot = val
+            .trim()
+            .parse()
+            .map_err(|_| format!("--noise: key `{key}`: {:?} is not a number", val.trim()))?;
+    }
+    Ok(noise)
+}
+
+/// `--noise` and `--delay`: the sensing of a sampled loop (shared by
+/// simulate and certify, which add the rate and the seed).
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SensingOpts {
+    /// Gaussian measurement noise of the sampled loop (needs --rate):
+    /// `pos=S,ang=S`, the standard deviations on each of x, y, z (m) and on
+    /// each of psi, theta (rad); a key left out is 0 [default: no noise].
+    #[arg(long, allow_hyphen_values = true)]
+    pub noise: Option<String>,
+    /// Input delay of the sampled loop (needs --rate), in control periods:
+    /// each command acts N periods after the measurement it was computed
+    /// from (zero input before the first arrives) [default: 0].
+    #[arg(long)]
+    pub delay: Option<usize>,
+}
+
+impl SensingOpts {
+    /// The options given (for the refusal of the ones a run would ignore).
+    #[must_use]
+    pub fn given(&self) -> Vec<&'static str> {
+        let mut g = Vec::new();
+        if self.noise.is_some() {
+            g.push("--noise");
+        }
+        if self.delay.is_some() {
+            g.push("--delay");
+        }
+        g
+    }
+
+    /// The sensing of a loop sampled at `rate` Hz (`None`: continuous time,
+    /// where `--noise` and `--delay` are refused), its noise seeded `seed`,
+    /// checked for a run to `t_end`.
+    ///
+    /// # Errors
+    /// A message naming the option: malformed `--noise`, sensing options
+    /// without a rate, and [`nh3d_loop::SensingError`] (a rate that is not
+    /// positive, a negative or non-finite noise level, a delay not shorter
+    /// than the horizon).
+    pub fn build(
+        &self,
+        rate: Option<f64>,
+        seed: u64,
+        t_end: f64,
+    ) -> Result<Option<nh3d_loop::Sensing>, String> {
+        let noise = self.noise.as_deref().map(parse_noise).transpose()?;
+        let Some(rate) = rate else {
+            let given = self.given();
+            if given.is_empty() {
+                return Ok(None);
+            }
+            return Err(format!(
+                "{} need a sampled loop: give --rate HZ (the rate at which the pose is measured \
+                 and the input updated)",
+                given.join(" and ")
+            ));
+        };
+        let sensing = nh3d_loop::Sensing {
+            rate,
+            noise: noise.unwrap_or(nh3d_loop::Noise::NONE),
+            delay: self.delay.unwrap_or(0),
+            seed,
+        };
+        sensing.validate(t_end).map_err(|e| {
+            let flag = match &e {
+                nh3d_loop::SensingError::Rate { .. } => "--rate".to_owned(),
+                nh3d_loop::SensingError::Noise { name, .. } => format!("--noise {name}"),
+                nh3d_loop::SensingError::DelayBeyondHorizon { .. } => "--delay".to_owned(),
+            };
+            format!("{flag}: {e}")
+        })?;
+        Ok(Some(sensing))
+    }
+}
+
+#[cfg(test)]
+mod sensing_tests {
+    use super::{parse_noise, SensingOpts};
+
+    #[test]
+    fn noise_syntax() {
+        let n = parse_noise("pos=0.01,ang=0.02").unwrap();
+        assert_eq!((n.pos, n.ang), (0.01, 0.02));
+        let n = parse_noise(" ang = 0.5 ").unwrap();
+        assert_eq!((n.pos, n.ang), (0.0, 0.5), "a key left out is 0");
+        for (bad, says) in [
+            ("", "empty"),
+            ("pos=0.1,", "empty item"),
+            ("pos", "not KEY=VALUE"),
+            ("p=0.1", "unknown key `p`"),
+            ("pos=1,pos=2", "twice"),
+            ("pos=x", "not a number"),
+        ] {
+            let e = parse_noise(bad).unwrap_err();
+            assert!(e.contains("--noise") && e.contains(says), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn sensing_values_are_checked_naming_the_option() {
+        let opts = |noise: Option<&str>, delay: Option<usize>| SensingOpts {
+            noise: noise.map(str::to_owned),
+            delay,
+        };
+        let ok = opts(Some("pos=0.01"), Some(2)).build(Some(100.0), 7, 1.0);
+        let s = ok.unwrap().unwrap();
+        assert_eq!(
+            (s.rate, s.noise.pos, s.noise.ang, s.delay, s.seed),
+            (100.0, 0.01, 0.0, 2, 7)
+        );
+        assert_eq!(opts(None, None).build(None, 7, 1.0), Ok(None));
+        for (o, rate, says) in [
+            (opts(Some("pos=-0.1"), None), Some(100.0), "--noise pos"),
+            (opts(Some("ang=nan"), None), Some(100.0), "--noise ang"),
+            (opts(None, Some(100)), Some(100.0), "--delay"),
+            (opts(None, None), Some(0.0), "--rate"),
+            (
+                opts(Some("pos=0.1"), None),
+                None,
+                "--noise need a sampled loop",
+            ),
+            (opts(None, Some(1)), None, "--delay need a sampled loop"),
+        ] {
+            let e = o.build(rate, 7, 1.0).unwrap_err();
+            assert!(e.contains(says), "{e}");
+        }
+    }
+}

@@ -138,7 +138,10 @@ pub fn run(dir: &Path, base: &Config) -> Result<Bounded, CliError> {
                 plant: Plant::Spherical,
                 // The bounded variants as flown: sampled at the certified
                 // control rate (the nominal law in continuous time).
-                rate: base.control_rate.filter(|_| !matches!(v, Variant::Nominal)),
+                sampling: base
+                    .control_rate
+                    .filter(|_| !matches!(v, Variant::Nominal))
+                    .map(nh3d_loop::Sensing::exact),
                 variant: *v,
             };
             measure(*v, simulate_one(&ic, &setup), &bounds)

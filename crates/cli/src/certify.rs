@@ -12,7 +12,7 @@ use nh3d_certify::{
     Certification, Config, HtmlSection, LinkedFigure, MergeError, Shard, Summary, Variant,
 };
 
-use crate::args::{parse_gains, VariantOpts, PAPER_GAINS};
+use crate::args::{parse_gains, SensingOpts, VariantOpts, PAPER_GAINS};
 
 /// Default sample count of the nominal law.
 pub const NOMINAL_SAMPLES: usize = 10_000;
@@ -50,9 +50,10 @@ pub struct CertifyOpts {
     /// Control rate of the saturated and clipped variants: `HZ` (a
     /// sampled-data loop: the input is computed every 1/HZ s and held), or
     /// `continuous` (recomputed at every integrator stage). The nominal law
-    /// always runs in continuous time.
-    #[arg(long, default_value = "1000")]
-    control_rate: String,
+    /// always runs in continuous time (`nh3d certify --rate` samples it)
+    /// [default: 1000].
+    #[arg(long)]
+    control_rate: Option<String>,
     /// Attempted steps per trajectory (default 100 000).
     #[arg(long)]
     max_steps: Option<u64>,
@@ -79,6 +80,17 @@ pub struct CertifyArgs {
     /// combines the N partial results into the report a single run writes.
     #[arg(long, value_name = "K/N")]
     shard: Option<Shard>,
+    /// Certify a sampled-data loop at this rate (Hz) for every variant, the
+    /// nominal law included, with the sensing of --noise and --delay (each
+    /// sample's noise its own stream, seeded from --seed and the sample
+    /// index). The exponential bound of Theorem 1 is then not checked (it
+    /// is about continuous-time exact feedback); under noise or delay V
+    /// rising is measured, not a check. Replaces --control-rate.
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Measurement noise and input delay of the `--rate` loop.
+    #[command(flatten)]
+    sensing: SensingOpts,
     /// Output directory (report.html, summary.json, timing.json, figures;
     /// with --shard the partial result).
     #[arg(long, default_value = "out/certify")]
@@ -144,12 +156,25 @@ fn config_of(o: &CertifyOpts) -> Result<(Config, Variant), CliError> {
             BOUNDED_RTOL
         }),
         max_steps: o.max_steps.unwrap_or(Config::default().max_steps),
-        control_rate: parse_control_rate(&o.control_rate).map_err(CliError::Usage)?,
+        control_rate: o
+            .control_rate
+            .as_deref()
+            .map_or(
+                Ok(Some(nh3d_certify::DEFAULT_CONTROL_RATE)),
+                parse_control_rate,
+            )
+            .map_err(CliError::Usage)?,
         seed: o.seed,
         gains: [g.k1, g.k2, g.k3, g.k4, g.k5],
         t_end: o.t_end,
         ..Config::default()
     };
+    validated(cfg)?;
+    Ok((cfg, variant))
+}
+
+/// `cfg` checked ([`Config::validate`]), its errors naming the option.
+fn validated(cfg: Config) -> Result<Config, CliError> {
     cfg.validate().map_err(|e| {
         let flag = match e {
             nh3d_certify::CertifyError::InvalidConfig { field, .. } => match field {
@@ -157,6 +182,10 @@ fn config_of(o: &CertifyOpts) -> Result<(Config, Variant), CliError> {
                 "t_end" | "dt_out" => "--t-end",
                 "rtol" => "--rtol",
                 "max_steps" => "--max-steps",
+                "sensing.rate" => "--rate",
+                "sensing.noise_pos" => "--noise pos",
+                "sensing.noise_ang" => "--noise ang",
+                "sensing.delay" => "--delay",
                 f if f.starts_with("gains") => "--gains",
                 _ => "option",
             },
@@ -164,22 +193,48 @@ fn config_of(o: &CertifyOpts) -> Result<(Config, Variant), CliError> {
         };
         CliError::Usage(format!("{flag}: {e}"))
     })?;
-    Ok((cfg, variant))
+    Ok(cfg)
 }
 
-/// Whether a summary has no violation (exit code 0): no bound violation
-/// (where the GES bound applies: the nominal law), no barrier violation, no
-/// input outside the box (bounded variants) and no increase of V between
-/// accepted steps. As for the nominal law,
-/// integration failures (e.g. an exhausted step budget) and trajectories
-/// that have not reached `V <= 1e-6` by `t_end` are counted and printed
-/// (and listed in the report) but do not change the exit code.
+/// `cfg` with the sensing of `--rate`, `--noise`, `--delay` (unchanged
+/// without them): every variant sampled at `--rate`, which also becomes
+/// the bounded variants' control rate.
+fn with_sensing(cfg: Config, a: &CertifyArgs) -> Result<Config, CliError> {
+    let usage = CliError::Usage;
+    let Some(sensing) = a
+        .sensing
+        .build(a.rate, cfg.seed, cfg.t_end)
+        .map_err(usage)?
+    else {
+        return Ok(cfg);
+    };
+    if a.opts.control_rate.is_some() {
+        return Err(usage(
+            "--rate and --control-rate: give one (with --rate every variant, the nominal law \
+             included, runs as a sampled-data loop at that rate)"
+                .to_owned(),
+        ));
+    }
+    validated(Config {
+        control_rate: Some(sensing.rate),
+        sensing: Some(nh3d_certify::SensingConfig {
+            rate: sensing.rate,
+            noise_pos: sensing.noise.pos,
+            noise_ang: sensing.noise.ang,
+            delay: sensing.delay,
+        }),
+        ..cfg
+    })
+}
+
+/// Whether a summary has no violation (exit code 0):
+/// [`Summary::clean`], the one rule (every check that applies; under a
+/// noisy or delayed sensing V rising is measured, not a check). Integration
+/// failures and trajectories that have not converged by `t_end` are counted
+/// and printed (and listed in the report) but do not change the exit code.
 #[must_use]
 pub fn clean(s: &Summary) -> bool {
-    s.bound_violations.is_none_or(|b| b == 0)
-        && s.barrier_violations == 0
-        && s.input_violations == 0
-        && s.v_increases == 0
+    s.clean()
 }
 
 /// One line per summary for stdout: the bounded checks.
@@ -341,6 +396,7 @@ pub fn run_certify(a: &CertifyArgs) -> Result<ExitCode, CliError> {
         return run_merge(m);
     }
     let (cfg, variant) = config_of(&a.opts)?;
+    let cfg = with_sensing(cfg, a)?;
     if let Some(shard) = a.shard {
         if shard.count() > cfg.samples {
             return Err(CliError::Usage(format!(

@@ -60,11 +60,13 @@ impl Fig {
 
 /// Renders every figure as `<name>.png` and `<name>.svg` into the output
 /// set (staged; they appear with the rest of the command's files); returns
-/// the paths they will have.
+/// the paths they will have. `sensing` (how the controller saw the plant)
+/// is a footnote of every figure.
 pub fn render_all(
     set: &mut OutputSet,
     trajs: &[Trajectory],
     c: f64,
+    sensing: &str,
 ) -> Result<Vec<PathBuf>, String> {
     register_fonts();
     let mut out = Vec::new();
@@ -73,7 +75,7 @@ pub fn render_all(
         let png = set.staged_path(&png_name).map_err(|e| e.to_string())?;
         let res = (|| -> Res {
             let root = BitMapBackend::new(&png, fig.size()).into_drawing_area();
-            draw(fig, &root, trajs, c)?;
+            draw(fig, &root, trajs, c, sensing)?;
             root.present()?;
             Ok(())
         })();
@@ -84,7 +86,7 @@ pub fn render_all(
         let mut text = String::new();
         {
             let root = SVGBackend::with_string(&mut text, fig.size()).into_drawing_area();
-            draw(fig, &root, trajs, c)
+            draw(fig, &root, trajs, c, sensing)
                 .and_then(|()| root.present().map_err(Into::into))
                 .map_err(|e| format!("cannot draw {}: {e}", set.final_path(&svg_name).display()))?;
         }
@@ -101,11 +103,21 @@ fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     trajs: &[Trajectory],
     c: f64,
+    sensing: &str,
 ) -> Res
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
+    // The footnote: the figures of a noisy run are not the paper's.
+    let (_, height) = root.dim_in_pixel();
+    let (root, foot) = root.split_vertically(height.saturating_sub(24));
+    foot.draw(&Text::new(
+        format!("sensing: {sensing}; states and V of the true plant"),
+        (12, 4),
+        (FONT, 15),
+    ))?;
+    let root = &root;
     match fig {
         Fig::Paths3d => paths_3d(root, trajs),
         Fig::Inputs => panels(

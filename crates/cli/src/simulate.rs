@@ -11,13 +11,13 @@ use nh3d_generated as law;
 use nh3d_generated::{Cartesian, Gains, LawError, Spherical, Target};
 // The angle helper of nh3d_law::Tracker (one copy).
 use nh3d_law::wrap;
-use nh3d_loop::{DecayRate, End, Level, Policy, Spec, Timing, Watch};
+use nh3d_loop::{DecayRate, End, Level, Policy, Sensing, Spec, Timing, Watch};
 use nh3d_sim::{Grid, SimError};
 
 use nh3d_certify::{ControlError, Controller, PathCounts, Variant};
 use nh3d_report::OutputSet;
 
-use crate::args::{parse_gains, parse_tuple, VariantOpts, PAPER_GAINS};
+use crate::args::{parse_gains, parse_tuple, SensingOpts, VariantOpts, PAPER_GAINS};
 use crate::CliError;
 
 /// Which model is integrated.
@@ -57,6 +57,13 @@ pub struct SimulateArgs {
     /// its output held (zero-order hold).
     #[arg(long)]
     rate: Option<f64>,
+    /// Measurement noise and input delay of the sampled loop.
+    #[command(flatten)]
+    sensing: SensingOpts,
+    /// Seed of the measurement noise of `--noise` (ChaCha8; the same seed,
+    /// the same noise for every variant) [default: 1].
+    #[arg(long)]
+    seed: Option<u64>,
     /// Field-evaluation budget per trajectory: a run that needs more stops
     /// with FAILED and the reason (the rows computed so far are written).
     #[arg(long, default_value_t = DEFAULT_MAX_EVALS)]
@@ -79,11 +86,16 @@ impl SimulateArgs {
             variant: VariantOpts::nominal(),
             plant: Plant::Spherical,
             rate: None,
+            sensing: SensingOpts::default(),
+            seed: None,
             max_evals: DEFAULT_MAX_EVALS,
             out,
         }
     }
 }
+
+/// Seed of the measurement noise when `--seed` is not given.
+pub const DEFAULT_NOISE_SEED: u64 = 1;
 
 /// Stop when V falls below this (success).
 pub const V_STOP: f64 = 1e-12;
@@ -209,8 +221,9 @@ pub struct Setup {
     pub dt_out: f64,
     /// Model.
     pub plant: Plant,
-    /// Sampled-data rate.
-    pub rate: Option<f64>,
+    /// Sampled-data loop: its rate and what the controller sees
+    /// (`None`: continuous time, exact state feedback).
+    pub sampling: Option<Sensing>,
     /// Controller variant.
     pub variant: Variant,
 }
@@ -278,8 +291,11 @@ fn run_loop(
     paths: &mut PathCounts,
 ) -> Result<Outcome, String> {
     let g = st.gains;
-    let (variant, timing) = match st.rate {
-        Some(rate) => (st.variant.for_sampled_data(rate), Timing::sampled(rate)),
+    let (variant, timing) = match st.sampling {
+        Some(sensing) => (
+            st.variant.for_sampled_data(sensing.rate),
+            Timing::Sampled(sensing),
+        ),
         None => (st.variant, Timing::Continuous),
     };
     let mut ctl = Controller::new(&variant).map_err(|e| e.to_string())?;
@@ -365,6 +381,8 @@ fn continuous_hint(variant: &Variant, timing: Timing) -> &'static str {
 pub struct Summary {
     /// V at the last row.
     pub final_v: f64,
+    /// Distance `|p| = sqrt(x^2 + y^2 + z^2)` of the last row from the target.
+    pub final_pos: f64,
     /// First output time with V <= 1e-6.
     pub t_1e6: Option<f64>,
     /// Peak |v|, |q|, |r|.
@@ -395,6 +413,10 @@ pub fn summarize(tr: &Trajectory, c: f64) -> Summary {
     }
     Summary {
         final_v: tr.rows.last().map_or(f64::NAN, |r| r.lyapunov),
+        final_pos: tr.rows.last().map_or(f64::NAN, |r| {
+            let [x, y, z, ..] = r.cart;
+            (x * x + y * y + z * z).sqrt()
+        }),
         t_1e6,
         peak,
         under_bound: worst <= 1.0 + 1e-6,
@@ -466,6 +488,15 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
         })?;
     }
     Grid::new(0.0, a.t_end, a.dt_out).map_err(|e| usage(format!("--t-end/--dt-out: {e}")))?;
+    if a.seed.is_some() && a.sensing.noise.is_none() {
+        return Err(usage(
+            "--seed seeds the measurement noise: it is not used without --noise".to_owned(),
+        ));
+    }
+    let sampling = a
+        .sensing
+        .build(a.rate, a.seed.unwrap_or(DEFAULT_NOISE_SEED), a.t_end)
+        .map_err(usage)?;
     if a.max_evals == 0 {
         return Err(usage("--max-evals must be at least 1".to_owned()));
     }
@@ -499,7 +530,7 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
         t_end: a.t_end,
         dt_out: a.dt_out,
         plant: a.plant,
-        rate: a.rate,
+        sampling,
         variant,
     };
     let trajs: Vec<Trajectory> = ics
@@ -533,20 +564,20 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
         set.write(&format!("traj_{}.csv", i + 1), traj_csv(tr).as_bytes())
             .map_err(failure)?;
     }
-    crate::plot::render_all(&mut set, &trajs, c).map_err(CliError::Failure)?;
-    let written = set.commit().map_err(failure)?;
+    let sensing_line = sensing_text(sampling.as_ref());
+    crate::plot::render_all(&mut set, &trajs, c, &sensing_line).map_err(CliError::Failure)?;
 
     let mut failed = false;
     let mut report = String::new();
     let _ = writeln!(
         report,
-        "nh3d simulate: variant {}, plant {}, {}gains ({}, {}, {}, {}, {}), c = {c}, t_end = {}",
+        "nh3d simulate: variant {}, plant {}, {}, gains ({}, {}, {}, {}, {}), c = {c}, t_end = {}",
         describe(&variant),
         match a.plant {
             Plant::Spherical => "spherical",
             Plant::Cartesian => "cartesian",
         },
-        a.rate.map_or(String::new(), |r| format!("ZOH at {r} Hz, ")),
+        sensing_line,
         gains.k1,
         gains.k2,
         gains.k3,
@@ -583,11 +614,12 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
         };
         let _ = writeln!(
             report,
-            "IC {} [{}]: {end}; final V = {:.3e}; V <= 1e-6 at t = {}; peak |v| = {:.4}, |q| = {:.4}, |r| = {:.4}; \
+            "IC {} [{}]: {end}; final V = {:.3e}, |p| = {:.3e}; V <= 1e-6 at t = {}; peak |v| = {:.4}, |q| = {:.4}, |r| = {:.4}; \
              V <= V(0) exp(-2ct): {} (max V/bound over t > 0: {:.4})",
             i + 1,
             tr.ic.label,
             s.final_v,
+            s.final_pos,
             s.t_1e6.map_or("never".to_string(), |t| format!("{t:.2}")),
             s.peak[0],
             s.peak[1],
@@ -620,6 +652,18 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
             );
         }
     }
+    if sampling.is_some_and(|s| !s.is_exact()) {
+        let _ = writeln!(
+            report,
+            "(V, the errors and the inputs above are of the true state: the controller saw the \
+             measurement; the final |p| is the distance of the true position from the target)"
+        );
+    }
+    // The summary is also a file of the run: it names the sensing, which
+    // the CSV columns (the true state and the applied input) do not.
+    set.write("summary.txt", report.as_bytes())
+        .map_err(failure)?;
+    let written = set.commit().map_err(failure)?;
     let _ = writeln!(
         report,
         "wrote {} files in {}:",
@@ -636,6 +680,15 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
     } else {
         ExitCode::SUCCESS
     })
+}
+
+/// How the controller sees the plant, for the summary and the figures.
+fn sensing_text(sampling: Option<&Sensing>) -> String {
+    match sampling {
+        None => "continuous time, exact state feedback".to_owned(),
+        Some(s) if s.is_exact() => format!("ZOH at {} Hz, exact state feedback", s.rate),
+        Some(s) => format!("ZOH at {}", s.describe()),
+    }
 }
 
 fn display_dir(p: &Path) -> String {

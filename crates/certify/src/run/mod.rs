@@ -132,7 +132,21 @@ pub fn run_sample_variant(
     let s0 = Spherical::from_array(sample.ic);
     let mut rec = SampleRecord::start(sample, c, cfg.t_end);
     // A sampled-data run holds r~ and checks the hold: `Variant::for_sampled_data`.
-    let zoh_rate = if nominal { None } else { cfg.control_rate };
+    // With a sensing every variant is sampled at its rate, the noise of
+    // this sample its own stream (`SensingConfig::for_sample`).
+    let timing = match (&cfg.sensing, nominal) {
+        (Some(sensing), _) => {
+            nh3d_loop::Timing::Sampled(sensing.for_sample(cfg.seed, sample.index))
+        }
+        (None, true) => nh3d_loop::Timing::Continuous,
+        (None, false) => cfg
+            .control_rate
+            .map_or(nh3d_loop::Timing::Continuous, nh3d_loop::Timing::sampled),
+    };
+    let zoh_rate = match timing {
+        nh3d_loop::Timing::Sampled(s) => Some(s.rate),
+        nh3d_loop::Timing::Continuous => None,
+    };
     let variant = match zoh_rate {
         Some(rate) => variant.for_sampled_data(rate),
         None => *variant,
@@ -183,7 +197,7 @@ pub fn run_sample_variant(
     let mon = RefCell::new(Monitor::new(
         rec,
         cfg.bound_tol,
-        nominal,
+        ges_applies(cfg, nominal),
         variant.bounds().copied(),
         V_MONO_TOL.max(10.0 * cfg.rtol),
     ));
@@ -205,9 +219,6 @@ pub fn run_sample_variant(
     // (crates/bench/examples/near_singular.rs: 19 ms instead of an exhausted
     // step budget). The bounded variants' inputs are only piecewise smooth
     // (QP active-set changes), where the low-order DOPRI5 is the better fit.
-    let timing = zoh_rate.map_or(nh3d_loop::Timing::Continuous, |rate| {
-        nh3d_loop::Timing::sampled(rate)
-    });
     let result = integrate(lp, timing);
     let mut env_points: Vec<(f64, f64)> = Vec::new();
     let vratio =
@@ -236,7 +247,13 @@ pub fn run_sample_variant(
         }
         Err(failed) => {
             let (f, stats) = *failed;
-            if f.reason == FailureReason::OutsideDomain {
+            // In a noisy loop the law refuses the *measured* state, which
+            // says nothing of the plant's barrier (the plant's own trial
+            // stages outside D are rejected, not failed on).
+            let measured = cfg
+                .sensing
+                .is_some_and(|s| s.noise_pos > 0.0 || s.noise_ang > 0.0);
+            if f.reason == FailureReason::OutsideDomain && !measured {
                 m.barrier_at(f.t);
             }
             // The runner keeps the counters of a failed run.
@@ -268,6 +285,14 @@ pub fn run_sample_variant(
     rec.converged = rec.failure.is_none()
         && (rec.t_stop.is_some() || (nominal && rec.final_ratio <= decay_at_end.max(cfg.v_stop)));
     (rec, env)
+}
+
+/// Whether the exponential bound of Theorem 1 (eq. Vdot_bound) and its K
+/// are checked: for the nominal law in the theorem's loop only, continuous
+/// time with exact state feedback (no [`Config::sensing`]).
+#[must_use]
+pub fn ges_applies(cfg: &Config, nominal: bool) -> bool {
+    nominal && cfg.sensing.is_none()
 }
 
 /// Multiple of `rho0 / v_max` added to the horizon of bounded variants.
@@ -408,7 +433,7 @@ pub fn run_shard(
     // Tolerance study: this shard's worst bound cases again at rtol / 100.
     let t1 = Instant::now();
     let fine_cfg = partial::fine_config(cfg);
-    let study = if nominal {
+    let study = if ges_applies(cfg, nominal) {
         summary::top_by(&records, |r| r.max_bound_ratio)
     } else {
         Vec::new()
@@ -429,7 +454,8 @@ pub fn run_shard(
     let tolerance_study_s = t1.elapsed().as_secs_f64();
     // The variant as flown: at a control rate, with the held-r~ bound and
     // the hold check (`Variant::for_sampled_data`), as every sample ran it.
-    let flown = match cfg.control_rate {
+    let rate = cfg.sensing.map(|s| s.rate).or(cfg.control_rate);
+    let flown = match rate {
         Some(rate) if !nominal => variant.for_sampled_data(rate),
         _ => *variant,
     };

@@ -467,7 +467,8 @@ fn validate(parts: &[Partial]) -> Result<(), MergeError> {
                 p.shard, p.config.samples
             )));
         }
-        let worst = if nominal {
+        // The tolerance study is run where the GES bound is checked.
+        let worst = if super::ges_applies(&p.config, nominal) {
             summary::top_by(&p.records, |r| r.max_bound_ratio)
         } else {
             Vec::new()
@@ -531,7 +532,7 @@ pub(super) fn combine(cfg: &Config, variant: VariantInfo, parts: Vec<Partial>) -
     envelopes.sort_by_key(|e| e.index);
     // The run's worst bound cases are among the shards' worst (one total
     // order, ties by index), so each has its re-run in `fine`.
-    let worst = if nominal {
+    let worst = if super::ges_applies(cfg, nominal) {
         summary::top_by(&records, |r| r.max_bound_ratio)
     } else {
         Vec::new()

@@ -122,6 +122,21 @@ pub struct IntegrationCost {
 }
 
 impl Summary {
+    /// Whether no check that applies has a violation (the exit code of
+    /// `nh3d certify`): the GES bound where it applies, the barrier, the
+    /// input box of a bounded variant, V non-increasing where the
+    /// controller sees the true state. Integration failures and
+    /// trajectories that did not converge are counted and listed, not
+    /// held against the certification (they are not evidence against the
+    /// theorem).
+    #[must_use]
+    pub fn clean(&self) -> bool {
+        self.checks
+            .iter()
+            .filter(|c| c.name != "convergence")
+            .all(|c| c.violations.is_none_or(|v| v == 0))
+    }
+
     /// The integration counters per stratum, one text line each (the
     /// stdout summary of `nh3d certify`).
     #[must_use]
@@ -249,6 +264,7 @@ pub struct CheckOutcome {
 /// The checks of a certification of the nominal law (`nominal`) or of a
 /// bounded variant, with their violation counts.
 fn checks(
+    cfg: &Config,
     nominal: bool,
     bound: usize,
     input: usize,
@@ -262,16 +278,26 @@ fn checks(
         violations: applies.then_some(violations),
         statement: statement.to_owned(),
     };
-    let ges = if nominal {
+    let ges_applies = super::ges_applies(cfg, nominal);
+    // Under noise or delay the controller acts on a state that is not the
+    // plant's: nothing makes V of the true state non-increasing (it rises
+    // when a noisy bearing turns the commanded rates the wrong way), so
+    // its increases are measured and reported, not held against the loop.
+    let sensed = cfg.sensing.filter(|s| !s.is_exact());
+    let ges = if ges_applies {
         "V(t) <= V(0) e^(-2ct) (1 + bound_tol) at every checked time (eq. Vdot_bound), and the \
          constant K of eq. ges_bound estimated"
+    } else if nominal {
+        "not applicable: the exponential bound of Theorem 1 (eq. Vdot_bound) and its constant K \
+         (eq. ges_bound) are proved for continuous-time exact state feedback, and this loop is \
+         sampled (see the sensing in the configuration); neither is checked nor reported"
     } else {
         "not applicable: the exponential bound of Theorem 1 (eq. Vdot_bound) and its constant K \
          (eq. ges_bound) are proved for the nominal law; no rate is proved for a bounded variant, \
          so neither is checked nor reported"
     };
     vec![
-        check("ges-bound", nominal, bound, ges),
+        check("ges-bound", ges_applies, bound, ges),
         check(
             "input-box",
             !nominal,
@@ -283,12 +309,25 @@ fn checks(
                  (a sampled-data run: the held input)"
             },
         ),
-        check(
-            "v-non-increasing",
-            true,
-            v_increase,
-            "V(t_k+1) <= V(t_k) (1 + max(V_MONO_TOL, 10 rtol)) at consecutive accepted step ends",
-        ),
+        match sensed {
+            None => check(
+                "v-non-increasing",
+                true,
+                v_increase,
+                "V(t_k+1) <= V(t_k) (1 + max(V_MONO_TOL, 10 rtol)) at consecutive accepted step ends",
+            ),
+            Some(_) => check(
+                "v-non-increasing",
+                false,
+                v_increase,
+                &format!(
+                    "measured, not a check: the controller sees a noisy or delayed measurement, \
+                     and no result makes V of the true state non-increasing then; V(t_k+1) > \
+                     V(t_k) (1 + max(V_MONO_TOL, 10 rtol)) at consecutive accepted step ends \
+                     along {v_increase} trajectories (v_increases in summary.json)"
+                ),
+            ),
+        },
         check(
             "barrier",
             true,
@@ -299,11 +338,21 @@ fn checks(
             "convergence",
             true,
             not_converged,
-            if nominal {
-                "V reaches v_stop V(0) before t_end, or V(t_end)/V(0) <= e^(-2c t_end) (1 + bound_tol)"
-            } else {
-                "V <= V_CONVERGED (1e-6) before the trajectory's horizon"
-            },
+            &format!(
+                "{}{}",
+                if nominal {
+                    "V reaches v_stop V(0) before t_end, or V(t_end)/V(0) <= e^(-2c t_end) (1 + bound_tol)"
+                } else {
+                    "V <= V_CONVERGED (1e-6) before the trajectory's horizon"
+                },
+                if sensed.is_some() {
+                    " (V of the true state; under noise the loop settles in a noise-driven \
+                     neighbourhood of the target whose size the noise sets, so this level of \
+                     exact feedback need not be reached)"
+                } else {
+                    ""
+                }
+            ),
         ),
     ]
 }
@@ -520,7 +569,10 @@ pub(super) fn summarise(
     // The exponential bound and K are the nominal law's (Theorem 1): for a
     // bounded variant they are neither checked nor reported (issue 15.3).
     let nominal = flown.name == crate::variant::Variant::Nominal.name();
-    let ges = |x| nominal.then_some(x);
+    // ... nor for the nominal law in a sampled or sensed loop (the theorem
+    // is about continuous-time exact state feedback).
+    let ges_applies = super::ges_applies(cfg, nominal);
+    let ges = |x| ges_applies.then_some(x);
     let n = records.len();
     let mut violations = Vec::new();
     for r in &records {
@@ -543,7 +595,7 @@ pub(super) fn summarise(
                 stratum: *st,
                 count: rs.len(),
                 failures: rs.iter().filter(|r| r.failure.is_some()).count(),
-                bound_violations: nominal
+                bound_violations: ges_applies
                     .then(|| rs.iter().filter(|r| r.bound_violation.is_some()).count()),
                 barrier_violations: rs.iter().filter(|r| r.zeta_violation.is_some()).count(),
                 converged: rs.iter().filter(|r| r.converged).count(),
@@ -571,7 +623,7 @@ pub(super) fn summarise(
         })
         .collect();
 
-    let (worst_bound, worst_k) = if nominal {
+    let (worst_bound, worst_k) = if ges_applies {
         (
             top_by(&records, |r| r.max_bound_ratio),
             top_by(&records, |r| r.max_k),
@@ -601,7 +653,7 @@ pub(super) fn summarise(
         config: *cfg,
         c: rate_c(&cfg.gains) * cfg.rate_scale,
         samples: n,
-        bound_violations: nominal.then_some(bound_violations),
+        bound_violations: ges_applies.then_some(bound_violations),
         barrier_violations,
         failures,
         converged,
@@ -613,6 +665,7 @@ pub(super) fn summarise(
         k_estimate: worst_k.first().map(|r| r.max_k),
         k_estimate_index: worst_k.first().map(|r| r.index),
         checks: checks(
+            cfg,
             nominal,
             bound_violations,
             input_violations,
