@@ -182,6 +182,7 @@ fn validated(cfg: Config) -> Result<Config, CliError> {
                 "t_end" | "dt_out" => "--t-end",
                 "rtol" => "--rtol",
                 "max_steps" => "--max-steps",
+                "control_rate" => "--control-rate",
                 "sensing.rate" => "--rate",
                 "sensing.noise_pos" => "--noise pos",
                 "sensing.noise_ang" => "--noise ang",
@@ -215,14 +216,18 @@ fn with_sensing(cfg: Config, a: &CertifyArgs) -> Result<Config, CliError> {
                 .to_owned(),
         ));
     }
-    validated(Config {
-        control_rate: Some(sensing.rate),
+    let cfg = validated(Config {
         sensing: Some(nh3d_certify::SensingConfig {
             rate: sensing.rate,
             noise_pos: sensing.noise.pos,
             noise_ang: sensing.noise.ang,
             delay: sensing.delay,
         }),
+        ..cfg
+    })?;
+    // Checked as `sensing.rate` (named --rate): the same range.
+    Ok(Config {
+        control_rate: Some(sensing.rate),
         ..cfg
     })
 }

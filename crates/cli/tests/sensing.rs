@@ -52,7 +52,7 @@ fn simulate(name: &str, variant: &str, extra: &[&str]) -> (PathBuf, Output) {
         "--variant",
         variant,
         "--t-end",
-        "4",
+        "2",
         "--rate",
         "100",
     ];
@@ -189,7 +189,7 @@ fn bad_sensing_values_are_usage_errors_naming_the_option() {
             sim(&["--rate", "0", "--noise", "pos=0.1"]),
             "--rate 0 must be finite, > 0",
         ),
-        (sim(&["--rate", "-5"]), "--rate -5 must be finite, > 0"),
+        (sim(&["--rate=-5"]), "--rate -5 must be finite, > 0"),
         // 200 periods at 100 Hz are the whole 2 s horizon.
         (
             sim(&["--rate", "100", "--delay", "200"]),
@@ -313,7 +313,7 @@ fn noisy_certify_states_its_sensing_and_its_shards_merge() {
         "the report does not say what it is not"
     );
     assert!(
-        html.contains("--rate 100 --noise pos=0.001,ang=0.001"),
+        html.contains("--rate 100 --noise pos=1e-3,ang=1e-3"),
         "no reproduce command"
     );
     let shards = tmp("cert-shards");
