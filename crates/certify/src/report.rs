@@ -889,7 +889,8 @@ fn sensing_html(s: &Summary, sensing: &crate::config::SensingConfig) -> String {
              continuous state feedback; with a noisy or delayed measurement the controller acts on a state \
              that is not the plant's, and nothing proved keeps V of the true state decreasing. Near the target \
              the spherical angles are ill-conditioned (a millimetre of position noise turns the bearings by \
-             large angles when rho is millimetres) and the nominal law's rates grow with them, so V of the \
+             large angles when rho is millimetres) and the nominal law's rates grow with them (a bounded \
+             variant's stay in its box, but it still turns after the noisy bearings), so V of the \
              true state rises at times and does not reach the exact-feedback convergence levels. The \
              exponential bound and its K are therefore not checked; V rising between accepted steps is \
              reported as a measured count ({} trajectories here, not a violation); convergence is a measured \
