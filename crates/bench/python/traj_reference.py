@@ -260,6 +260,7 @@ def stiff(repeats: int) -> dict:
                 "nlu": int(st["nlinsetups"]),
                 "steps": int(st["nsteps"]),
                 "final_V_ratio": float(V(y) / V(y0)),
+                "xf": [float(v) for v in y],
             }
         )
     out["casadi"] = ca.__version__

@@ -1,8 +1,8 @@
-//! [`Method::Auto`]: DOP853 with a one-way switch to RODAS once the problem
-//! looks stiff. After every accepted DOP853 step it runs `dop853.f`'s
+//! [`Method::Auto`] and [`Method::AutoRadau5`]: DOP853 with a one-way
+//! switch to RODAS (or Radau IIA) once the problem looks stiff. After every accepted DOP853 step it runs `dop853.f`'s
 //! stiffness test (on every step, not every 1000th) and a small-step test;
 //! when either fires, the next [`Integrator::step`](crate::Integrator::step)
-//! starts with RODAS and stays with it. Until then it takes exactly DOP853's
+//! starts with the stiff method and stays with it. Until then it takes exactly DOP853's
 //! steps.
 
 use crate::dop853::Dop853;
@@ -10,6 +10,7 @@ use crate::error::SimError;
 use crate::field::VectorField;
 use crate::integrator::{State, Stepper};
 use crate::options::Method;
+use crate::radau::Radau5;
 use crate::rodas::Rodas4;
 
 /// `dop853.f`'s stiffness threshold on `h * lambda`.
@@ -61,25 +62,48 @@ impl StiffnessDetector {
 enum Phase {
     /// DOP853 steps; the switch is due at the next step if `switch_pending`.
     Explicit { switch_pending: bool },
-    /// RODAS steps since the switch; `stepped` once one was accepted (until
+    /// Stiff steps since the switch; `stepped` once one was accepted (until
     /// then the dense output is that of the last DOP853 step).
     Stiff { stepped: bool },
 }
 
-/// The `Auto` stepper: both methods' steppers and the detector.
+/// The stiff method after the switch.
+#[derive(Debug, Clone)]
+enum StiffStepper<const N: usize> {
+    Rodas4(Rodas4<N>),
+    Radau5(Radau5<N>),
+}
+
+/// Calls the same [`Stepper`] method on the stiff stepper in use.
+macro_rules! stiff {
+    ($stepper:expr, $s:ident => $call:expr) => {
+        match $stepper {
+            StiffStepper::Rodas4($s) => $call,
+            StiffStepper::Radau5($s) => $call,
+        }
+    };
+}
+
+/// The switching stepper: both methods' steppers and the detector.
 #[derive(Debug, Clone)]
 pub(crate) struct Auto<const N: usize> {
     explicit: Dop853<N>,
-    stiff: Rodas4<N>,
+    stiff: StiffStepper<N>,
     detector: StiffnessDetector,
     phase: Phase,
 }
 
 impl<const N: usize> Auto<N> {
-    pub(crate) fn new(y0: [f64; N]) -> Self {
+    /// Switching to RODAS ([`Method::Auto`]) or, with `radau`, to Radau IIA
+    /// ([`Method::AutoRadau5`]).
+    pub(crate) fn new(y0: [f64; N], radau: bool) -> Self {
         Self {
             explicit: Dop853::new(y0),
-            stiff: Rodas4::new(),
+            stiff: if radau {
+                StiffStepper::Radau5(Radau5::new())
+            } else {
+                StiffStepper::Rodas4(Rodas4::new())
+            },
             detector: StiffnessDetector::default(),
             phase: Phase::Explicit {
                 switch_pending: false,
@@ -99,18 +123,18 @@ impl<const N: usize> Stepper<N> for Auto<N> {
             Phase::Explicit {
                 switch_pending: false,
             } => Method::Dop853,
-            _ => Method::Rodas4,
+            _ => stiff!(&self.stiff, s => s.method()),
         }
     }
 
     fn hinit_order(&self) -> f64 {
         match self.phase {
             Phase::Explicit { .. } => self.explicit.hinit_order(),
-            Phase::Stiff { .. } => self.stiff.hinit_order(),
+            Phase::Stiff { .. } => stiff!(&self.stiff, s => s.hinit_order()),
         }
     }
 
-    /// The switch: RODAS from a fresh controller and Jacobian, the time in
+    /// The switch: the stiff method from a fresh controller and Jacobian, the time in
     /// [`Stats::stiff_switch_t`](crate::Stats::stiff_switch_t).
     fn begin_step(&mut self, state: &mut State<N>) {
         if self.phase
@@ -119,7 +143,7 @@ impl<const N: usize> Stepper<N> for Auto<N> {
             })
         {
             self.phase = Phase::Stiff { stepped: false };
-            self.stiff.reset();
+            stiff!(&mut self.stiff, s => s.reset());
             state.last_rejected = false;
             state.stats.stiff_switch_t = Some(state.t);
         }
@@ -135,7 +159,8 @@ impl<const N: usize> Stepper<N> for Auto<N> {
         last: bool,
     ) -> Result<bool, SimError<F::Error>> {
         if let Phase::Stiff { stepped } = &mut self.phase {
-            let accepted = self.stiff.attempt(state, field, h, t_new, h_prop, last)?;
+            let accepted =
+                stiff!(&mut self.stiff, s => s.attempt(state, field, h, t_new, h_prop, last)?);
             *stepped |= accepted;
             return Ok(accepted);
         }
@@ -158,7 +183,7 @@ impl<const N: usize> Stepper<N> for Auto<N> {
 
     fn reset(&mut self) {
         self.explicit.reset();
-        self.stiff.reset();
+        stiff!(&mut self.stiff, s => s.reset());
     }
 
     fn prepare_dense<F: VectorField<N>>(
@@ -167,7 +192,7 @@ impl<const N: usize> Stepper<N> for Auto<N> {
         field: &mut F,
     ) -> Result<(), SimError<F::Error>> {
         if self.dense_is_stiff() {
-            self.stiff.prepare_dense(state, field)
+            stiff!(&mut self.stiff, s => s.prepare_dense(state, field))
         } else {
             self.explicit.prepare_dense(state, field)
         }
@@ -175,7 +200,7 @@ impl<const N: usize> Stepper<N> for Auto<N> {
 
     fn dense_ready(&self) -> bool {
         if self.dense_is_stiff() {
-            self.stiff.dense_ready()
+            stiff!(&self.stiff, s => s.dense_ready())
         } else {
             self.explicit.dense_ready()
         }
@@ -183,7 +208,7 @@ impl<const N: usize> Stepper<N> for Auto<N> {
 
     fn dense(&self, state: &State<N>, s: f64) -> [f64; N] {
         if self.dense_is_stiff() {
-            self.stiff.dense(state, s)
+            stiff!(&self.stiff, st => st.dense(state, s))
         } else {
             self.explicit.dense(state, s)
         }

@@ -11,6 +11,7 @@ use crate::dopri5::Dopri5;
 use crate::error::{InvalidInput, SimError};
 use crate::field::VectorField;
 use crate::options::{Method, Options};
+use crate::radau::Radau5;
 use crate::rodas::Rodas4;
 use crate::stats::Stats;
 
@@ -184,6 +185,7 @@ enum AnyStepper<const N: usize> {
     Dopri5(Dopri5<N>),
     Dop853(Dop853<N>),
     Rodas4(Rodas4<N>),
+    Radau5(Radau5<N>),
     Auto(Auto<N>),
 }
 
@@ -194,6 +196,7 @@ macro_rules! dispatch {
             AnyStepper::Dopri5($s) => $call,
             AnyStepper::Dop853($s) => $call,
             AnyStepper::Rodas4($s) => $call,
+            AnyStepper::Radau5($s) => $call,
             AnyStepper::Auto($s) => $call,
         }
     };
@@ -238,7 +241,9 @@ impl<const N: usize> Integrator<N> {
             Method::Dopri5 => AnyStepper::Dopri5(Dopri5::new()),
             Method::Dop853 => AnyStepper::Dop853(Dop853::new(y0)),
             Method::Rodas4 => AnyStepper::Rodas4(Rodas4::new()),
-            Method::Auto => AnyStepper::Auto(Auto::new(y0)),
+            Method::Radau5 => AnyStepper::Radau5(Radau5::new()),
+            Method::Auto => AnyStepper::Auto(Auto::new(y0, false)),
+            Method::AutoRadau5 => AnyStepper::Auto(Auto::new(y0, true)),
         };
         Ok(Self {
             state: State {

@@ -10,6 +10,7 @@ mod field;
 mod grid;
 mod integrator;
 mod options;
+mod radau;
 mod rodas;
 mod solve;
 mod stats;

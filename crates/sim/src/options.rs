@@ -31,6 +31,19 @@ pub enum Method {
     /// 1/4, Gustafsson's predictive controller), 3rd-order continuous
     /// extension at no extra cost. For stiff problems.
     Rodas4,
+    /// The L-stable, stiffly accurate implicit Runge–Kutta method Radau IIA
+    /// of order 5 (3 stages; Hairer & Wanner, *Solving ODEs II*, §IV.8;
+    /// Hairer's `radau5.f`): the collocation system solved by simplified
+    /// Newton (3 field evaluations per iteration, one real and one complex
+    /// `N x N` LU per iteration matrix), the Jacobian (analytic if the field
+    /// has one, else `N` finite-difference evaluations) and the LUs reused
+    /// across steps while Newton converges fast and the step size is kept;
+    /// error estimate of order 3 and `radau5.f`'s tolerance map
+    /// `rtol' = 0.1 rtol^(2/3)` (the solution itself is of order 5),
+    /// Gustafsson's predictive controller, the collocation polynomial as
+    /// continuous extension (no extra cost). For stiff problems at tight
+    /// tolerances.
+    Radau5,
     /// Stiffness-aware switching: starts with [`Method::Dop853`] and
     /// switches to [`Method::Rodas4`] for the rest of the run when
     /// `dop853.f`'s stiffness test fires (`h ||f(y_new) - f(Y_12)|| /
@@ -40,6 +53,9 @@ pub enum Method {
     /// scale (`t_bound - t0` given to [`Integrator::start`](crate::Integrator::start)).
     /// The switch time is recorded in [`Stats::stiff_switch_t`](crate::Stats::stiff_switch_t).
     Auto,
+    /// As [`Method::Auto`], with [`Method::Radau5`] instead of
+    /// [`Method::Rodas4`] after the switch.
+    AutoRadau5,
 }
 
 /// Options of the adaptive integrators.

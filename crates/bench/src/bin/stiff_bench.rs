@@ -1,5 +1,6 @@
-//! Stiff trajectories: nh3d `Method::Auto` with a finite-difference Jacobian,
-//! with the generated analytic Jacobian (`nh3d_certify::NominalField`), and
+//! Stiff trajectories: nh3d's stiff methods (`Method::Auto` with a
+//! finite-difference Jacobian; `Auto`, `Rodas4`, `Radau5` and `AutoRadau5`
+//! with the generated analytic Jacobian, `nh3d_certify::NominalField`) and
 //! CasADi's CVODES (BDF, Jacobian by AD), side by side in one run.
 //!
 //! `cargo run --release -p nh3d-bench --bin stiff_bench [ROUNDS] [RUST_REPEATS] [PY_REPEATS]`
@@ -11,10 +12,13 @@
 //! `RUST_REPEATS` runs of each nh3d variant per start (median), then runs
 //! `crates/bench/python/traj_reference.py stiff --repeats PY_REPEATS` as a
 //! subprocess for CVODES. The table quotes medians over the rounds and the
-//! counters of one run (they are deterministic). The last lines are
-//! `nh3d time / CVODES time` for the worse of the two starts (smaller is
-//! faster): `stiff_vs_cvodes` with the analytic Jacobian (the goal of
-//! issue 13: <= 0.2), `stiff_fd_vs_cvodes` with finite differences.
+//! counters of one run (they are deterministic), the part of them spent
+//! before `Auto`'s switch, and each final state's distance from a reference
+//! (Radau5 at rtol 1e-13, atol 1e-16, checked against Rodas4 at rtol 1e-12)
+//! and from CVODES's. The last lines are `nh3d time / CVODES time` for the
+//! worse of the two starts (smaller is faster), one per variant, and
+//! `stiff_vs_cvodes` for the method the runner uses for the nominal law
+//! (`nh3d_loop::Policy::method`; the goal of issue 13: <= 0.2).
 //!
 //! Needs the workspace venv (`.venv/bin/python` with sympy, casadi) and the
 //! `derive` package; without them it says so and exits with status 2.
@@ -27,7 +31,9 @@ use nh3d_certify::NominalField;
 use nh3d_generated::{
     closed_loop_field, closed_loop_jacobian, lyapunov, Gains, LawError, Spherical,
 };
-use nh3d_sim::{fallible, solve, Grid, Method, Options, SimError, Solution, VectorField};
+use nh3d_sim::{
+    fallible, solve, Grid, Integrator, Method, Options, SimError, Solution, Stats, VectorField,
+};
 
 const TANS: [f64; 2] = [100.0, 1000.0];
 const T_END: f64 = 30.0;
@@ -38,20 +44,21 @@ fn start(tan_zeta0: f64) -> [f64; 5] {
     [1.0, 0.7, -0.4, tan_zeta0.atan(), 0.3]
 }
 
-fn options() -> Options {
+fn options(method: Method, rtol: f64, atol: f64) -> Options {
     Options {
-        method: Method::Auto,
+        method,
         max_steps: 1_000_000,
-        ..Options::with_tolerances(RTOL, ATOL)
+        ..Options::with_tolerances(rtol, atol)
     }
 }
 
 fn run<F: VectorField<5, Error = LawError>>(
     field: F,
     tan_zeta0: f64,
+    o: &Options,
 ) -> Result<Solution<5>, SimError<LawError>> {
     let grid = Grid::new(0.0, T_END, T_END).map_err(SimError::Invalid)?;
-    solve(field, start(tan_zeta0), grid, &options(), &mut [])
+    solve(field, start(tan_zeta0), grid, o, &mut [])
 }
 
 /// The nominal closed loop without a Jacobian: RODAS differences it.
@@ -59,17 +66,77 @@ fn fd_field() -> impl VectorField<5, Error = LawError> {
     fallible(|_t, y: &[f64; 5]| closed_loop_field(&Spherical::from_array(*y), &Gains::PAPER))
 }
 
+/// One integrator configuration of the table.
 #[derive(Clone, Copy, PartialEq, Eq)]
-enum Variant {
-    FiniteDifference,
-    Analytic,
+struct Variant {
+    method: Method,
+    analytic: bool,
+}
+
+/// The configurations measured, in table order.
+const VARIANTS: [Variant; 5] = [
+    Variant { method: Method::Auto, analytic: false },
+    Variant { method: Method::Auto, analytic: true },
+    Variant { method: Method::Rodas4, analytic: true },
+    Variant { method: Method::Radau5, analytic: true },
+    Variant { method: Method::AutoRadau5, analytic: true },
+];
+
+impl Variant {
+    fn name(self) -> String {
+        let jac = if self.analytic { "analytic" } else { "FD" };
+        format!("nh3d {:?}, {jac} Jacobian", self.method)
+    }
 }
 
 fn run_variant(v: Variant, tan_zeta0: f64) -> Result<Solution<5>, SimError<LawError>> {
-    match v {
-        Variant::FiniteDifference => run(fd_field(), tan_zeta0),
-        Variant::Analytic => run(NominalField::new(Gains::PAPER), tan_zeta0),
+    let o = options(v.method, RTOL, ATOL);
+    if v.analytic {
+        run(NominalField::new(Gains::PAPER), tan_zeta0, &o)
+    } else {
+        run(fd_field(), tan_zeta0, &o)
     }
+}
+
+/// With a switching method: the counters at the switch (the explicit
+/// phase's cost), stepping the same run by hand.
+fn stats_at_switch(v: Variant, tan_zeta0: f64) -> Result<Option<Stats>, SimError<LawError>> {
+    let mut field = NominalField::new(Gains::PAPER);
+    let o = options(v.method, RTOL, ATOL);
+    let mut it = Integrator::new(0.0, start(tan_zeta0), &o)?;
+    it.start(&mut field, T_END)?;
+    let explicit = it.active_method();
+    while it.t() < T_END {
+        it.step(&mut field, T_END)?;
+        if it.active_method() != explicit {
+            return Ok(Some(it.stats()));
+        }
+    }
+    Ok(None)
+}
+
+/// A reference end state: Radau5 at rtol 1e-13 and, as its check, Rodas4
+/// at rtol 1e-12 (both with the analytic Jacobian); the distance between
+/// the two is printed.
+fn reference(tan_zeta0: f64) -> Result<([f64; 5], f64), SimError<LawError>> {
+    let a = run(
+        NominalField::new(Gains::PAPER),
+        tan_zeta0,
+        &options(Method::Radau5, 1e-13, 1e-16),
+    )?;
+    let b = run(
+        NominalField::new(Gains::PAPER),
+        tan_zeta0,
+        &options(Method::Rodas4, 1e-12, 1e-15),
+    )?;
+    Ok((a.last().1, max_abs_diff(&a.last().1, &b.last().1)))
+}
+
+fn max_abs_diff(a: &[f64; 5], b: &[f64; 5]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 fn time_ms(v: Variant, tan_zeta0: f64, repeats: usize) -> Result<f64, SimError<LawError>> {
@@ -123,6 +190,7 @@ struct Cvodes {
     nlu: f64,
     steps: f64,
     v_ratio: f64,
+    xf: [f64; 5],
 }
 
 fn number_after(text: &str, key: &str) -> Option<f64> {
@@ -132,6 +200,19 @@ fn number_after(text: &str, key: &str) -> Option<f64> {
         .find(|c: char| !(c.is_ascii_digit() || "+-.eE".contains(c)))
         .unwrap_or(rest.len());
     rest[..end].parse().ok()
+}
+
+/// The `"xf": [..]` list of one start's JSON.
+fn final_state(body: &str) -> Option<[f64; 5]> {
+    let k = body.find("\"xf\": [")?;
+    let rest = &body[k + 7..];
+    let list = &rest[..rest.find(']')?];
+    let v: Vec<f64> = list
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .ok()?;
+    v.try_into().ok()
 }
 
 fn run_python(root: &Path, python: &Path, repeats: usize) -> Result<Vec<Cvodes>, String> {
@@ -171,6 +252,7 @@ fn run_python(root: &Path, python: &Path, repeats: usize) -> Result<Vec<Cvodes>,
             nlu: get("nlu")?,
             steps: get("steps")?,
             v_ratio: get("final_V_ratio")?,
+            xf: final_state(body).ok_or_else(|| format!("no xf for {tan} in:\n{raw}"))?,
         });
     }
     Ok(res)
@@ -215,17 +297,29 @@ fn main() -> ExitCode {
         );
         return ExitCode::from(2);
     }
-    let variants = [Variant::FiniteDifference, Variant::Analytic];
+    let nv = VARIANTS.len();
     // One run of each for the counters (deterministic) and a warm-up.
     let mut sols = Vec::new();
+    let mut switch_stats = Vec::new();
+    let mut refs = Vec::new();
     for tan in TANS {
-        for v in variants {
-            match run_variant(v, tan) {
-                Ok(s) => sols.push(s),
-                Err(e) => {
-                    eprintln!("stiff_bench: tan zeta0 {tan}: {e}");
+        for v in VARIANTS {
+            match (run_variant(v, tan), stats_at_switch(v, tan)) {
+                (Ok(s), Ok(sw)) => {
+                    sols.push(s);
+                    switch_stats.push(sw);
+                }
+                (Err(e), _) | (_, Err(e)) => {
+                    eprintln!("stiff_bench: tan zeta0 {tan}, {}: {e}", v.name());
                     return ExitCode::FAILURE;
                 }
+            }
+        }
+        match reference(tan) {
+            Ok(r) => refs.push(r),
+            Err(e) => {
+                eprintln!("stiff_bench: tan zeta0 {tan}, reference: {e}");
+                return ExitCode::FAILURE;
             }
         }
     }
@@ -233,18 +327,17 @@ fn main() -> ExitCode {
         "near-singular starts (1, 0.7, -0.4, atan T, 0.3), paper gains, t = 0..{T_END} s, rtol {RTOL:e}, atol {ATOL:e}; \
          {rounds} interleaved rounds (nh3d x{rust_repeats} per variant and start, then CVODES x{py_repeats})"
     );
-    let mut ms = vec![Vec::new(); 4];
-    let mut cv = vec![Vec::new(); 2];
+    let mut ms = vec![Vec::new(); nv * TANS.len()];
+    let mut cv = vec![Vec::new(); TANS.len()];
     let mut cv_last = Vec::new();
     for r in 0..rounds {
         let mut line = format!("  round {r}:");
         for (i, tan) in TANS.iter().enumerate() {
-            for (j, v) in variants.iter().enumerate() {
+            for (j, v) in VARIANTS.iter().enumerate() {
                 match time_ms(*v, *tan, rust_repeats) {
                     Ok(t) => {
-                        ms[2 * i + j].push(t);
-                        let name = if *v == Variant::Analytic { "an" } else { "fd" };
-                        line += &format!(" T={tan} {name} {t:.3} ms");
+                        ms[nv * i + j].push(t);
+                        line += &format!(" {t:.2}");
                     }
                     Err(e) => {
                         eprintln!("stiff_bench: {e}");
@@ -257,7 +350,7 @@ fn main() -> ExitCode {
             Ok(c) => {
                 for (i, x) in c.iter().enumerate() {
                     cv[i].push(x.ms);
-                    line += &format!(" T={} cvodes {:.3} ms", TANS[i], x.ms);
+                    line += &format!(" | T={} cvodes {:.2}", TANS[i], x.ms);
                 }
                 cv_last = c;
             }
@@ -266,11 +359,11 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
         }
-        println!("{line}");
+        println!("{line} ms");
     }
     println!();
     println!(
-        "{:<8} {:<30} {:>10} {:>9} {:>9} {:>7} {:>8} {:>8} {:>12}",
+        "{:<8} {:<36} {:>9} {:>8} {:>9} {:>6} {:>7} {:>6} {:>10} {:>10} {:>10} {:>7}",
         "tan z0",
         "integrator",
         "ms (med)",
@@ -278,64 +371,79 @@ fn main() -> ExitCode {
         "Jacobians",
         "LUs",
         "steps",
-        "rejected",
-        "V(30)/V(0)"
+        "rej.",
+        "V(30)/V(0)",
+        "|y - ref|",
+        "|y - cvo|",
+        "vs cvo"
     );
-    let (mut worst, mut worst_fd) = (0.0f64, 0.0f64);
+    let mut worst = vec![0.0f64; nv];
     for (i, tan) in TANS.iter().enumerate() {
-        for (j, name) in ["nh3d Auto, FD Jacobian", "nh3d Auto, analytic Jacobian"]
-            .iter()
-            .enumerate()
-        {
-            let s = &sols[2 * i + j];
+        let c = &cv_last[i];
+        let cm = nh3d_bench::median(&cv[i]);
+        let (y_ref, ref_check) = refs[i];
+        for (j, v) in VARIANTS.iter().enumerate() {
+            let s = &sols[nv * i + j];
             let st = s.stats;
-            let jac = if j == 1 {
+            let jac = if v.analytic {
                 format!("{}a", st.analytic_jacobian_evals)
             } else {
                 format!("{}fd", st.jacobian_evals - st.analytic_jacobian_evals)
             };
+            let m = nh3d_bench::median(&ms[nv * i + j]);
+            let y = s.last().1;
             println!(
-                "{:<8} {:<30} {:>10.3} {:>9} {:>9} {:>7} {:>8} {:>8} {:>12.3e}",
+                "{:<8} {:<36} {:>9.3} {:>8} {:>9} {:>6} {:>7} {:>6} {:>10.3e} {:>10.2e} {:>10.2e} {:>7.3}",
                 tan,
-                name,
-                nh3d_bench::median(&ms[2 * i + j]),
+                v.name(),
+                m,
                 st.field_evals,
                 jac,
                 st.lu_decompositions,
                 st.accepted_steps,
                 st.rejected_steps,
-                v_ratio(s, *tan)
+                v_ratio(s, *tan),
+                max_abs_diff(&y, &y_ref),
+                max_abs_diff(&y, &c.xf),
+                m / cm
             );
+            worst[j] = worst[j].max(m / cm);
         }
-        let c = cv_last[i];
-        let cm = nh3d_bench::median(&cv[i]);
         println!(
-            "{:<8} {:<30} {:>10.3} {:>9} {:>9} {:>7} {:>8} {:>8} {:>12.3e}",
+            "{:<8} {:<36} {:>9.3} {:>8} {:>9} {:>6} {:>7} {:>6} {:>10.3e} {:>10.2e} {:>10} {:>7}",
             tan,
-            "CasADi CVODES (BDF, AD Jac.)",
+            "CasADi CVODES (BDF, AD Jacobian)",
             cm,
             c.nfev,
             format!("{}ad", c.njev),
             c.nlu,
             c.steps,
             "-",
-            c.v_ratio
+            c.v_ratio,
+            max_abs_diff(&c.xf, &y_ref),
+            "-",
+            "1"
         );
-        let (_, y_fd) = sols[2 * i].last();
-        let (_, y_an) = sols[2 * i + 1].last();
-        let d = y_fd
-            .iter()
-            .zip(&y_an)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        println!(
-            "{:<8} switch to RODAS at t = {:?} (FD) / {:?} (analytic); max |y_FD(30) - y_analytic(30)| = {d:.3e}",
-            tan, sols[2 * i].stats.stiff_switch_t, sols[2 * i + 1].stats.stiff_switch_t
-        );
-        worst = worst.max(nh3d_bench::median(&ms[2 * i + 1]) / cm);
-        worst_fd = worst_fd.max(nh3d_bench::median(&ms[2 * i]) / cm);
+        println!("{tan:<8} reference: Radau5 rtol 1e-13 vs Rodas4 rtol 1e-12 differ by {ref_check:.2e}");
+        for (j, v) in VARIANTS.iter().enumerate() {
+            if let (Some(sw), Some(t_sw)) = (
+                switch_stats[nv * i + j],
+                sols[nv * i + j].stats.stiff_switch_t,
+            ) {
+                let all = sols[nv * i + j].stats;
+                println!(
+                    "{tan:<8} {}: switch at t = {t_sw:.3e}; before it {} steps ({} rejected), {} field evals ({:.0}% of the run's)",
+                    v.name(),
+                    sw.accepted_steps,
+                    sw.rejected_steps,
+                    sw.field_evals,
+                    100.0 * sw.field_evals as f64 / all.field_evals as f64
+                );
+            }
+        }
     }
-    let (f_ns, j_ns) = per_call_ns(&sols[3]);
+    let last = &sols[nv * (TANS.len() - 1) + 1];
+    let (f_ns, j_ns) = per_call_ns(last);
     println!();
     // Per call, in a loop (the wall times above also carry the LU, the
     // solves and the step control, and on a loaded machine preemption).
@@ -345,7 +453,22 @@ fn main() -> ExitCode {
         6.0 * f_ns
     );
     println!();
-    println!("stiff_fd_vs_cvodes: {worst_fd:.4}");
-    println!("stiff_vs_cvodes: {worst:.4}");
-    ExitCode::SUCCESS
+    let policy = nh3d_loop::Policy::method(nh3d_loop::Timing::Continuous, true);
+    let mut kept = None;
+    for (j, v) in VARIANTS.iter().enumerate() {
+        println!("{}: worse ratio to CVODES {:.4}", v.name(), worst[j]);
+        if v.analytic && v.method == policy {
+            kept = Some(worst[j]);
+        }
+    }
+    match kept {
+        Some(r) => {
+            println!("stiff_vs_cvodes: {r:.4}   (nh3d_loop::Policy::method = {policy:?}, analytic Jacobian)");
+            ExitCode::SUCCESS
+        }
+        None => {
+            eprintln!("stiff_bench: the policy's method {policy:?} is not among the variants");
+            ExitCode::FAILURE
+        }
+    }
 }

@@ -51,65 +51,79 @@ impl<const N: usize> Rodas4<N> {
         }
     }
 
-    /// The floor of `|y_j|` in the Jacobian increment: `atol / rtol` (the
-    /// magnitude below which the absolute tolerance dominates), or `1e-5`
-    /// if that is 0.
-    fn jac_floor(state: &State<N>) -> f64 {
-        let r = state.opts.atol / state.opts.rtol;
-        if r > 0.0 {
-            r
-        } else {
-            JAC_FLOOR
-        }
-    }
-
-    /// `df/dy` and `df/dt` at `(t, y)`: the field's analytic Jacobian if it
-    /// has one ([`VectorField::jacobian`]), else forward differences (column
-    /// `j` with increment `sqrt(eps) * max(|y_j|, atol / rtol)`, `df/dt`
-    /// with increment `sqrt(eps) * max(|t|, 1e-5 * time_scale)`) from
-    /// `f(t, y)`, `N + 1` field evaluations.
+    /// `df/dy` and `df/dt` at the current point ([`jacobian_at`]).
     fn jacobian<F: VectorField<N>>(
         &mut self,
         state: &mut State<N>,
         field: &mut F,
     ) -> Result<(), SimError<F::Error>> {
-        let (t, y, f0) = (state.t, state.y, state.f);
-        if let Some(analytic) = field.jacobian(t, &y) {
-            let j = analytic.map_err(|source| SimError::Field { t, source })?;
-            self.jac = SMatrix::from_fn(|r, c| j.dy[r][c]);
-            self.dfdt = j.dt;
-            state.stats.jacobian_evals += 1;
-            state.stats.analytic_jacobian_evals += 1;
-            return self.check_jacobian(t);
-        }
-        let floor = Self::jac_floor(state);
+        let (jac, dfdt) = jacobian_at(state, field, true)?;
+        self.jac = jac;
+        self.dfdt = dfdt;
+        self.jac_valid = true;
+        Ok(())
+    }
+}
+
+/// The floor of `|y_j|` in the Jacobian increment: `atol / rtol` (the
+/// magnitude below which the absolute tolerance dominates), or `1e-5` if
+/// that is 0.
+fn jac_floor<const N: usize>(state: &State<N>) -> f64 {
+    let r = state.opts.atol / state.opts.rtol;
+    if r > 0.0 {
+        r
+    } else {
+        JAC_FLOOR
+    }
+}
+
+/// `df/dy` and `df/dt` at the current point `(state.t, state.y)` of the
+/// implicit steppers: the field's analytic Jacobian if it has one
+/// ([`VectorField::jacobian`]), else forward differences from `state.f`
+/// (column `j` with increment `sqrt(eps) * max(|y_j|, atol / rtol)`,
+/// `N` field evaluations, and if `with_dt` `df/dt` with increment
+/// `sqrt(eps) * max(|t|, 1e-5 * time_scale)`, one more; without it `df/dt`
+/// is returned as 0). Counted in [`Stats`](crate::Stats). A non-finite
+/// Jacobian stops the run (no NaN passed into an LU).
+pub(crate) fn jacobian_at<const N: usize, F: VectorField<N>>(
+    state: &mut State<N>,
+    field: &mut F,
+    with_dt: bool,
+) -> Result<(SMatrix<f64, N, N>, [f64; N]), SimError<F::Error>> {
+    let (t, y, f0) = (state.t, state.y, state.f);
+    let mut jac = SMatrix::<f64, N, N>::zeros();
+    let mut dfdt = [0.0; N];
+    if let Some(analytic) = field.jacobian(t, &y) {
+        let j = analytic.map_err(|source| SimError::Field { t, source })?;
+        jac = SMatrix::from_fn(|r, c| j.dy[r][c]);
+        dfdt = j.dt;
+        state.stats.jacobian_evals += 1;
+        state.stats.analytic_jacobian_evals += 1;
+    } else {
+        let floor = jac_floor(state);
         for j in 0..N {
             let mut yp = y;
             yp[j] = y[j] + SQRT_EPS * y[j].abs().max(floor);
             let d = yp[j] - y[j];
             let fp = state.eval(field, t, &yp)?;
             for i in 0..N {
-                self.jac[(i, j)] = (fp[i] - f0[i]) / d;
+                jac[(i, j)] = (fp[i] - f0[i]) / d;
             }
         }
-        let tp = t + SQRT_EPS * t.abs().max(JAC_FLOOR * state.time_scale);
-        let ft = state.eval(field, tp, &y)?;
-        let dt = tp - t;
-        for i in 0..N {
-            self.dfdt[i] = (ft[i] - f0[i]) / dt;
+        if with_dt {
+            let tp = t + SQRT_EPS * t.abs().max(JAC_FLOOR * state.time_scale);
+            let ft = state.eval(field, tp, &y)?;
+            let dt = tp - t;
+            for i in 0..N {
+                dfdt[i] = (ft[i] - f0[i]) / dt;
+            }
         }
         state.stats.jacobian_evals += 1;
-        self.check_jacobian(t)
     }
-
-    /// A non-finite Jacobian stops the run (no NaN passed into the LU).
-    fn check_jacobian<E>(&mut self, t: f64) -> Result<(), SimError<E>> {
-        if !(self.jac.iter().all(|v| v.is_finite()) && all_finite(&self.dfdt)) {
-            return Err(SimError::NonFiniteState { t });
-        }
-        self.jac_valid = true;
-        Ok(())
+    if !(jac.iter().all(|v| v.is_finite()) && all_finite(&dfdt)) {
+        return Err(SimError::NonFiniteState { t });
     }
+    Ok((jac, dfdt))
 }
 
 impl<const N: usize> Stepper<N> for Rodas4<N> {
