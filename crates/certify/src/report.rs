@@ -13,6 +13,34 @@ use serde_json::Value;
 
 use crate::config::CertifyError;
 use crate::run::{SampleRecord, Summary, Timing};
+use nh3d_sim::Method;
+
+/// How the report names the nominal law's integration method (whatever
+/// [`nh3d_loop::Policy::method`] chooses for a smooth controller in
+/// continuous time): the parameter-table entry, the method paragraph, and
+/// the caveat of the tolerance argument.
+fn nominal_method() -> (&'static str, &'static str, &'static str) {
+    match nh3d_loop::Policy::method(nh3d_loop::Timing::Continuous, true) {
+        Method::AutoRadau5 => (
+            "Method::AutoRadau5 (DOP853, switching to Radau IIA of order 5 when stiff)",
+            "DOP853, switching to the L-stable implicit Runge-Kutta method Radau IIA of order 5 (radau5.f: simplified Newton, Jacobian and LUs reused across steps) when stiffness is detected",
+            " (after the stiffness switch Radau IIA controls its order-3 error estimate at radau5.f's rtol' = 0.1 rtol<sup>2/3</sup>, its order-5 solution tracking rtol; measured on the near-singular starts: global error at most 8 (atol + rtol |y|), crates/bench stiff_bench)",
+        ),
+        Method::Auto => (
+            "Method::Auto (DOP853, switching to Rodas4 when stiff)",
+            "DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected",
+            "",
+        ),
+        Method::Rodas4 => ("Method::Rodas4", "the L-stable Rosenbrock method Rodas4", ""),
+        Method::Radau5 => (
+            "Method::Radau5",
+            "the L-stable implicit Runge-Kutta method Radau IIA of order 5",
+            " (Radau IIA controls its order-3 error estimate at radau5.f's rtol' = 0.1 rtol<sup>2/3</sup>)",
+        ),
+        Method::Dop853 => ("Method::Dop853", "DOP853", ""),
+        Method::Dopri5 => ("Method::Dopri5", "DOPRI5", ""),
+    }
+}
 use crate::sampling::{Stratum, SAMPLING_DESIGN};
 
 /// The SVG figures referenced by `report.html`, in this order: histogram of
@@ -775,15 +803,17 @@ fn configuration_html(s: &Summary) -> String {
             "integrator",
             match c.control_rate {
                 Some(hz) => format!(
-                    "nominal law: nh3d_sim::solve, Method::Auto (DOP853, switching to Rodas4 when stiff), continuous time; \
+                    "nominal law: nh3d_sim::solve, {}, continuous time; \
                      bounded variants: sampled-data loop at {} Hz (nh3d_sim::simulate_zoh: input computed from the sampled state and held, |r~| <= r_max while held; plant DOPRI5), \
                      horizon t_end + ({} + |delta0|) rho0 / v_max; dense output",
+                    nominal_method().0,
                     num(hz),
                     crate::run::HORIZON_PER_RANGE
                 ),
                 None => format!(
-                    "nh3d_sim::solve: nominal law Method::Auto (DOP853, switching to Rodas4 when stiff); bounded variants DOPRI5 in continuous time, \
+                    "nh3d_sim::solve: nominal law {}; bounded variants DOPRI5 in continuous time, \
                      horizon t_end + ({} + |delta0|) rho0 / v_max; dense output",
+                    nominal_method().0,
                     crate::run::HORIZON_PER_RANGE
                 ),
             },
@@ -809,7 +839,7 @@ fn configuration_html(s: &Summary) -> String {
 fn method_html(s: &Summary) -> String {
     let c = &s.config;
     let mut h = String::new();
-    let _ = writeln!(h, "<h3>Integration</h3>\n<p>The nominal closed loop dTheta/dt = f(Theta) is integrated in continuous time with DOP853, switching to the L-stable Rosenbrock method Rodas4 when stiffness is detected (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5, as a sampled-data loop at the control rate unless run in continuous time. The error control is rtol = {}, atol = 1e-3 rtol. A run stops at t_end or at the terminal event V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out).</p>", num(c.rtol));
+    let _ = writeln!(h, "<h3>Integration</h3>\n<p>The nominal closed loop dTheta/dt = f(Theta) is integrated in continuous time with {} (starts near the singular set are stiff: Jacobian entries up to ~1e14); the bounded variants with DOPRI5, as a sampled-data loop at the control rate unless run in continuous time. The error control is rtol = {}, atol = 1e-3 rtol. A run stops at t_end or at the terminal event V &le; v_stop V(0); every check below is evaluated at the integrator's accepted steps and output points (spacing dt_out).</p>", nominal_method().1, num(c.rtol));
     h.push_str("<h3>Checks and tolerance argument</h3>\n<table class=\"checks\"><tr><th>check</th><th>applies</th><th>violating trajectories</th><th>what</th></tr>\n");
     for k in &s.checks {
         let _ = writeln!(
@@ -833,8 +863,8 @@ fn method_html(s: &Summary) -> String {
     let ts = &s.tolerance_study;
     let _ = writeln!(
         h,
-        "<li>Why bound_tol = {} is enough and not too generous: the integrator keeps the local error per step below rtol = {} relative (atol = 1e-3 rtol); the measured global error of nh3d-sim's Dormand-Prince is 5-10 rtol over long horizons (crates/sim README), so the computed V, quadratic in the state, carries a relative error of order 10<sup>-8</sup>, two orders below bound_tol. This is measured, not assumed: the {} worst bound-ratio cases were re-integrated at rtol = {}; the max bound ratio changed by at most {} (K by at most {}). A defect in the law or in the proof (c too large) shows up as an O(1) excess; the companion test with c doubled produces violations.</li>",
-        num(c.bound_tol), num(c.rtol), ts.cases.len(), num(ts.rtol_fine), num(ts.max_abs_diff), num(ts.max_k_diff)
+        "<li>Why bound_tol = {} is enough and not too generous: the integrator keeps the local error per step below rtol = {} relative (atol = 1e-3 rtol){}; the measured global error of nh3d-sim's Dormand-Prince is 5-10 rtol over long horizons (crates/sim README), so the computed V, quadratic in the state, carries a relative error of order 10<sup>-8</sup>, two orders below bound_tol. This is measured, not assumed: the {} worst bound-ratio cases were re-integrated at rtol = {}; the max bound ratio changed by at most {} (K by at most {}). A defect in the law or in the proof (c too large) shows up as an O(1) excess; the companion test with c doubled produces violations.</li>",
+        num(c.bound_tol), num(c.rtol), nominal_method().2, ts.cases.len(), num(ts.rtol_fine), num(ts.max_abs_diff), num(ts.max_k_diff)
     );
     h.push_str("</ul>\n");
     h

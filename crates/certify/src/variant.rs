@@ -34,9 +34,9 @@ pub const INPUT_TOL: f64 = 1e-9;
 
 /// The nominal closed loop (`closed_loop_field`) as an `nh3d_sim` field
 /// that carries the generated analytic Jacobian (`closed_loop_jacobian`;
-/// the field is autonomous, `df/dt = 0`): RODAS (`Method::Rodas4`, and the
-/// stiff part of `Method::Auto`) then uses it instead of `N + 1 = 6`
-/// finite-difference field evaluations per step. The one home of this
+/// the field is autonomous, `df/dt = 0`): the implicit methods (`Rodas4`,
+/// `Radau5`, the stiff part of `Auto` and `AutoRadau5`) then use it instead
+/// of finite-difference field evaluations. The one home of this
 /// field for every closed-loop run: `solve(NominalField::new(gains), ...)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NominalField {
@@ -480,7 +480,7 @@ impl Controller {
 }
 
 /// The runner closes the loop with a [`Controller`]: smooth (hence
-/// `Method::Auto` in continuous time) for the nominal law only; a trial stage
+/// `Method::AutoRadau5` in continuous time) for the nominal law only; a trial stage
 /// outside D (`|zeta| >= pi/2`, `rho < 0`, and `rho <= 0` where the bounded
 /// variants' open-loop field has `v / rho`) is an overshoot of the trial step,
 /// rejected rather than stopped on.

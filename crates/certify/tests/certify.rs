@@ -249,8 +249,8 @@ fn bounded_horizon_grows_with_range_and_sampled_data_caps_r_tilde() {
 
 /// Issue 13 item 2: the integration counters per stratum are the sums of the
 /// trajectories' counters (nh3d_sim::Stats kept by the runner, failed runs
-/// included), go into summary.json, and show where the cost is: Rodas4
-/// (Jacobians, LU factorisations) only where the stiffness switch fired.
+/// included), go into summary.json, and show where the cost is: the stiff
+/// method (Jacobians, LU factorisations) only where the stiffness switch fired.
 #[test]
 fn integration_counters_per_stratum() {
     let s = run(&small(140), &|_| {}).unwrap().summary;
@@ -282,7 +282,7 @@ fn integration_counters_per_stratum() {
             rs.iter().map(|r| r.rejected_steps).sum::<u64>()
         );
         total += st.cost.field_evals;
-        // Every Rodas4 step factorises at least once; one Jacobian per accepted step.
+        // Every Jacobian is followed by LU factorisations of its iteration matrices.
         assert!(
             st.cost.lu_decompositions >= st.cost.jacobian_evals,
             "{:?}",

@@ -448,7 +448,9 @@ fn certify_small_run_writes_the_report() {
     // The method section (the rescaled-time paragraph went with the rescaling).
     assert!(html.contains("<section id=\"method\"><h2>Method and checks</h2>"));
     assert!(html.contains("<h3>Integration</h3>"));
-    assert!(html.contains("switching to the L-stable Rosenbrock method Rodas4"));
+    assert!(
+        html.contains("switching to the L-stable implicit Runge-Kutta method Radau IIA of order 5")
+    );
     for f in [
         "summary.json",
         "bound_ratio_hist.svg",

@@ -192,15 +192,18 @@ impl Default for Policy {
 
 impl Policy {
     /// The method: a smooth controller in continuous time gets
-    /// `Method::Auto` (DOP853, switching to the L-stable Rodas4 when
-    /// stiffness is detected: the nominal closed loop is stiff from
-    /// near-singular starts, Jacobian entries up to ~1e14 at
-    /// tan zeta0 = 1000); a piecewise-smooth input (the bounded variants)
-    /// and a held input (each period a fresh smooth problem) get DOPRI5.
+    /// `Method::AutoRadau5` (DOP853, switching to the L-stable Radau IIA of
+    /// order 5 when stiffness is detected: the nominal closed loop is stiff
+    /// from near-singular starts, Jacobian entries up to ~1e14 at
+    /// tan zeta0 = 1000; chosen over `Method::Auto`, which switches to
+    /// Rodas4, by `stiff_bench`: 5x fewer field evaluations there, see
+    /// crates/bench/README.md); a piecewise-smooth input (the bounded
+    /// variants) and a held input (each period a fresh smooth problem) get
+    /// DOPRI5.
     #[must_use]
     pub fn method(timing: Timing, smooth: bool) -> Method {
         match (timing, smooth) {
-            (Timing::Continuous, true) => Method::Auto,
+            (Timing::Continuous, true) => Method::AutoRadau5,
             _ => Method::Dopri5,
         }
     }

@@ -65,7 +65,7 @@ fn decay_rate_is_the_smallest_of_the_five() {
 
 #[test]
 fn one_method_choice() {
-    assert_eq!(Policy::method(Timing::Continuous, true), Method::Auto);
+    assert_eq!(Policy::method(Timing::Continuous, true), Method::AutoRadau5);
     assert_eq!(Policy::method(Timing::Continuous, false), Method::Dopri5);
     assert_eq!(
         Policy::method(Timing::Sampled { rate: 100.0 }, true),
@@ -110,7 +110,7 @@ fn an_oversized_output_grid_is_refused_before_any_work() {
 }
 
 /// The near-singular start of issue 13 on which plain DOPRI5 ran out of steps
-/// at t = 1.7e-5: the one policy (Method::Auto) draws it to V <= 1e-6.
+/// at t = 1.7e-5: the one policy (Method::AutoRadau5) draws it to V <= 1e-6.
 #[test]
 fn the_near_singular_start_converges_under_the_policy() {
     let s = spec(
@@ -126,7 +126,7 @@ fn the_near_singular_start_converges_under_the_policy() {
     let r = run(&s, &mut NominalLaw, Watch::default()).unwrap();
     assert!(r.outcome.is_ok(), "{:?}", r.outcome);
     assert!(final_v(&r) <= 1e-6, "V = {}", final_v(&r));
-    assert!(r.stats.jacobian_evals > 0, "Rodas4 took over");
+    assert!(r.stats.jacobian_evals > 0, "Radau5 took over");
     // What the old choice did: DOPRI5 on the same loop fails.
     let old = Options {
         method: Method::Dopri5,

@@ -183,8 +183,8 @@ impl Monitor {
 ///
 /// The loop is built by the one runner (`nh3d_loop::run`), with the
 /// integration policy of nh3d-certify: the nominal law in continuous time on
-/// `closed_loop_field` with `Method::Auto` (DOP853, switching to Rodas4 when
-/// stiff). The bounded candidates (saturated, clipped) run as flown when
+/// `closed_loop_field` with `Method::AutoRadau5` (DOP853, switching to Radau
+/// IIA of order 5 when stiff). The bounded candidates (saturated, clipped) run as flown when
 /// `s.control_rate` is set: a sampled-data loop in which the input of
 /// `variant.for_sampled_data(rate)` (held `|r~| <= r_max`, hold check) is
 /// computed from the sampled state every `1 / rate` s and held while

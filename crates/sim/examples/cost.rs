@@ -21,7 +21,9 @@ fn row(name: &str, method: Method, rtol: f64, err: f64, s: Stats, secs: f64) {
         Method::Dopri5 => "DOPRI5",
         Method::Dop853 => "DOP853",
         Method::Rodas4 => "RODAS",
+        Method::Radau5 => "Radau5",
         Method::Auto => "Auto",
+        Method::AutoRadau5 => "AutoRadau5",
     };
     println!(
         "| {name} | {m} | {rtol:.0e} | {err:.1e} | {} | {} | {} | {:.1} |",
@@ -86,7 +88,12 @@ fn stiff() {
         0.8333360770334713e-13,
         0.999_999_979_166_505,
     ];
-    for method in [Method::Rodas4, Method::Auto] {
+    for method in [
+        Method::Rodas4,
+        Method::Auto,
+        Method::Radau5,
+        Method::AutoRadau5,
+    ] {
         let opts = Options {
             method,
             ..Options::with_tolerances(1e-6, 1e-20)
@@ -114,7 +121,13 @@ fn stiff() {
             secs,
         );
     }
-    for method in [Method::Rodas4, Method::Auto, Method::Dop853] {
+    for method in [
+        Method::Rodas4,
+        Method::Auto,
+        Method::Radau5,
+        Method::AutoRadau5,
+        Method::Dop853,
+    ] {
         let opts = Options {
             method,
             ..Options::with_tolerances(1e-6, 1e-9)

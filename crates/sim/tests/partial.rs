@@ -10,7 +10,14 @@ use std::convert::Infallible;
 
 #[test]
 fn success_is_the_same_as_solve() {
-    for method in [Method::Dopri5, Method::Dop853, Method::Rodas4, Method::Auto] {
+    for method in [
+        Method::Dopri5,
+        Method::Dop853,
+        Method::Rodas4,
+        Method::Radau5,
+        Method::Auto,
+        Method::AutoRadau5,
+    ] {
         let opts = Options {
             method,
             ..Options::default()

@@ -57,10 +57,12 @@ fn max_rel(y: &[f64], r: &[f64]) -> f64 {
 
 /// Robertson's problem against the references of `tests/rodas.rs`
 /// (Hairer & Wanner §IV.1 at t = 40; the IVP test set at t = 1e11), within
-/// 1e-6 relative at rtol 1e-6, atol 1e-20; the Jacobian is reused over
-/// several steps and the LUs are not refactorised on every step.
+/// 1e-6 relative at rtol 1e-6, atol 1e-20 (measured 4.5e-9 in 76 steps and
+/// 1.1e-8 in 311 steps; RODAS: 131 and 495). Newton contracts slowly here
+/// (`theta > 0.001` on most steps), so `radau5.f`'s rule recomputes the
+/// Jacobian on most steps (measured 284 for 312 attempted).
 #[test]
-fn robertson_matches_the_literature_with_jacobian_reuse() {
+fn robertson_matches_the_literature() {
     let o = opts(Method::Radau5, 1e-6, 1e-20);
     let (y40, s40) = run_to(robertson, [1.0, 0.0, 0.0], 40.0, &o).unwrap();
     let r40 = [0.7158270687, 9.185534764e-6, 0.2841637457];
@@ -76,13 +78,29 @@ fn robertson_matches_the_literature_with_jacobian_reuse() {
     assert!(e40 < 1e-6, "{y40:?}");
     assert!(e11 < 1e-6, "{y11:?}");
     assert_abs_diff_eq!(y11.iter().sum::<f64>(), 1.0, epsilon = 1e-12);
-    assert!(s11.accepted_steps < 700, "{s11:?}");
-    // Reuse: fewer Jacobians than steps, fewer than 2 LUs per attempted step.
-    assert!(2 * s11.jacobian_evals < s11.accepted_steps, "{s11:?}");
-    assert!(
-        s11.lu_decompositions < 2 * (s11.accepted_steps + s11.rejected_steps),
-        "{s11:?}"
-    );
+    assert!(s11.accepted_steps < 400, "{s11:?}");
+    // At most one Jacobian per attempted step (plus the first), two LUs
+    // (real and complex) per factorisation.
+    assert!(s11.jacobian_evals <= s11.accepted_steps + s11.rejected_steps + 1);
+    assert_eq!(s11.lu_decompositions % 2, 0);
+}
+
+/// Jacobian and LU reuse: on a linear problem Newton converges at once
+/// (`theta <= 0.001`), so the first Jacobian serves the whole run and the
+/// LUs are redone only when the step size changes (measured at rtol 1e-9:
+/// 1 Jacobian, 28 LUs, i.e. 14 step-size changes, in 1088 steps).
+#[test]
+fn jacobian_and_lus_are_reused() {
+    let (_, s) = run_to(
+        |_t, y: &[f64; 2]| [y[1], -y[0]],
+        [1.0, 0.0],
+        20.0 * PI,
+        &opts(Method::Radau5, 1e-9, 1e-12),
+    )
+    .unwrap();
+    println!("oscillator: {s:?}");
+    assert_eq!(s.jacobian_evals, 1, "{s:?}");
+    assert!(10 * s.lu_decompositions < s.accepted_steps, "{s:?}");
 }
 
 const MU: f64 = 1000.0;
@@ -101,8 +119,14 @@ fn van_der_pol_mu_1000() {
     println!("vdP mu=1000 one period: {s:?}; y(1000) = {y1000:?}");
     assert!(s.accepted_steps + s.rejected_steps < 1000, "{s:?}");
     let r1000 = [-1.8636462548081643, 7.535430865435212e-4];
-    assert!(abs_diff_eq!(y1000[0], r1000[0], epsilon = 1e-4), "{y1000:?}");
-    assert!(abs_diff_eq!(y1000[1], r1000[1], epsilon = 1e-6), "{y1000:?}");
+    assert!(
+        abs_diff_eq!(y1000[0], r1000[0], epsilon = 1e-4),
+        "{y1000:?}"
+    );
+    assert!(
+        abs_diff_eq!(y1000[1], r1000[1], epsilon = 1e-6),
+        "{y1000:?}"
+    );
 }
 
 /// Fixed-step global error (`h_max` binding, loose tolerance) on linear
@@ -178,13 +202,19 @@ fn oscillator_error_follows_rtol() {
         )
         .unwrap();
         let err = (y[0] - 1.0).abs().max(y[1].abs());
-        println!("oscillator rtol {rtol:e}: err {err:.2e} ({:.2} rtol), {s:?}", err / rtol);
+        println!(
+            "oscillator rtol {rtol:e}: err {err:.2e} ({:.2} rtol), {s:?}",
+            err / rtol
+        );
         assert!(err < 30.0 * rtol, "{err}");
     }
 }
 
-/// Prothero–Robinson (`L = 1e6`): the step ends are accurate and the step
-/// is set by `cos t`, not by `1 / L`.
+/// Prothero–Robinson (`L = 1e6`): the step is set by `cos t`, not by
+/// `1 / L` (measured 9 steps over 10 s at rtol 1e-8; RODAS 136). The step
+/// ends are accurate to the controller's tolerance `rtol' = 0.1 rtol^(2/3)`
+/// = 4.6e-7, not to rtol: measured 5.1e-7 (RODAS 6.1e-8), which the README
+/// records.
 #[test]
 fn prothero_robinson_stiff_non_autonomous() {
     let o = opts(Method::Radau5, 1e-8, 1e-10);
@@ -196,9 +226,12 @@ fn prothero_robinson_stiff_non_autonomous() {
         it.step(&mut f, 10.0).unwrap();
         end_err = end_err.max((it.y()[0] - it.t().cos()).abs());
     }
-    println!("Prothero-Robinson: step-end err {end_err:.2e}, {:?}", it.stats());
-    assert!(end_err < 1e-7, "{end_err}");
-    assert!(it.stats().accepted_steps < 500, "{:?}", it.stats());
+    println!(
+        "Prothero-Robinson: step-end err {end_err:.2e}, {:?}",
+        it.stats()
+    );
+    assert!(end_err < 1e-6, "{end_err}");
+    assert!(it.stats().accepted_steps < 50, "{:?}", it.stats());
 }
 
 /// Dense output (the collocation polynomial) on an incommensurate grid,
@@ -219,7 +252,11 @@ fn dense_output_and_event() {
         .iter()
         .map(|(t, y)| (y[0] - t.cos()).abs().max((y[1] + t.sin()).abs()))
         .fold(0.0, f64::max);
-    println!("dense output: max err {err:.2e} ({:.1} rtol), {:?}", err / rtol, sol.stats);
+    println!(
+        "dense output: max err {err:.2e} ({:.1} rtol), {:?}",
+        err / rtol,
+        sol.stats
+    );
     assert!(err < 100.0 * rtol, "{err}");
 
     let mut ev = [Event::terminal(|_t, y: &[f64; 2]| y[0])];
@@ -285,5 +322,38 @@ fn radau_failures_are_typed() {
         &opts(Method::Radau5, 1e-8, 1e-10),
         &mut [],
     );
-    assert!(matches!(r, Err(SimError::Field { source: "out", .. })), "{r:?}");
+    assert!(
+        matches!(r, Err(SimError::Field { source: "out", .. })),
+        "{r:?}"
+    );
+}
+
+/// A component that decays to 0 far below atol is not interpolated below 0
+/// where both step ends are non-negative (an undershoot there is within the
+/// tolerance; measured in `nh3d certify`: a range `rho = -1.7e-322` on the
+/// plain polynomial, which the law refuses); a component that changes sign
+/// (the oscillator above, within 100 rtol) is interpolated as it is.
+#[test]
+fn dense_output_of_a_component_decaying_to_zero_stays_non_negative() {
+    let sol = solve(
+        infallible(|_t, y: &[f64; 2]| [-1e6 * y[0], -y[1]]),
+        [1.0, 1.0],
+        Grid::new(0.0, 1.0, 1e-4).unwrap(),
+        &opts(Method::Radau5, 1e-9, 1e-12),
+        &mut [],
+    )
+    .unwrap();
+    let min = sol
+        .samples
+        .iter()
+        .map(|(_, y)| y[0])
+        .fold(f64::INFINITY, f64::min);
+    let (_, end) = sol.last();
+    println!(
+        "decay to 0: min dense value {min:e}, y(1) = {:e}, {:?}",
+        end[0], sol.stats
+    );
+    assert!(min >= 0.0, "{min:e}");
+    assert!(end[0] < 1e-30, "{:e}", end[0]);
+    assert_abs_diff_eq!(end[1], (-1f64).exp(), epsilon = 1e-8);
 }

@@ -75,11 +75,26 @@ struct Variant {
 
 /// The configurations measured, in table order.
 const VARIANTS: [Variant; 5] = [
-    Variant { method: Method::Auto, analytic: false },
-    Variant { method: Method::Auto, analytic: true },
-    Variant { method: Method::Rodas4, analytic: true },
-    Variant { method: Method::Radau5, analytic: true },
-    Variant { method: Method::AutoRadau5, analytic: true },
+    Variant {
+        method: Method::Auto,
+        analytic: false,
+    },
+    Variant {
+        method: Method::Auto,
+        analytic: true,
+    },
+    Variant {
+        method: Method::Rodas4,
+        analytic: true,
+    },
+    Variant {
+        method: Method::Radau5,
+        analytic: true,
+    },
+    Variant {
+        method: Method::AutoRadau5,
+        analytic: true,
+    },
 ];
 
 impl Variant {
@@ -115,21 +130,87 @@ fn stats_at_switch(v: Variant, tan_zeta0: f64) -> Result<Option<Stats>, SimError
     Ok(None)
 }
 
-/// A reference end state: Radau5 at rtol 1e-13 and, as its check, Rodas4
-/// at rtol 1e-12 (both with the analytic Jacobian); the distance between
-/// the two is printed.
-fn reference(tan_zeta0: f64) -> Result<([f64; 5], f64), SimError<LawError>> {
-    let a = run(
-        NominalField::new(Gains::PAPER),
-        tan_zeta0,
-        &options(Method::Radau5, 1e-13, 1e-16),
-    )?;
-    let b = run(
-        NominalField::new(Gains::PAPER),
-        tan_zeta0,
-        &options(Method::Rodas4, 1e-12, 1e-15),
-    )?;
-    Ok((a.last().1, max_abs_diff(&a.last().1, &b.last().1)))
+/// End times at which the global error is measured (each by its own run,
+/// so that every one is a step end, not a dense-output point).
+const CHECK_TIMES: [f64; 6] = [1e-4, 1e-2, 0.3, 3.0, 10.0, T_END];
+
+fn run_to(
+    v: Variant,
+    tan_zeta0: f64,
+    t_end: f64,
+    rtol: f64,
+    atol: f64,
+) -> Result<[f64; 5], SimError<LawError>> {
+    let grid = Grid::new(0.0, t_end, t_end).map_err(SimError::Invalid)?;
+    let o = options(v.method, rtol, atol);
+    let sol = if v.analytic {
+        solve(
+            NominalField::new(Gains::PAPER),
+            start(tan_zeta0),
+            grid,
+            &o,
+            &mut [],
+        )?
+    } else {
+        solve(fd_field(), start(tan_zeta0), grid, &o, &mut [])?
+    };
+    Ok(sol.last().1)
+}
+
+/// Reference states at [`CHECK_TIMES`]: Radau5 at rtol 1e-13, atol 1e-16,
+/// and the largest distance from Rodas4 at rtol 1e-12, atol 1e-15 (its
+/// check; both with the analytic Jacobian).
+fn reference(tan_zeta0: f64) -> Result<(Vec<[f64; 5]>, f64), SimError<LawError>> {
+    let radau = Variant {
+        method: Method::Radau5,
+        analytic: true,
+    };
+    let rodas = Variant {
+        method: Method::Rodas4,
+        analytic: true,
+    };
+    let mut refs = Vec::new();
+    let mut check = 0.0f64;
+    for t in CHECK_TIMES {
+        let a = run_to(radau, tan_zeta0, t, 1e-13, 1e-16)?;
+        let b = run_to(rodas, tan_zeta0, t, 1e-12, 1e-15)?;
+        let d = scaled_diff(&b, &a);
+        if std::env::var_os("STIFF_BENCH_DEBUG").is_some() {
+            let c = run_to(radau, tan_zeta0, t, 1e-14, 1e-17)?;
+            let r = run_to(rodas, tan_zeta0, t, 1e-13, 1e-16)?;
+            eprintln!(
+                "T={tan_zeta0} t={t}: rodas12-radau13 {d:.3} radau14-radau13 {:.3} rodas13-radau14 {:.3} (tol units); a={a:?}",
+                scaled_diff(&c, &a),
+                scaled_diff(&r, &c)
+            );
+        }
+        check = check.max(d);
+        refs.push(a);
+    }
+    Ok((refs, check))
+}
+
+/// The largest global error at [`CHECK_TIMES`] in units of the tolerance,
+/// `max |y_i - ref_i| / (ATOL + RTOL |ref_i|)`.
+fn scaled_global_error(
+    v: Variant,
+    tan_zeta0: f64,
+    refs: &[[f64; 5]],
+) -> Result<f64, SimError<LawError>> {
+    let mut worst = 0.0f64;
+    for (t, r) in CHECK_TIMES.iter().zip(refs) {
+        let y = run_to(v, tan_zeta0, *t, RTOL, ATOL)?;
+        worst = worst.max(scaled_diff(&y, r));
+    }
+    Ok(worst)
+}
+
+/// `max_i |y_i - r_i| / (ATOL + RTOL |r_i|)`: a distance in units of the
+/// bench's tolerance.
+fn scaled_diff(y: &[f64; 5], r: &[f64; 5]) -> f64 {
+    (0..5)
+        .map(|i| (y[i] - r[i]).abs() / (ATOL + RTOL * r[i].abs()))
+        .fold(0.0, f64::max)
 }
 
 fn max_abs_diff(a: &[f64; 5], b: &[f64; 5]) -> f64 {
@@ -302,6 +383,7 @@ fn main() -> ExitCode {
     let mut sols = Vec::new();
     let mut switch_stats = Vec::new();
     let mut refs = Vec::new();
+    let mut scaled = Vec::new();
     for tan in TANS {
         for v in VARIANTS {
             match (run_variant(v, tan), stats_at_switch(v, tan)) {
@@ -316,7 +398,18 @@ fn main() -> ExitCode {
             }
         }
         match reference(tan) {
-            Ok(r) => refs.push(r),
+            Ok(r) => {
+                for v in VARIANTS {
+                    match scaled_global_error(v, tan, &r.0) {
+                        Ok(e) => scaled.push(e),
+                        Err(e) => {
+                            eprintln!("stiff_bench: tan zeta0 {tan}, {}: {e}", v.name());
+                            return ExitCode::FAILURE;
+                        }
+                    }
+                }
+                refs.push(r);
+            }
             Err(e) => {
                 eprintln!("stiff_bench: tan zeta0 {tan}, reference: {e}");
                 return ExitCode::FAILURE;
@@ -363,7 +456,7 @@ fn main() -> ExitCode {
     }
     println!();
     println!(
-        "{:<8} {:<36} {:>9} {:>8} {:>9} {:>6} {:>7} {:>6} {:>10} {:>10} {:>10} {:>7}",
+        "{:<8} {:<36} {:>9} {:>8} {:>9} {:>6} {:>7} {:>6} {:>10} {:>10} {:>10} {:>8} {:>7}",
         "tan z0",
         "integrator",
         "ms (med)",
@@ -375,13 +468,15 @@ fn main() -> ExitCode {
         "V(30)/V(0)",
         "|y - ref|",
         "|y - cvo|",
+        "glob/tol",
         "vs cvo"
     );
     let mut worst = vec![0.0f64; nv];
     for (i, tan) in TANS.iter().enumerate() {
         let c = &cv_last[i];
         let cm = nh3d_bench::median(&cv[i]);
-        let (y_ref, ref_check) = refs[i];
+        let (ref_states, ref_check) = &refs[i];
+        let y_ref = ref_states[CHECK_TIMES.len() - 1];
         for (j, v) in VARIANTS.iter().enumerate() {
             let s = &sols[nv * i + j];
             let st = s.stats;
@@ -393,7 +488,7 @@ fn main() -> ExitCode {
             let m = nh3d_bench::median(&ms[nv * i + j]);
             let y = s.last().1;
             println!(
-                "{:<8} {:<36} {:>9.3} {:>8} {:>9} {:>6} {:>7} {:>6} {:>10.3e} {:>10.2e} {:>10.2e} {:>7.3}",
+                "{:<8} {:<36} {:>9.3} {:>8} {:>9} {:>6} {:>7} {:>6} {:>10.3e} {:>10.2e} {:>10.2e} {:>8.2} {:>7.3}",
                 tan,
                 v.name(),
                 m,
@@ -405,12 +500,13 @@ fn main() -> ExitCode {
                 v_ratio(s, *tan),
                 max_abs_diff(&y, &y_ref),
                 max_abs_diff(&y, &c.xf),
+                scaled[nv * i + j],
                 m / cm
             );
             worst[j] = worst[j].max(m / cm);
         }
         println!(
-            "{:<8} {:<36} {:>9.3} {:>8} {:>9} {:>6} {:>7} {:>6} {:>10.3e} {:>10.2e} {:>10} {:>7}",
+            "{:<8} {:<36} {:>9.3} {:>8} {:>9} {:>6} {:>7} {:>6} {:>10.3e} {:>10.2e} {:>10} {:>8} {:>7}",
             tan,
             "CasADi CVODES (BDF, AD Jacobian)",
             cm,
@@ -422,9 +518,13 @@ fn main() -> ExitCode {
             c.v_ratio,
             max_abs_diff(&c.xf, &y_ref),
             "-",
+            "-",
             "1"
         );
-        println!("{tan:<8} reference: Radau5 rtol 1e-13 vs Rodas4 rtol 1e-12 differ by {ref_check:.2e}");
+        println!(
+            "{tan:<8} reference: Radau5 rtol 1e-13 vs Rodas4 rtol 1e-12 differ by at most {ref_check:.3} (tol units) at t = {CHECK_TIMES:?}; \
+             glob/tol: max over those t of |y - ref| / (atol + rtol |ref|)"
+        );
         for (j, v) in VARIANTS.iter().enumerate() {
             if let (Some(sw), Some(t_sw)) = (
                 switch_stats[nv * i + j],

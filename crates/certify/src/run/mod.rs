@@ -107,7 +107,7 @@ pub fn run_sample(
 }
 
 /// [`run_sample`] for any [`Variant`]. The nominal law runs in continuous
-/// time (`closed_loop_field`, `Method::Auto`). `Saturated` and `Clipped`
+/// time (`closed_loop_field`, `Method::AutoRadau5`). `Saturated` and `Clipped`
 /// run as flown by default: a sampled-data loop at `cfg.control_rate`
 /// (`Variant::for_sampled_data`: held `|r~| <= r_max`, the filter's hold
 /// check), the held input checked at every accepted step end; with
@@ -200,10 +200,10 @@ pub fn run_sample_variant(
     };
     // The method is the runner's one choice (nh3d_loop::Policy::method):
     // the nominal closed loop is smooth but stiff from near-singular starts
-    // (Jacobian entries up to ~1e14 at tan zeta0 = 1000): Method::Auto,
-    // DOP853 switching to the L-stable Rodas4 when stiffness is detected
-    // (crates/bench/examples/near_singular.rs: 19 ms instead of an exhausted
-    // step budget). The bounded variants' inputs are only piecewise smooth
+    // (Jacobian entries up to ~1e14 at tan zeta0 = 1000): Method::AutoRadau5,
+    // DOP853 switching to the L-stable Radau IIA of order 5 when stiffness
+    // is detected (crates/bench stiff_bench: 5x fewer field evaluations
+    // than switching to Rodas4). The bounded variants' inputs are only piecewise smooth
     // (QP active-set changes), where the low-order DOPRI5 is the better fit.
     let timing = zoh_rate.map_or(nh3d_loop::Timing::Continuous, |rate| {
         nh3d_loop::Timing::Sampled { rate }

@@ -111,9 +111,9 @@ pub struct StratumStats {
 pub struct IntegrationCost {
     /// Field (plant) evaluations, the Jacobians' included.
     pub field_evals: u64,
-    /// Finite-difference Jacobians (Rodas4).
+    /// Jacobians of the implicit methods (analytic or finite-difference).
     pub jacobian_evals: u64,
-    /// LU factorisations of the Rosenbrock iteration matrix.
+    /// LU factorisations of the implicit methods' iteration matrices.
     pub lu_decompositions: u64,
     /// Accepted steps.
     pub accepted_steps: u64,

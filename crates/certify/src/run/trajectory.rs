@@ -78,10 +78,10 @@ pub struct SampleRecord {
     /// loop), including those of the finite-difference Jacobians; for a
     /// failed run the count up to the failure.
     pub field_evals: u64,
-    /// Jacobians of the field (Rodas4; 0 for the explicit methods).
+    /// Jacobians of the field (the implicit methods; 0 for the explicit ones).
     #[serde(default)]
     pub jacobian_evals: u64,
-    /// LU factorisations of the Rosenbrock iteration matrix.
+    /// LU factorisations of the implicit methods' iteration matrices.
     #[serde(default)]
     pub lu_decompositions: u64,
     /// Accepted steps.
@@ -332,7 +332,7 @@ pub(super) struct Integrated {
 
 /// The closed loop through the one runner ([`nh3d_loop::run`]): in
 /// continuous time (the input recomputed at every field evaluation; the
-/// method of [`nh3d_loop::Policy::method`]: `Method::Auto` for the nominal
+/// method of [`nh3d_loop::Policy::method`]: `Method::AutoRadau5` for the nominal
 /// law, DOPRI5 for the bounded variants) or as a sampled-data loop at
 /// `rate` Hz (the input computed from the sampled state and held; the plant,
 /// the open-loop field, smooth for a held input, integrated by DOPRI5 between

@@ -67,6 +67,11 @@ pub(crate) struct Radau5<const N: usize> {
     erracc: f64,
     /// No accepted step since the start, a restart or the `Auto` switch.
     first: bool,
+    /// The last trial's Newton iteration failed: the next one starts from
+    /// zero stage increments, not from the extrapolated polynomial (which
+    /// can leave the field's domain, e.g. push a component that decays to
+    /// 0 below it, however small the step).
+    zero_start: bool,
     /// Collocation polynomial of the last accepted step:
     /// `y(t_prev + s h_last) = y_prev + sum_k q[k] s^(k+1)`.
     y_prev: [f64; N],
@@ -94,6 +99,7 @@ impl<const N: usize> Radau5<N> {
             hacc: 0.0,
             erracc: 1.0,
             first: true,
+            zero_start: false,
             y_prev: [0.0; N],
             q: [[0.0; N]; 3],
         }
@@ -111,6 +117,25 @@ impl<const N: usize> Radau5<N> {
         let mut out = self.y_prev;
         for (i, o) in out.iter_mut().enumerate() {
             *o += s * (self.q[0][i] + s * (self.q[1][i] + s * self.q[2][i]));
+        }
+        out
+    }
+
+    /// The continuous extension: the collocation polynomial, except that a
+    /// component that is non-negative at both ends of the step is not
+    /// interpolated below 0 by less than its tolerance
+    /// `atol + rtol max(|y_prev|, |y|)`: such an undershoot is within the
+    /// step's accuracy, i.e. rounding, not information (measured: `-1.7e-322`
+    /// for a component that decays to 0 through subnormal numbers, which a
+    /// field defined only for non-negative values refuses).
+    fn dense_output(&self, state: &State<N>, s: f64) -> [f64; N] {
+        let mut out = self.poly(s);
+        let (rtol, atol) = Self::tolerances(state);
+        for (i, o) in out.iter_mut().enumerate() {
+            let (a, b) = (self.y_prev[i], state.y[i]);
+            if *o < 0.0 && a >= 0.0 && b >= 0.0 && -*o <= atol + rtol * a.max(b) {
+                *o = 0.0;
+            }
         }
         out
     }
@@ -220,9 +245,9 @@ impl<const N: usize> Stepper<N> for Radau5<N> {
         }
 
         // Newton start: the last step's collocation polynomial extrapolated
-        // (zero on a first step).
+        // (zero on a first step and after a Newton failure).
         let mut z = [[0.0; N]; 3];
-        if !self.first {
+        if !(self.first || self.zero_start) {
             let r = h / state.h_last;
             for (zk, c) in z.iter_mut().zip([C1, C2, 1.0]) {
                 let p = self.poly(1.0 + c * r);
@@ -232,6 +257,7 @@ impl<const N: usize> Stepper<N> for Radau5<N> {
             }
         }
         let outcome = self.newton(state, field, &factors, t, &y, h, z, &sc, newton_tol)?;
+        self.zero_start = !matches!(outcome, Newton::Converged(..));
         let (z, iterations) = match outcome {
             Newton::Converged(z, it) => (z, it),
             Newton::Shrink(factor) => {
@@ -340,9 +366,10 @@ impl<const N: usize> Stepper<N> for Radau5<N> {
         Ok(true)
     }
 
-    /// The collocation polynomial (order 3 in `s`; no extra evaluation).
-    fn dense(&self, _state: &State<N>, s: f64) -> [f64; N] {
-        self.poly(s)
+    /// The collocation polynomial (order 3 in `s`; no extra evaluation),
+    /// see [`Radau5::dense_output`].
+    fn dense(&self, state: &State<N>, s: f64) -> [f64; N] {
+        self.dense_output(state, s)
     }
 }
 
