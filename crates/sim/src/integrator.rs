@@ -203,8 +203,8 @@ macro_rules! dispatch {
 }
 
 /// An adaptive integrator for a state `[f64; N]`: Dormand–Prince 5(4) or
-/// 8(5,3), the Rosenbrock method RODAS, or DOP853 with a switch to RODAS,
-/// chosen by [`Options::method`].
+/// 8(5,3), the Rosenbrock method RODAS, Radau IIA of order 5, or DOP853
+/// with a switch to RODAS or Radau, chosen by [`Options::method`].
 ///
 /// Low-level, step-by-step interface; the drivers [`solve`](crate::solve)
 /// and [`simulate_zoh`](crate::simulate_zoh) are built on it. The field is
@@ -295,8 +295,9 @@ impl<const N: usize> Integrator<N> {
     }
 
     /// The method taking the next step: [`Options::method`], except that
-    /// with [`Method::Auto`] it is [`Method::Dop853`] until the switch and
-    /// [`Method::Rodas4`] after it (the switch happens at the start of the
+    /// with [`Method::Auto`] ([`Method::AutoRadau5`]) it is
+    /// [`Method::Dop853`] until the switch and [`Method::Rodas4`]
+    /// ([`Method::Radau5`]) after it (the switch happens at the start of the
     /// next [`Integrator::step`] after the test fired).
     #[must_use]
     pub fn active_method(&self) -> Method {
@@ -496,8 +497,8 @@ impl<const N: usize> Integrator<N> {
     }
 
     /// Whether [`Integrator::dense`] currently gives the method's full-order
-    /// continuous extension: always with [`Method::Dopri5`] and
-    /// [`Method::Rodas4`]; with
+    /// continuous extension: always with [`Method::Dopri5`],
+    /// [`Method::Rodas4`] and [`Method::Radau5`]; with
     /// [`Method::Dop853`] once [`Integrator::prepare_dense`] ran for the
     /// last accepted step (or before the first step).
     #[must_use]
@@ -509,8 +510,9 @@ impl<const N: usize> Integrator<N> {
     /// (meaningful for `t` in `[t_prev, t]`; extrapolates outside): 4th order
     /// with [`Method::Dopri5`], 7th order with [`Method::Dop853`] after
     /// [`Integrator::prepare_dense`] (cubic Hermite before it), 3rd order
-    /// (`rodas.f`'s continuous extension) with [`Method::Rodas4`]; with
-    /// [`Method::Auto`] that of the method that took the step. Before the
+    /// (`rodas.f`'s continuous extension) with [`Method::Rodas4`], the
+    /// collocation polynomial with [`Method::Radau5`]; with [`Method::Auto`]
+    /// and [`Method::AutoRadau5`] that of the method that took the step. Before the
     /// first step returns the initial state. Costs no field evaluation.
     #[must_use]
     pub fn dense(&self, t: f64) -> [f64; N] {

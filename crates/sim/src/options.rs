@@ -66,7 +66,10 @@ pub enum Method {
 /// the norm is `dop853.f`'s / SciPy's combination of the 5th-order estimate
 /// `e5` and the 3rd-order estimate `e3`:
 /// `sum(e5/sc)^2 / sqrt(N * (sum(e5/sc)^2 + 0.01 sum(e3/sc)^2))`.
-/// With [`Method::Rodas4`] it is the RMS norm of `y_new - y_embedded`.
+/// With [`Method::Rodas4`] it is the RMS norm of `y_new - y_embedded`; with
+/// [`Method::Radau5`] the RMS norm of `radau5.f`'s error estimate with the
+/// scale built from `radau5.f`'s transformed tolerances
+/// (`rtol' = 0.1 rtol^(2/3)`, `atol' = atol rtol' / rtol`).
 ///
 /// Build it with struct-update syntax from [`Options::default`] (or
 /// [`Options::with_tolerances`]), e.g.

@@ -8,7 +8,9 @@ pub struct Stats {
     /// Accepted steps.
     pub accepted_steps: u64,
     /// Rejected trial steps (error too large, non-finite values, or with
-    /// [`Method::Rodas4`](crate::Method::Rodas4) a singular iteration matrix).
+    /// the implicit methods a singular iteration matrix or, with
+    /// [`Method::Radau5`](crate::Method::Radau5), a Newton iteration that
+    /// did not converge).
     pub rejected_steps: u64,
     /// Evaluations of the vector field (in sampled-data mode: of the
     /// plant), including the one or two of each (re)start and the `N + 1`
@@ -28,11 +30,15 @@ pub struct Stats {
     /// (the rest, `jacobian_evals - analytic_jacobian_evals`, are finite
     /// differences).
     pub analytic_jacobian_evals: u64,
-    /// LU factorisations of `I / (h gamma) - J` (one per Rosenbrock trial
-    /// step); 0 for the explicit methods.
+    /// LU factorisations of the implicit methods' iteration matrices: one
+    /// of `I / (h gamma) - J` per Rosenbrock trial step; two (one real, one
+    /// complex) per Radau iteration matrix, made only when the step size or
+    /// the Jacobian changed; 0 for the explicit methods.
     pub lu_decompositions: u64,
-    /// With [`Method::Auto`](crate::Method::Auto): the time at which the run
-    /// switched from DOP853 to RODAS (the start of the first RODAS step);
+    /// With [`Method::Auto`](crate::Method::Auto) or
+    /// [`Method::AutoRadau5`](crate::Method::AutoRadau5): the time at which
+    /// the run switched from DOP853 to the stiff method (the start of its
+    /// first step);
     /// `None` if it did not switch (always `None` for the other methods).
     pub stiff_switch_t: Option<f64>,
 }

@@ -175,15 +175,6 @@ fn reference(tan_zeta0: f64) -> Result<(Vec<[f64; 5]>, f64), SimError<LawError>>
         let a = run_to(radau, tan_zeta0, t, 1e-13, 1e-16)?;
         let b = run_to(rodas, tan_zeta0, t, 1e-12, 1e-15)?;
         let d = scaled_diff(&b, &a);
-        if std::env::var_os("STIFF_BENCH_DEBUG").is_some() {
-            let c = run_to(radau, tan_zeta0, t, 1e-14, 1e-17)?;
-            let r = run_to(rodas, tan_zeta0, t, 1e-13, 1e-16)?;
-            eprintln!(
-                "T={tan_zeta0} t={t}: rodas12-radau13 {d:.3} radau14-radau13 {:.3} rodas13-radau14 {:.3} (tol units); a={a:?}",
-                scaled_diff(&c, &a),
-                scaled_diff(&r, &c)
-            );
-        }
         check = check.max(d);
         refs.push(a);
     }

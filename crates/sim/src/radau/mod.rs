@@ -357,9 +357,9 @@ impl<const N: usize> Stepper<N> for Radau5<N> {
         self.factors = fast.then_some(factors);
         // Dense output: Q = Z^T P.
         self.y_prev = y;
-        for k in 0..3 {
+        for (k, qk) in self.q.iter_mut().enumerate() {
             for i in 0..N {
-                self.q[k][i] = z[0][i] * P[0][k] + z[1][i] * P[1][k] + z[2][i] * P[2][k];
+                qk[i] = z[0][i] * P[0][k] + z[1][i] * P[1][k] + z[2][i] * P[2][k];
             }
         }
         state.accept(h, t_new, y_new, f_new, h_new);

@@ -1,10 +1,13 @@
 //! Radau IIA of order 5 (3 stages; Hairer & Wanner, *Solving ODEs II*,
-//! §IV.8, Table 5.6): nodes, the transformation that block-diagonalises
+//! Table IV.5.6 and §IV.8): nodes, the transformation that block-diagonalises
 //! `A^{-1}`, the error-estimate weights and the collocation polynomial.
 //! The transformation matrices are SciPy's `radau.py` (eigenvectors scaled
 //! differently from `radau5.f`'s `T`, `TI`; any scaling with `TI A^{-1} T`
 //! block-diagonal works); the test below checks them against the closed
 //! form of `A`.
+
+// SciPy's decimal literals are kept verbatim.
+#![allow(clippy::excessive_precision)]
 
 /// Nodes `c_1 = (4 - sqrt 6) / 10`, `c_2 = (4 + sqrt 6) / 10` (`c_3 = 1`).
 pub(super) const C1: f64 = 0.155_051_025_721_682_22;

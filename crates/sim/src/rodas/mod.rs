@@ -65,6 +65,9 @@ impl<const N: usize> Rodas4<N> {
     }
 }
 
+/// `(df/dy, df/dt)` at one point, as [`jacobian_at`] returns it.
+pub(crate) type JacobianAt<const N: usize> = (SMatrix<f64, N, N>, [f64; N]);
+
 /// The floor of `|y_j|` in the Jacobian increment: `atol / rtol` (the
 /// magnitude below which the absolute tolerance dominates), or `1e-5` if
 /// that is 0.
@@ -89,7 +92,7 @@ pub(crate) fn jacobian_at<const N: usize, F: VectorField<N>>(
     state: &mut State<N>,
     field: &mut F,
     with_dt: bool,
-) -> Result<(SMatrix<f64, N, N>, [f64; N]), SimError<F::Error>> {
+) -> Result<JacobianAt<N>, SimError<F::Error>> {
     let (t, y, f0) = (state.t, state.y, state.f);
     let mut jac = SMatrix::<f64, N, N>::zeros();
     let mut dfdt = [0.0; N];
