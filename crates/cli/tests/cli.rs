@@ -1168,7 +1168,7 @@ fn final_v(path: &Path) -> f64 {
 /// Issue 13 item 3: a near-singular start (tan zeta0 ~ 900) that certify
 /// converges from; simulate integrated it with plain DOPRI5 and stopped with
 /// "too many steps" at t = 1.7e-5. With the one integration policy
-/// (Method::Auto) it reaches V <= 1e-6 (at t = 20.71; t_end 25).
+/// (Method::AutoRadau5) it reaches V <= 1e-6 within t_end = 25.
 #[test]
 fn simulate_draws_the_near_singular_start_that_certify_passes() {
     let dir = tmp("sim-near-singular");

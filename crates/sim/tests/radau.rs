@@ -328,13 +328,14 @@ fn radau_failures_are_typed() {
     );
 }
 
-/// A component that decays to 0 far below atol is not interpolated below 0
-/// where both step ends are non-negative (an undershoot there is within the
-/// tolerance; measured in `nh3d certify`: a range `rho = -1.7e-322` on the
-/// plain polynomial, which the law refuses); a component that changes sign
-/// (the oscillator above, within 100 rtol) is interpolated as it is.
+/// A component that decays to 0 far below atol: the step ends stay
+/// non-negative and the dense output within atol of them (measured
+/// undershoot -5.9e-16 at atol 1e-12: interpolation error, kept; only a
+/// negative subnormal value, rounding, is cleared to 0, as measured in
+/// `nh3d certify`: `rho = -1.7e-322` on the polynomial and `-5e-324` at a
+/// step end, which the law refuses).
 #[test]
-fn dense_output_of_a_component_decaying_to_zero_stays_non_negative() {
+fn a_component_decaying_to_zero_stays_non_negative_at_step_ends() {
     let sol = solve(
         infallible(|_t, y: &[f64; 2]| [-1e6 * y[0], -y[1]]),
         [1.0, 1.0],
@@ -353,7 +354,7 @@ fn dense_output_of_a_component_decaying_to_zero_stays_non_negative() {
         "decay to 0: min dense value {min:e}, y(1) = {:e}, {:?}",
         end[0], sol.stats
     );
-    assert!(min >= 0.0, "{min:e}");
-    assert!(end[0] < 1e-30, "{:e}", end[0]);
+    assert!(min >= -1e-12, "{min:e}");
+    assert!(end[0] >= 0.0 && end[0] < 1e-30, "{:e}", end[0]);
     assert_abs_diff_eq!(end[1], (-1f64).exp(), epsilon = 1e-8);
 }

@@ -78,6 +78,19 @@ pub(crate) struct Radau5<const N: usize> {
     q: [[f64; N]; 3],
 }
 
+/// `0` for a negative subnormal `v` (`-f64::MIN_POSITIVE < v < 0`), else
+/// `v`. Applied to a component that was non-negative before: below
+/// `f64::MIN_POSITIVE` a value has no relative precision, so its sign is
+/// rounding (a component decaying to 0 through the subnormal numbers), and
+/// a field defined only for non-negative values would refuse it.
+fn clear_negative_subnormal(v: f64) -> f64 {
+    if v < 0.0 && v > -f64::MIN_POSITIVE {
+        0.0
+    } else {
+        v
+    }
+}
+
 /// The scaled RMS norm `sqrt(mean_i (v_i / sc_i)^2)`.
 fn rms<const N: usize>(v: &[f64; N], sc: &[f64; N]) -> f64 {
     if N == 0 {
@@ -123,18 +136,16 @@ impl<const N: usize> Radau5<N> {
 
     /// The continuous extension: the collocation polynomial, except that a
     /// component that is non-negative at both ends of the step is not
-    /// interpolated below 0 by less than its tolerance
-    /// `atol + rtol max(|y_prev|, |y|)`: such an undershoot is within the
-    /// step's accuracy, i.e. rounding, not information (measured: `-1.7e-322`
-    /// for a component that decays to 0 through subnormal numbers, which a
-    /// field defined only for non-negative values refuses).
+    /// interpolated to a negative subnormal number (magnitude below
+    /// `f64::MIN_POSITIVE`, no precision left): that is rounding, not
+    /// information (measured: `-1.7e-322` for a component that decays to 0
+    /// through the subnormal numbers, which a field defined only for
+    /// non-negative values refuses). See [`clear_negative_subnormal`].
     fn dense_output(&self, state: &State<N>, s: f64) -> [f64; N] {
         let mut out = self.poly(s);
-        let (rtol, atol) = Self::tolerances(state);
         for (i, o) in out.iter_mut().enumerate() {
-            let (a, b) = (self.y_prev[i], state.y[i]);
-            if *o < 0.0 && a >= 0.0 && b >= 0.0 && -*o <= atol + rtol * a.max(b) {
-                *o = 0.0;
+            if self.y_prev[i] >= 0.0 && state.y[i] >= 0.0 {
+                *o = clear_negative_subnormal(*o);
             }
         }
         out
@@ -275,6 +286,9 @@ impl<const N: usize> Stepper<N> for Radau5<N> {
         let mut y_new = y;
         for i in 0..N {
             y_new[i] += z[2][i];
+            if y[i] >= 0.0 {
+                y_new[i] = clear_negative_subnormal(y_new[i]);
+            }
         }
         for i in 0..N {
             sc[i] = atol + rtol * y[i].abs().max(y_new[i].abs());
