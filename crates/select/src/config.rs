@@ -7,7 +7,8 @@ use core::f64::consts::PI;
 use core::fmt;
 
 use nh3d_certify::{
-    Bounds, FilterConfig, Variant, DEFAULT_CONTROL_RATE, DEFAULT_HARD_BETA, DEFAULT_RANGE_RATE,
+    Bounds, FilterConfig, TerminalRegion, Variant, DEFAULT_CONTROL_RATE, DEFAULT_HARD_BETA,
+    DEFAULT_RANGE_RATE,
 };
 use nh3d_generated::Gains;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
@@ -524,6 +525,74 @@ pub struct CandidateSpec {
     /// solver, as flown), `"clarabel"` or `"cross-check"` (`nh3d_saturate::Solver`).
     #[serde(default)]
     pub solver: Option<String>,
+    /// Any kind, opt-in: a terminal region (`nh3d_certify::Terminal`): hold
+    /// `u = 0` once the measured range has stayed below `enter` for
+    /// `confirm` control instants, resume after `confirm` above `leave`.
+    /// `{ enter = 0.03, leave = 0.06, confirm = 10 }` (m, m, samples) or
+    /// `"auto"` (`TerminalRegion::for_noise` of `[sensing] noise.pos`).
+    #[serde(default)]
+    pub terminal: Option<TerminalSpec>,
+}
+
+/// `[[candidate]] terminal`: the region given, or sized for the sensing noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TerminalSpec {
+    /// `"auto"`: `enter = 3 sigma_pos`, `leave = 6 sigma_pos`, 10 samples
+    /// (`nh3d_certify::TerminalRegion::for_noise`); needs a `[sensing]`
+    /// table with `noise.pos > 0`.
+    Auto,
+    /// `{ enter = .., leave = .., confirm = .. }`.
+    Region(TerminalTable),
+}
+
+impl Serialize for TerminalSpec {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            TerminalSpec::Auto => s.serialize_str("auto"),
+            TerminalSpec::Region(t) => t.serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for TerminalSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = TerminalSpec;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(
+                    "`terminal` as \"auto\" or a table { enter = m, leave = m, confirm = samples }",
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<TerminalSpec, E> {
+                if v == "auto" {
+                    Ok(TerminalSpec::Auto)
+                } else {
+                    Err(E::invalid_value(serde::de::Unexpected::Str(v), &self))
+                }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                m: A,
+            ) -> Result<TerminalSpec, A::Error> {
+                TerminalTable::deserialize(serde::de::value::MapAccessDeserializer::new(m))
+                    .map(TerminalSpec::Region)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// `terminal = { enter, leave, confirm }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TerminalTable {
+    /// Entry radius (m, > 0): declare below it.
+    pub enter: f64,
+    /// Release radius (m, > enter): resume above it.
+    pub leave: f64,
+    /// Consecutive control instants that confirm (>= 1).
+    pub confirm: u32,
 }
 
 /// A validated candidate.
@@ -535,6 +604,9 @@ pub struct Candidate {
     pub variant: Variant,
     /// Gains of the (underlying) nominal law.
     pub gains: Gains,
+    /// The terminal region it is wrapped in (`nh3d_certify::Terminal`),
+    /// evaluated on a sampled loop; `None`: the variant alone.
+    pub terminal: Option<TerminalRegion>,
 }
 
 impl Candidate {
@@ -544,12 +616,22 @@ impl Candidate {
         self.variant.name()
     }
 
+    /// The kind as the table shows it: `"saturated + terminal"` with a
+    /// terminal region.
+    #[must_use]
+    pub fn label(&self) -> String {
+        match self.terminal {
+            Some(_) => format!("{} + terminal", self.kind()),
+            None => self.kind().to_owned(),
+        }
+    }
+
     /// A one-line description of its parameters.
     #[must_use]
     pub fn describe(&self) -> String {
         let g = &self.gains;
         let gs = format!("k = ({}, {}, {}, {}, {})", g.k1, g.k2, g.k3, g.k4, g.k5);
-        match &self.variant {
+        let base = match &self.variant {
             Variant::Saturated { config, .. } => format!(
                 "CLF-QP alpha {}, kappa {}, H {:?}, hard beta {}, range rate {}, QP solver {}, {gs}",
                 config.alpha(),
@@ -565,6 +647,13 @@ impl Candidate {
             ),
             Variant::Clipped { .. } => format!("nominal clamped to the box, {gs}"),
             Variant::Nominal => format!("law of Theorem 1, {gs}"),
+        };
+        match &self.terminal {
+            Some(t) => format!(
+                "{base}; terminal region: {}, u = 0 while held",
+                t.describe()
+            ),
+            None => base,
         }
     }
 }
@@ -1048,12 +1137,21 @@ impl SelectConfig {
                     }
                 }
             };
+            let terminal = match c.terminal {
+                None => None,
+                Some(t) => Some(self.terminal_region(t, &key("terminal"), i, text)?),
+            };
             let name = c.name.clone().unwrap_or_else(|| {
-                let base = variant.name();
-                let n = unnamed_of_kind.entry(c.kind).or_insert(0_usize);
+                let base = match terminal {
+                    Some(_) => format!("{}-terminal", variant.name()),
+                    None => variant.name().to_owned(),
+                };
+                let n = unnamed_of_kind
+                    .entry((c.kind, terminal.is_some()))
+                    .or_insert(0_usize);
                 *n += 1;
                 if *n == 1 {
-                    base.to_owned()
+                    base
                 } else {
                     format!("{base}-{n}")
                 }
@@ -1076,9 +1174,62 @@ impl SelectConfig {
                 name,
                 variant,
                 gains,
+                terminal,
             });
         }
         Ok(out)
+    }
+
+    /// `candidate[i].terminal` resolved: `"auto"` from `[sensing]
+    /// noise.pos`; refused where the rule cannot act (a continuous-time
+    /// evaluation: it advances once per control instant).
+    fn terminal_region(
+        &self,
+        spec: TerminalSpec,
+        key: &str,
+        i: usize,
+        text: &str,
+    ) -> Result<TerminalRegion, SelectError> {
+        if self.sensing.is_none() && self.sim.control_rate == ControlRate::Continuous {
+            return Err(invalid(
+                text,
+                key,
+                format!(
+                    "candidate {i} has a terminal region, which acts once per control instant: it needs a sampled loop (`[sensing]` or a numeric `sim.control_rate`), not `sim.control_rate = \"continuous\"`"
+                ),
+            ));
+        }
+        match spec {
+            TerminalSpec::Auto => {
+                let pos = match self.sensing {
+                    None => {
+                        return Err(invalid(
+                            text,
+                            key,
+                            "\"auto\" sizes the region for the sensing noise (enter 3 sigma, leave 6 sigma of `[sensing] noise.pos`), and there is no [sensing] table: give `{ enter, leave, confirm }` for exact sensing".into(),
+                        ))
+                    }
+                    Some(sn) => sn.noise.pos,
+                };
+                TerminalRegion::for_noise(pos).map_err(|_| {
+                    invalid(
+                        text,
+                        key,
+                        format!("\"auto\" sizes the region for the sensing noise (enter 3 sigma, leave 6 sigma of `[sensing] noise.pos`), and noise.pos = {pos}: give `{{ enter, leave, confirm }}`"),
+                    )
+                })
+            }
+            TerminalSpec::Region(t) => {
+                TerminalRegion::new(t.enter, t.leave, t.confirm).map_err(|e| {
+                    let part = match e {
+                        nh3d_certify::TerminalError::Enter { .. } => "enter",
+                        nh3d_certify::TerminalError::Leave { .. } => "leave",
+                        nh3d_certify::TerminalError::Confirm => "confirm",
+                    };
+                    invalid(text, &format!("{key}.{part}"), e.to_string())
+                })
+            }
+        }
     }
 
     /// Integration horizon `settle_time * t_end_factor`.

@@ -2,7 +2,7 @@
 
 use core::f64::consts::FRAC_PI_2;
 
-use nh3d_certify::{Bounds, ControlError, Controller};
+use nh3d_certify::{Bounds, ControlError, Controller, Terminal};
 use nh3d_generated::{lyapunov, Gains, Spherical};
 use nh3d_loop::{End, Flow, Level, Plant, Policy, Spec, StepEnd, Timing, Watch};
 use nh3d_sim::SimError;
@@ -94,12 +94,30 @@ pub struct Trajectory {
     pub final_p: f64,
     /// The noise seed of this start (`[sensing]`, [`crate::SensingSpec::for_start`]).
     pub sensing_seed: Option<u64>,
+    /// With a terminal region: what its rule did on this run (`None`:
+    /// no terminal region, or the run never reached the loop).
+    #[serde(default)]
+    pub terminal: Option<TerminalRecord>,
     /// Integration failure: `(reason, message)`.
     pub failure: Option<(String, String)>,
     /// Field evaluations.
     pub field_evals: u64,
     /// Failed requirements.
     pub failed: Vec<Requirement>,
+}
+
+/// What a candidate's terminal region did on one run
+/// (`nh3d_certify::TerminalStatus`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TerminalRecord {
+    /// Declarations (the target declared reached, `u = 0` from then on).
+    pub declarations: u32,
+    /// Releases (the wrapped controller resumed).
+    pub releases: u32,
+    /// Time of the first declaration (s); `None`: never declared.
+    pub first_declared_t: Option<f64>,
+    /// Held at the end of the run.
+    pub held_at_end: bool,
 }
 
 /// Relative input excess of `u = [v, q, r~]` at pitch `theta`
@@ -265,6 +283,7 @@ pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettin
         tail_max_p: None,
         final_p: start.ic[0],
         sensing_seed: sensing.map(|sn| sn.seed),
+        terminal: None,
         failure: None,
         field_evals: 0,
         failed: Vec::new(),
@@ -295,12 +314,16 @@ pub fn evaluate(cand: &Candidate, limits: &Limits, start: &Start, s: &EvalSettin
         max_abs_zeta: start.ic[3].abs(),
     };
     let nominal = matches!(cand.variant, nh3d_certify::Variant::Nominal);
+    // A terminal region advances once per control instant: such a
+    // candidate, the nominal law too, runs sampled (config validation
+    // refuses it with `control_rate = "continuous"`).
+    let sampled_exact = !nominal || cand.terminal.is_some();
     let how = match (sensing, s.control_rate) {
         (Some(sn), _) => How {
             timing: Timing::Sampled(sn),
             plant: Plant::Cartesian,
         },
-        (None, Some(rate)) if !nominal => How {
+        (None, Some(rate)) if sampled_exact => How {
             timing: Timing::sampled(rate),
             plant: Plant::Spherical,
         },
@@ -491,8 +514,23 @@ fn integrate(
         stop: (!to_horizon).then_some(Level::Absolute(s.eps)),
         ..Watch::default()
     };
-    let run = nh3d_loop::run(&spec, &mut ctl, watch)
-        .map_err(|e| ("invalid".to_owned(), e.to_string()))?;
+    let run = match (cand.terminal, how.timing) {
+        (Some(region), Timing::Sampled(sn)) => {
+            let mut held = Terminal::new(ctl, region);
+            let run = nh3d_loop::run(&spec, &mut held, watch);
+            let st = held.status();
+            tr.terminal = Some(TerminalRecord {
+                declarations: st.declarations,
+                releases: st.releases,
+                // Control instant k is at t = k / rate.
+                first_declared_t: st.first_declared.map(|k| k as f64 / sn.rate),
+                held_at_end: st.held,
+            });
+            run
+        }
+        _ => nh3d_loop::run(&spec, &mut ctl, watch),
+    }
+    .map_err(|e| ("invalid".to_owned(), e.to_string()))?;
     tr.field_evals = run.stats.field_evals;
     tr.max_v_increase = ends.max_v_increase;
     tr.final_p = ends.last_p;

@@ -17,7 +17,7 @@ use rayon::prelude::*;
 pub use config::{
     line_of, parse, Candidate, CandidateSpec, CartesianBox, ControlRate, Kind, Limits, NoiseSpec,
     Range, Region, Requirements, SearchSettings, SelectConfig, SensingSpec, Shell, SimSettings,
-    SphericalBox, UltimateBound, MAX_CANDIDATES, MAX_CONTROL_PERIODS,
+    SphericalBox, TerminalSpec, TerminalTable, UltimateBound, MAX_CANDIDATES, MAX_CONTROL_PERIODS,
 };
 pub use eval::{evaluate, excess, ultimate_met, EvalSettings, Requirement, Trajectory};
 pub use report::{
@@ -214,6 +214,7 @@ pub fn run(
                 name: "nominal-searched".to_owned(),
                 variant: nh3d_certify::Variant::Nominal,
                 gains: b.gains_struct(),
+                terminal: None,
             });
         }
         Some(s)

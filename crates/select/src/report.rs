@@ -50,6 +50,14 @@ pub struct CandidateResult {
     pub kind: String,
     /// Parameters.
     pub description: String,
+    /// The terminal region it is wrapped in (`TerminalRegion::describe`);
+    /// `None`: none.
+    #[serde(default)]
+    pub terminal: Option<String>,
+    /// With a terminal region: starts on which it declared the target
+    /// reached at least once.
+    #[serde(default)]
+    pub terminal_declared: Option<usize>,
     /// Gains of the (underlying) nominal law.
     pub gains: [f64; 5],
     /// Proved decay rate `c = min{k1, k1 k2, k1 k3, k4, k5}` of the nominal law.
@@ -214,6 +222,13 @@ fn replay(
                 );
             }
         }
+    }
+    if let Some(t) = &cand.terminal {
+        let _ = write!(
+            s,
+            "  # note: the terminal region ({}) is not an option of nh3d simulate: this replays the candidate without it",
+            t.describe()
+        );
     }
     // Before any trailing `# note`: the loop options after the variant's.
     let at = s.find("  # note").unwrap_or(s.len());
@@ -400,6 +415,13 @@ pub fn aggregate(cfg: &SelectConfig, cand: &Candidate, trajs: &[Trajectory]) -> 
         name: cand.name.clone(),
         kind: cand.kind().to_owned(),
         description: cand.describe(),
+        terminal: cand.terminal.map(|t| t.describe()),
+        terminal_declared: cand.terminal.map(|_| {
+            trajs
+                .iter()
+                .filter(|t| t.terminal.is_some_and(|r| r.declarations > 0))
+                .count()
+        }),
         gains,
         rate_c: rate_c(&gains),
         qualifies: fraction >= cfg.requirements.min_fraction,
@@ -483,6 +505,38 @@ pub fn rank(results: &mut [CandidateResult]) {
             .enumerate()
             .any(|(j, &(a, b))| j != i && a <= x && b <= y && (a < x || b < y));
     }
+}
+
+/// The kind column: `"saturated + terminal"` with a terminal region
+/// (as `Candidate::label`).
+fn kind_label(r: &CandidateResult) -> String {
+    match r.terminal {
+        Some(_) => format!("{} + terminal", r.kind),
+        None => r.kind.clone(),
+    }
+}
+
+/// What a terminal region keeps and gives up (one line of the
+/// recommendation, when some candidate has one; `nh3d_certify::Terminal`).
+fn terminal_text(results: &[CandidateResult]) -> Option<String> {
+    let with: Vec<String> = results
+        .iter()
+        .filter_map(|r| {
+            Some(format!(
+                "{}: {}, declared on {}/{} starts",
+                r.name,
+                r.terminal.as_ref()?,
+                r.terminal_declared.unwrap_or(0),
+                r.total
+            ))
+        })
+        .collect();
+    (!with.is_empty()).then(|| {
+        format!(
+            "Terminal region ({}). It keeps the inputs in the box (u = 0 while held, the wrapped controller's box otherwise) and ultimate boundedness to about the entry ball (the driftless kinematics freeze the true pose at the declaration); it gives up asymptotic convergence to the exact target pose: V of the true state stays frozen at its value at the declaration, so V <= eps holds only if it already did then.",
+            with.join("; ")
+        )
+    })
 }
 
 /// A radius in metres, or why there is none.
@@ -588,6 +642,9 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
             );
         }
     }
+    if let Some(t) = terminal_text(results) {
+        let _ = writeln!(text, "{t}");
+    }
     if let Some(u) = q.ultimate() {
         let _ = writeln!(
             text,
@@ -599,7 +656,7 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
         for r in results {
             let _ = writeln!(
                 text,
-                "- {}: within {} m on {}/{} starts; 95% ball {}; median tail {}; worst tail {}; inputs within the limits at every step end on {}/{} starts ({} step ends outside); {} integration failures",
+                "- {}: within {} m on {}/{} starts; 95% ball {}; median tail {}; worst tail {}; inputs within the limits at every step end on {}/{} starts ({} step ends outside); {} integration failures{}",
                 r.name,
                 u.radius,
                 r.ultimate_passed.unwrap_or(0),
@@ -610,7 +667,11 @@ pub fn recommend(cfg: &SelectConfig, results: &[CandidateResult]) -> Recommendat
                 r.total - r.starts_with_violations,
                 r.total,
                 r.bound_violations,
-                r.integration_failures
+                r.integration_failures,
+                r.terminal_declared.map_or_else(String::new, |k| format!(
+                    "; terminal region declared on {k}/{} starts",
+                    r.total
+                ))
             );
         }
     }
@@ -688,7 +749,7 @@ fn rows(rk: &Ranking) -> Vec<Vec<String>> {
             let mut row = vec![
                 format!("{}{}", r.rank, if r.pareto { "*" } else { "" }),
                 r.name.clone(),
-                r.kind.clone(),
+                kind_label(r),
                 if r.qualifies { "yes" } else { "no" }.to_owned(),
                 format!("{}/{}", r.passed, r.total),
                 r.worst_settle.map_or_else(
@@ -735,7 +796,14 @@ fn evaluation_line(rk: &Ranking) -> String {
         );
     }
     let bounded = rk.candidates.iter().any(|c| c.kind != "nominal");
-    let nominal = rk.candidates.iter().any(|c| c.kind == "nominal");
+    let nominal = rk
+        .candidates
+        .iter()
+        .any(|c| c.kind == "nominal" && c.terminal.is_none());
+    let nominal_terminal = rk
+        .candidates
+        .iter()
+        .any(|c| c.kind == "nominal" && c.terminal.is_some());
     let mut parts = Vec::new();
     if bounded {
         parts.push(match rk.control_rate {
@@ -747,6 +815,11 @@ fn evaluation_line(rk: &Ranking) -> String {
     }
     if nominal {
         parts.push("nominal candidates in continuous time".to_owned());
+    }
+    if let (true, Some(hz)) = (nominal_terminal, rk.control_rate) {
+        parts.push(format!(
+            "nominal candidates with a terminal region as a sampled loop at {hz} Hz"
+        ));
     }
     format!("evaluation: {}", parts.join("; "))
 }

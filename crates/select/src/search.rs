@@ -86,6 +86,7 @@ fn trial(cfg: &SelectConfig, starts: &[Start], shape: f64, g: [f64; 5], full: bo
             k4: g[3],
             k5: g[4],
         },
+        terminal: None,
     };
     let res: Vec<(f64, bool)> = starts
         .par_iter()

@@ -58,7 +58,17 @@ fn sensing_examples_parse_with_their_sensing_and_bound() {
         // The same region and candidates as the example it varies.
         let base = parse(&std::fs::read_to_string(example("park_auv.toml")).unwrap()).unwrap();
         assert_eq!(cfg.region, base.region, "{name}");
-        assert_eq!(cfg.candidate, base.candidate, "{name}");
+        // ... and one more: the first saturated one with a terminal region
+        // sized for the noise.
+        let n = base.candidate.len();
+        assert_eq!(cfg.candidate[..n], base.candidate[..], "{name}");
+        assert_eq!(cfg.candidate.len(), n + 1, "{name}");
+        let extra = &cfg.candidate[n];
+        assert_eq!(extra.terminal, Some(nh3d_select::TerminalSpec::Auto));
+        assert_eq!(
+            (extra.kind, extra.alpha),
+            (nh3d_select::Kind::Saturated, Some(0.1))
+        );
         assert!(base.sensing.is_none());
     }
 }
