@@ -823,56 +823,5 @@ fn end_of(
     }
 }
 
-/// A sampled-data loop with a controller of the caller's own (the study's
-/// measured, noisy, delayed law) on any plant, under the same [`Policy`]
-/// (options, budgets) as [`run`]; no events. Keeps every control instant
-/// nearest each `dt_out`.
-///
-/// # Errors
-/// As [`run`].
-pub fn run_sampled_with<P, K, E>(
-    plant: P,
-    controller: K,
-    x0: [f64; 5],
-    t_end: f64,
-    rate: f64,
-    dt_out: f64,
-    policy: &Policy,
-) -> Result<Run<E>, SetupError>
-where
-    P: FnMut(f64, &[f64; 5], &[f64; 3]) -> [f64; 5],
-    K: FnMut(f64, &[f64; 5]) -> Result<[f64; 3], E>,
-{
-    policy.output_rows(t_end, dt_out)?;
-    let timing = Timing::sampled(rate);
-    let grid = Grid::new(0.0, t_end, 1.0 / rate).map_err(SetupError::Grid)?;
-    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-    let keep = ((dt_out * rate).round() as usize).max(1);
-    let opts = Options {
-        zoh_keep_every: keep,
-        ..policy.options(timing, false, t_end)
-    };
-    let mut events: [Event<'_, 5>; 0] = [];
-    let (sol, error) =
-        match simulate_zoh_keep_partial(plant, controller, x0, grid, &opts, &mut events) {
-            Ok(sol) => (sol, None),
-            Err(failed) => (*failed.partial, Some(failed.error)),
-        };
-    Ok(Run {
-        samples: sol
-            .samples
-            .iter()
-            .map(|s| Sample {
-                t: s.t,
-                x: s.x,
-                u: Some(s.u),
-            })
-            .collect(),
-        settle: None,
-        outcome: error.map_or(Ok(End::Horizon), Err),
-        stats: sol.stats,
-    })
-}
-
 #[cfg(test)]
 mod tests;
