@@ -455,9 +455,11 @@ pub fn run(a: &SimulateArgs) -> Result<ExitCode, CliError> {
     let usage = CliError::Usage;
     let gains = parse_gains(&a.gains).map_err(usage)?;
     let variant = a.variant.build().map_err(usage)?;
-    if !matches!(variant, Variant::Nominal) && a.plant == Plant::Cartesian {
+    // The bounded variants fly sampled; on the Cartesian plant they run
+    // as select evaluates them under sensing (its replays).
+    if !matches!(variant, Variant::Nominal) && a.plant == Plant::Cartesian && a.rate.is_none() {
         return Err(usage(format!(
-            "--variant {}: only --plant spherical is supported for the bounded variants",
+            "--variant {}: --plant cartesian needs --rate (the sampled loop) for the bounded variants",
             variant.name()
         )));
     }

@@ -1289,3 +1289,113 @@ fn simulate_refuses_an_output_grid_over_the_row_budget() {
     );
     assert!(!dir.exists(), "nothing written");
 }
+
+/// Every `replay` string anywhere in a select ranking.
+fn replays(v: &serde_json::Value, out: &mut Vec<String>) {
+    match v {
+        serde_json::Value::Object(m) => {
+            for (k, x) in m {
+                match (k.as_str(), x) {
+                    ("replay", serde_json::Value::String(s)) => out.push(s.clone()),
+                    _ => replays(x, out),
+                }
+            }
+        }
+        serde_json::Value::Array(a) => a.iter().for_each(|x| replays(x, out)),
+        _ => {}
+    }
+}
+
+#[test]
+fn select_replays_under_sensing_run_in_simulate() {
+    // The 1 cm noise example, cut down: 2 starts, a 6 s horizon, a delay.
+    let example = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/select/park_auv_noise_1cm.toml"
+    ))
+    .unwrap();
+    let small = example
+        .replace("samples = 64", "samples = 2")
+        .replace("settle_time = 120.0", "settle_time = 4.0")
+        .replace("ultimate_window = 10.0", "ultimate_window = 1.0")
+        .replace("delay = 0", "delay = 2");
+    assert_ne!(small, example);
+    let dir = tmp("select-replays");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("small.toml");
+    std::fs::write(&cfg, small).unwrap();
+    let out = dir.join("sel");
+    let o = run(
+        &[
+            "select",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        b"",
+    );
+    assert!(
+        matches!(o.status.code(), Some(0 | 2)),
+        "{}",
+        text(&o.stderr)
+    );
+    let ranking: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("ranking.json")).unwrap()).unwrap();
+    let mut all = Vec::new();
+    replays(&ranking, &mut all);
+    all.sort();
+    all.dedup();
+    let bounded = all.iter().filter(|r| r.contains("--variant")).count();
+    assert!(bounded >= 2 && all.len() > bounded, "{all:?}");
+    for r in &all {
+        // The command, without its trailing `# note`.
+        let cmd = r.split("  # note").next().unwrap();
+        assert!(cmd.contains("--plant cartesian --rate 100 --noise pos=0.01,ang=0.01 --seed "));
+        assert!(cmd.contains("--delay 2"), "{cmd}");
+        let mut args: Vec<&str> = cmd.split_whitespace().skip(1).collect();
+        assert_eq!(args[0], "simulate");
+        let rep = dir.join("replay");
+        args.extend(["--out", rep.to_str().unwrap()]);
+        let o = run(&args, b"");
+        assert_eq!(o.status.code(), Some(0), "{cmd}\n{}", text(&o.stderr));
+    }
+    // Companion: the option name the replays used to carry is refused.
+    let cmd = all[0]
+        .split("  # note")
+        .next()
+        .unwrap()
+        .replace("--seed", "--noise-seed");
+    let args: Vec<&str> = cmd.split_whitespace().skip(1).collect();
+    assert_eq!(run(&args, b"").status.code(), Some(2));
+}
+
+#[test]
+fn a_bounded_variant_on_the_cartesian_plant_needs_a_rate() {
+    let out = tmp("bounded-cartesian");
+    let base = [
+        "simulate",
+        "--variant",
+        "saturated",
+        "--bounds",
+        "v=0:1,q=1,r=1",
+        "--plant",
+        "cartesian",
+        "--t-end",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = run(&base, b"");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        text(&o.stderr).contains("needs --rate"),
+        "{}",
+        text(&o.stderr)
+    );
+    let mut sampled = base.to_vec();
+    sampled.extend(["--rate", "100"]);
+    let o = run(&sampled, b"");
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o.stderr));
+}

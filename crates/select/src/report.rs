@@ -235,13 +235,20 @@ fn replay(
     if let Some(sn) = sensing {
         // Every candidate ran sampled on the Cartesian plant with this
         // start's noise stream (`SensingSpec::for_start`).
-        s.insert_str(
-            at,
-            &format!(
-                " --plant cartesian --rate {} --noise pos={},ang={} --delay {} --noise-seed {}",
-                sn.rate, sn.noise.pos, sn.noise.ang, sn.delay, sn.seed
-            ),
-        );
+        // Only the options simulate takes for this sensing: it refuses
+        // `--seed` without noise.
+        let mut opts = format!(" --plant cartesian --rate {}", sn.rate);
+        if !sn.noise.is_none() {
+            let _ = write!(
+                opts,
+                " --noise pos={},ang={} --seed {}",
+                sn.noise.pos, sn.noise.ang, sn.seed
+            );
+        }
+        if sn.delay > 0 {
+            let _ = write!(opts, " --delay {}", sn.delay);
+        }
+        s.insert_str(at, &opts);
     } else if let (Some(hz), false) = (control_rate, matches!(cand.variant, Variant::Nominal)) {
         s.insert_str(at, &format!(" --rate {hz}"));
     }

@@ -431,7 +431,7 @@ fn a_noisy_replay_names_the_sensing_of_its_start() {
         let seed = cfg.sensing.unwrap().for_start(f.worst.index).seed;
         assert!(
             f.worst.replay.contains(&format!(
-                "--plant cartesian --rate 100 --noise pos=0.01,ang=0.01 --delay 0 --noise-seed {seed}"
+                "--plant cartesian --rate 100 --noise pos=0.01,ang=0.01 --seed {seed}"
             )),
             "{}",
             f.worst.replay
